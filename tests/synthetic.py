@@ -1,0 +1,90 @@
+"""A kinematically plausible RunLog without running the simulator, for I/O and plotting tests."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from slcli.runlog import RunLog, quadrotor_pairs
+
+
+def _yaw_quaternions(yaw_rad: np.ndarray) -> np.ndarray:
+    half = 0.5 * yaw_rad
+    q = np.zeros(yaw_rad.shape + (4,))
+    q[..., 0] = np.cos(half)
+    q[..., 3] = np.sin(half)
+    return q
+
+
+def make_runlog(n: int = 3, duration_s: float = 2.0, rate_hz: float = 100.0) -> RunLog:
+    """Load moving on a smooth path with yaw, quadrotors 3 m above their attachment points."""
+    t = np.arange(int(round(duration_s * rate_hz)) + 1) / rate_hz
+    s = np.clip(t / max(duration_s, 1e-9), 0.0, 1.0)
+    blend = 10 * s**3 - 15 * s**4 + 6 * s**5
+    load_p = np.stack([2.0 * blend, 1.0 * blend, 1.0 + 0.5 * blend], axis=1)
+    load_v = np.gradient(load_p, t, axis=0)
+    load_a = np.gradient(load_v, t, axis=0)
+    yaw = 0.5 * blend
+    euler = np.stack([np.zeros_like(t), np.zeros_like(t), yaw], axis=1)
+    angle = 2 * np.pi * np.arange(n) / n
+    rho = np.stack([0.4 * np.cos(angle), 0.2 * np.sin(angle), np.full(n, 0.1)], axis=1)
+    cable = np.full(n, 3.0)
+    c, sn = np.cos(yaw), np.sin(yaw)
+    rho_world = np.stack(
+        [
+            c[:, None] * rho[None, :, 0] - sn[:, None] * rho[None, :, 1],
+            sn[:, None] * rho[None, :, 0] + c[:, None] * rho[None, :, 1],
+            np.broadcast_to(rho[None, :, 2], (t.size, n)),
+        ],
+        axis=2,
+    )
+    splay = 0.3 * np.stack([np.cos(angle), np.sin(angle), np.zeros(n)], axis=1)
+    quad_p = load_p[:, None, :] + rho_world + splay[None] + np.array([0.0, 0.0, 3.0])
+    tension = np.full((t.size, n), 1.4) + 0.1 * np.sin(t)[:, None]
+    direction = quad_p - (load_p[:, None, :] + rho_world)
+    direction /= np.linalg.norm(direction, axis=2, keepdims=True)
+    cable_force = tension[:, :, None] * direction
+    pairs = quadrotor_pairs(n)
+    separation = np.stack(
+        [np.linalg.norm(quad_p[:, i] - quad_p[:, j], axis=1) for i, j in pairs], axis=1
+    )
+    n_alloc = int(duration_s / 0.05) + 1
+    quad_q = np.broadcast_to(_yaw_quaternions(np.zeros(t.size))[:, None, :], (t.size, n, 4))
+    return RunLog(
+        t_s=t,
+        load_position_m=load_p,
+        load_velocity_mps=load_v,
+        load_quaternion_wxyz=_yaw_quaternions(yaw),
+        load_angular_velocity_radps=np.zeros((t.size, 3)),
+        load_acceleration_mps2=load_a,
+        load_euler_rad=euler,
+        desired_position_m=load_p + 0.01,
+        desired_velocity_mps=load_v,
+        desired_acceleration_mps2=load_a,
+        desired_euler_rad=euler,
+        position_error_m=np.full((t.size, 3), 0.01),
+        attitude_error_rad=np.full(t.size, 0.001),
+        quad_position_m=quad_p,
+        quad_velocity_mps=np.broadcast_to(load_v[:, None, :], (t.size, n, 3)).copy(),
+        quad_quaternion_wxyz=quad_q.copy(),
+        quad_angular_velocity_radps=np.zeros((t.size, n, 3)),
+        rotor_speed_radps=np.full((t.size, n, 4), 650.0),
+        thrust_N=np.full((t.size, n), 6.0),
+        cable_tension_N=tension,
+        cable_stretch_m=tension / 100.0,
+        cable_force_on_load_N=cable_force,
+        wrench_command=np.tile([0.0, 0.0, 3.924, 0.0, 0.0, 0.0], (t.size, 1)),
+        allocated_force_N=cable_force,
+        separation_m=separation,
+        alloc_t_s=np.arange(n_alloc) * 0.05,
+        qp_status=np.zeros(n_alloc, dtype=np.int64),
+        qp_iterations=np.full(n_alloc, 7, dtype=np.int64),
+        qp_solve_time_us=np.full(n_alloc, 60.0),
+        qp_failed=np.zeros(n_alloc, dtype=bool),
+        load_size_m=np.array([0.8, 0.4, 0.2]),
+        load_attachment_m=rho,
+        quad_attachment_m=np.zeros((n, 3)),
+        cable_length_m=cable,
+        rotor_arm_m=0.225,
+        safety_distance_m=1.45,
+        scenario="synthetic",
+    )
