@@ -1,0 +1,1 @@
+"""I/O at the edges of a run: atomic files, MCAP logs, tables."""

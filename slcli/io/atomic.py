@@ -1,0 +1,41 @@
+"""Atomic output files: write under a temporary name in the same folder, rename when complete.
+
+A run that is killed part-way therefore never leaves a half-written file under its final name.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+
+@contextlib.contextmanager
+def atomic_path(final_path: Path | str) -> Iterator[Path]:
+    """Yield a temporary path beside ``final_path``; on success rename it into place."""
+    final_path = Path(final_path)
+    final_path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(
+        prefix=f".{final_path.name}.", suffix=".part", dir=final_path.parent
+    )
+    os.close(fd)
+    tmp_path = Path(tmp_name)
+    try:
+        yield tmp_path
+        os.replace(tmp_path, final_path)
+    except BaseException:
+        tmp_path.unlink(missing_ok=True)
+        raise
+
+
+def write_text_atomic(final_path: Path | str, text: str) -> None:
+    with atomic_path(final_path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+
+
+def write_json_atomic(final_path: Path | str, obj: Any) -> None:
+    write_text_atomic(final_path, json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n")
