@@ -1,0 +1,2 @@
+# Eq. 20 only (no constraints; quadrotors may come closer than d_s).
+_target_: slcli.control.allocation.LeastNormAllocator

@@ -1,0 +1,12 @@
+# Report §3.2, eq. 21-22: null-space term by sequential QPs (PIQP), re-solved every T_opt.
+_target_: slcli.control.allocation.NullspaceQpAllocator
+safety_distance_m: 1.45   # d_s = 1 m + 2 L (Table 3)
+min_tension_N: 0.2        # taut-cable margin (not given in the report)
+max_force_N: 6.0          # per cable (not given; ~11.9 N thrust minus 4.6 N own weight, margin)
+cone_half_angle_deg: 45.0 # cable direction region about the load z axis (not given)
+cone_faces: 8
+initial_splay_deg: 15.0
+trust_region_N: 1.0
+iterations_per_period: 3
+initial_iterations: 100
+step_tolerance_N: 1.0e-7

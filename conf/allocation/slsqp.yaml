@@ -1,0 +1,8 @@
+# Reference: the same eq. 22 problem with exact constraints, scipy SLSQP (slow; for checks).
+_target_: slcli.control.allocation.SlsqpAllocator
+safety_distance_m: 1.45
+min_tension_N: 0.2
+max_force_N: 6.0
+cone_half_angle_deg: 45.0
+cone_faces: 8
+initial_splay_deg: 15.0

@@ -1,0 +1,27 @@
+# slcli primary config. Every value can be overridden on the command line, e.g.
+#   slcli run scenario=offset_attachment allocation=least_norm sim.dt_s=0.0005
+defaults:
+  - slcli_schema
+  - plant: report
+  - load_controller: lqr
+  - allocation: nullspace_qp
+  - quad_controller: geometric
+  - scenario: nominal
+  - sim: default
+  - logging: default
+  - override hydra/launcher: joblib
+  - _self_
+
+hydra:
+  run:
+    dir: results/runs/${scenario.name}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: results/sweeps/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false
+  launcher:
+    n_jobs: 2
+  callbacks:
+    sweep_summary:
+      _target_: slcli.sweep.SweepSummaryCallback

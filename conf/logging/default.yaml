@@ -1,0 +1,5 @@
+rate_hz: 100.0
+scene_rate_hz: 10.0
+mcap: true
+figures: true
+table: true

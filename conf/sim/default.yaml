@@ -1,0 +1,9 @@
+dt_s: 0.001
+allocation_period_s: 0.05
+max_quad_tilt_deg: 80.0
+max_load_tilt_deg: 75.0
+ground_height_m: -50.0
+max_cable_stretch_m: 1.0
+max_position_error_m: 25.0
+infeasible_after_s: 1.0
+progress: true

@@ -1,0 +1,430 @@
+"""Force allocation: split the load wrench F_CG between the cables (report §3.2, eq. 17-22).
+
+Everything here works in the load body frame, where the geometry matrix G (eq. 18-19) is
+constant. The cable forces are F = F_LN + N c (eq. 21) with F_LN the least-norm split (eq. 20)
+and N an orthonormal basis of null(G), so ||F||^2 = ||F_LN||^2 + ||c||^2 and eq. 22 becomes
+"min ||c||^2 subject to h(F_LN + N c) <= 0". The constraints of §3.2 are:
+
+* separation: predicted quadrotor positions at least d_s apart (every pair);
+* no crossing: each pair keeps the order of its attachment points (excludes the tangled family of
+  local minima in which quadrotor 1, attached at +y, flies at -y);
+* taut cables: |F_i| >= T_min;
+* force limit: |F_i| <= F_max;
+* cone: F_i within alpha_max of the load z axis (a polygon inscribed in the cone: exactly linear).
+
+The predicted position of quadrotor i relative to the load c.g. is
+P_i = rho_i + (l_i + |F_i| / K_s) F_i / |F_i| - o_i, with o_i its cable offset R_q,i rotated into
+the load frame. The non-convex rows are linearised and solved as a sequence of QPs with PIQP,
+with a trust region and a warm start from the previous period.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from enum import IntEnum
+from itertools import combinations
+from typing import Protocol
+
+import numpy as np
+import piqp
+import scipy.linalg
+import scipy.optimize
+from numba import njit
+
+
+class SolveStatus(IntEnum):
+    SOLVED = 0
+    MAX_ITERATIONS = 1  # QPs solved, SQP not converged within the period's iterations (accepted)
+    INFEASIBLE = 2  # fallback to the last feasible allocation
+    NUMERICAL_ERROR = 3  # fallback to the last feasible allocation
+
+
+@dataclass
+class AllocationResult:
+    forces_body_N: np.ndarray  # (n, 3), load body frame
+    status: SolveStatus = SolveStatus.SOLVED
+    iterations: int = 0
+    solve_time_us: float = 0.0
+
+    @property
+    def failed(self) -> bool:
+        return self.status in (SolveStatus.INFEASIBLE, SolveStatus.NUMERICAL_ERROR)
+
+
+def geometry_matrix(load_attachment_m: np.ndarray) -> np.ndarray:
+    """Eq. 18-19: G = [G_1 ... G_n] with G_i = [I; hat(rho_i)] (6 x 3n)."""
+    n = load_attachment_m.shape[0]
+    g = np.zeros((6, 3 * n))
+    for i, (x, y, z) in enumerate(load_attachment_m):
+        g[0:3, 3 * i : 3 * i + 3] = np.eye(3)
+        g[3:6, 3 * i : 3 * i + 3] = [[0, -z, y], [z, 0, -x], [-y, x, 0]]
+    return g
+
+
+@dataclass
+class AllocationGeometry:
+    """What the allocation needs to know of the team, fixed for a run (load body frame)."""
+
+    load_attachment_m: np.ndarray  # (n, 3)
+    cable_length_m: np.ndarray  # (n,)
+    cable_stiffness_Npm: float
+
+    def __post_init__(self) -> None:
+        self.n = self.load_attachment_m.shape[0]
+        self.g = geometry_matrix(self.load_attachment_m)
+        if np.linalg.matrix_rank(self.g) < 6:
+            raise ValueError(
+                "plant.team.load_attachment_m: attachment points are collinear, "
+                "the cables cannot produce every moment (G has rank < 6)"
+            )
+        self.g_pinv = self.g.T @ np.linalg.inv(self.g @ self.g.T)  # eq. 20
+        self.null_basis = scipy.linalg.null_space(self.g)  # G_Null of eq. 21, orthonormal
+        self.pairs = np.array(list(combinations(range(self.n), 2)), dtype=np.int64)
+        diff = self.load_attachment_m[self.pairs[:, 0]] - self.load_attachment_m[self.pairs[:, 1]]
+        diff[:, 2] = 0.0
+        length = np.linalg.norm(diff, axis=1)
+        self.order_directions = np.where(
+            length[:, None] > 1e-9, diff / np.maximum(length, 1e-12)[:, None], 0.0
+        )
+
+    def least_norm(self, wrench_body: np.ndarray) -> np.ndarray:
+        """Eq. 20 as a flat (3n,) vector."""
+        return self.g_pinv @ wrench_body
+
+    def predicted_positions(
+        self, forces_body: np.ndarray, quad_offsets_body: np.ndarray
+    ) -> np.ndarray:
+        """P_i of the module docstring for forces (n, 3): quadrotor c.g. relative to the load."""
+        magnitude = np.linalg.norm(forces_body, axis=1, keepdims=True)
+        reach = self.cable_length_m[:, None] + magnitude / self.cable_stiffness_Npm
+        return self.load_attachment_m + reach * forces_body / magnitude - quad_offsets_body
+
+
+@dataclass(frozen=True)
+class ConstraintLimits:
+    safety_distance_m: float
+    min_tension_N: float
+    max_force_N: float
+    cone_normals: np.ndarray  # (m, 3): rows a with a . F <= 0 inside the cone polygon
+
+
+def cone_polygon(max_angle_deg: float, faces: int) -> np.ndarray:
+    """Faces of a regular polygon inscribed in the cone of half-angle alpha about +z."""
+    angles = 2 * np.pi * (np.arange(faces) + 0.5) / faces
+    slope = math.tan(math.radians(max_angle_deg)) * math.cos(math.pi / faces)
+    return np.stack([np.cos(angles), np.sin(angles), np.full(faces, -slope)], axis=1)
+
+
+def constraint_count(n: int, faces: int) -> int:
+    pairs = n * (n - 1) // 2
+    return 2 * pairs + 2 * n + faces * n
+
+
+@njit(cache=True)
+def constraint_rows(
+    forces: np.ndarray,
+    rho: np.ndarray,
+    offsets: np.ndarray,
+    cable_length: np.ndarray,
+    stiffness: float,
+    pairs: np.ndarray,
+    order_directions: np.ndarray,
+    safety_distance: float,
+    min_tension: float,
+    max_force: float,
+    cone_normals: np.ndarray,
+    values: np.ndarray,
+    jacobian: np.ndarray,
+) -> None:
+    """h(F) <= 0 and dh/dF for flat forces F (3n,), written into ``values`` and ``jacobian``.
+
+    Row order: separation (pairs), no crossing (pairs), taut (n), force limit (n), cone (n x m).
+    """
+    n = rho.shape[0]
+    positions = np.empty((n, 3))
+    reach_jac = np.empty((n, 3, 3))  # dP_i/dF_i = l (I - f f^T) / |F| + I / K
+    unit = np.empty((n, 3))
+    magnitude = np.empty(n)
+    for i in range(n):
+        f = forces[3 * i : 3 * i + 3]
+        mag = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+        mag = max(mag, 1e-9)
+        magnitude[i] = mag
+        for a in range(3):
+            unit[i, a] = f[a] / mag
+        reach = cable_length[i] + mag / stiffness
+        for a in range(3):
+            positions[i, a] = rho[i, a] + reach * unit[i, a] - offsets[i, a]
+            for b in range(3):
+                eye = 1.0 if a == b else 0.0
+                reach_jac[i, a, b] = cable_length[i] * (eye - unit[i, a] * unit[i, b]) / mag + (
+                    eye / stiffness
+                )
+    jacobian[:, :] = 0.0
+    row = 0
+    n_pairs = pairs.shape[0]
+    for k in range(n_pairs):  # separation: d_s - |P_i - P_j| <= 0
+        i, j = pairs[k, 0], pairs[k, 1]
+        d = positions[i] - positions[j]
+        dist = max(math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), 1e-9)
+        values[row] = safety_distance - dist
+        for b in range(3):
+            s = 0.0
+            for a in range(3):
+                s += d[a] / dist * reach_jac[i, a, b]
+            jacobian[row, 3 * i + b] = -s
+            s = 0.0
+            for a in range(3):
+                s += d[a] / dist * reach_jac[j, a, b]
+            jacobian[row, 3 * j + b] = s
+        row += 1
+    for k in range(n_pairs):  # no crossing: -e_ij . (P_i - P_j) <= 0
+        i, j = pairs[k, 0], pairs[k, 1]
+        e = order_directions[k]
+        if e[0] == 0.0 and e[1] == 0.0:
+            values[row] = -1.0  # attachment points above each other: no order to keep
+        else:
+            values[row] = -(e[0] * (positions[i, 0] - positions[j, 0])) - e[1] * (
+                positions[i, 1] - positions[j, 1]
+            )
+            for b in range(3):
+                s_i = e[0] * reach_jac[i, 0, b] + e[1] * reach_jac[i, 1, b]
+                s_j = e[0] * reach_jac[j, 0, b] + e[1] * reach_jac[j, 1, b]
+                jacobian[row, 3 * i + b] = -s_i
+                jacobian[row, 3 * j + b] = s_j
+        row += 1
+    for i in range(n):  # taut: T_min - |F_i| <= 0
+        values[row] = min_tension - magnitude[i]
+        for b in range(3):
+            jacobian[row, 3 * i + b] = -unit[i, b]
+        row += 1
+    for i in range(n):  # force limit: |F_i| - F_max <= 0
+        values[row] = magnitude[i] - max_force
+        for b in range(3):
+            jacobian[row, 3 * i + b] = unit[i, b]
+        row += 1
+    for i in range(n):  # cone polygon: a . F_i <= 0
+        for m in range(cone_normals.shape[0]):
+            s = 0.0
+            for b in range(3):
+                s += cone_normals[m, b] * forces[3 * i + b]
+                jacobian[row, 3 * i + b] = cone_normals[m, b]
+            values[row] = s
+            row += 1
+
+
+class Allocator(Protocol):
+    """Allocation plugin interface."""
+
+    def reset(self, geometry: AllocationGeometry) -> None: ...
+
+    def allocate(self, wrench_body: np.ndarray, quad_offsets_body: np.ndarray) -> AllocationResult:
+        """Cable forces (n, 3, load body frame) for a load wrench (F, M) in the load body frame."""
+        ...
+
+
+@dataclass
+class LeastNormAllocator:
+    """Eq. 20 only: no constraints (quadrotors may collide; a baseline)."""
+
+    def reset(self, geometry: AllocationGeometry) -> None:
+        self._geometry = geometry
+
+    def allocate(self, wrench_body: np.ndarray, quad_offsets_body: np.ndarray) -> AllocationResult:
+        start = time.perf_counter()
+        forces = self._geometry.least_norm(wrench_body).reshape(-1, 3)
+        return AllocationResult(forces, solve_time_us=(time.perf_counter() - start) * 1e6)
+
+
+@dataclass
+class _ConstrainedAllocatorBase:
+    """Shared settings and state of the eq. 22 allocators."""
+
+    safety_distance_m: float = 1.45
+    min_tension_N: float = 0.2
+    max_force_N: float = 6.0
+    cone_half_angle_deg: float = 45.0
+    cone_faces: int = 8
+    initial_splay_deg: float = 15.0
+    feasibility_tolerance: float = 1e-4
+    _c: np.ndarray = field(init=False, repr=False, default_factory=lambda: np.zeros(0))
+
+    def _limits(self) -> ConstraintLimits:
+        return ConstraintLimits(
+            self.safety_distance_m,
+            self.min_tension_N,
+            self.max_force_N,
+            cone_polygon(self.cone_half_angle_deg, self.cone_faces),
+        )
+
+    def _setup_common(self, geometry: AllocationGeometry) -> None:
+        self._geometry = geometry
+        self._limits_cache = self._limits()
+        rows = constraint_count(geometry.n, self.cone_faces)
+        self._values = np.zeros(rows)
+        self._jacobian = np.zeros((rows, 3 * geometry.n))
+        self._c = np.zeros(geometry.null_basis.shape[1])
+        self._started = False
+
+    def _evaluate(self, forces: np.ndarray, offsets: np.ndarray) -> None:
+        geo, lim = self._geometry, self._limits_cache
+        constraint_rows(
+            forces,
+            geo.load_attachment_m,
+            offsets,
+            geo.cable_length_m,
+            geo.cable_stiffness_Npm,
+            geo.pairs,
+            geo.order_directions,
+            lim.safety_distance_m,
+            lim.min_tension_N,
+            lim.max_force_N,
+            lim.cone_normals,
+            self._values,
+            self._jacobian,
+        )
+
+    def splayed_start(self, f_ln: np.ndarray) -> np.ndarray:
+        """Null-space coordinates of an outward-splayed guess: each cable leans away from the
+        load centre by ``initial_splay_deg`` (selects the uncrossed family of local minima)."""
+        geo = self._geometry
+        forces = f_ln.reshape(-1, 3)
+        outward = geo.load_attachment_m.copy()
+        outward[:, 2] = 0.0
+        outward /= np.maximum(np.linalg.norm(outward, axis=1, keepdims=True), 1e-9)
+        direction = np.array([0.0, 0.0, 1.0]) + math.tan(math.radians(self.initial_splay_deg)) * (
+            outward
+        )
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        guess = np.linalg.norm(forces, axis=1, keepdims=True) * direction
+        return geo.null_basis.T @ (guess.ravel() - f_ln)
+
+    def forces_from(self, f_ln: np.ndarray, c: np.ndarray) -> np.ndarray:
+        return f_ln + self._geometry.null_basis @ c
+
+    def max_violation(self, forces: np.ndarray, offsets: np.ndarray) -> float:
+        """Largest h(F) of the exact (non-linearised) constraints."""
+        self._evaluate(forces, offsets)
+        return float(self._values.max())
+
+
+@dataclass
+class NullspaceQpAllocator(_ConstrainedAllocatorBase):
+    """Eq. 21-22 as sequential QPs solved by PIQP (the production allocator)."""
+
+    trust_region_N: float = 1.0
+    iterations_per_period: int = 3
+    initial_iterations: int = 100
+    step_tolerance_N: float = 1e-7
+    max_qp_iterations: int = 100
+
+    def reset(self, geometry: AllocationGeometry) -> None:
+        self._setup_common(geometry)
+        nc = self._c.size
+        self._solver = piqp.DenseSolver()
+        self._solver.settings.verbose = False
+        self._solver.settings.max_iter = self.max_qp_iterations
+        self._hessian = np.asfortranarray(2.0 * np.eye(nc))
+        self._bound = np.full(nc, self.trust_region_N)
+        self._solver_ready = False
+
+    def _qp_step(self, f_ln: np.ndarray, c: np.ndarray, offsets: np.ndarray) -> tuple[bool, int]:
+        """One linearised QP from iterate c; on success c is advanced in place."""
+        self._evaluate(self.forces_from(f_ln, c), offsets)
+        g_qp = np.asfortranarray(self._jacobian @ self._geometry.null_basis)
+        h_u = -self._values
+        if not self._solver_ready:
+            self._solver.setup(
+                self._hessian, 2.0 * c, None, None, g_qp, None, h_u, -self._bound, self._bound
+            )
+            self._solver_ready = True
+        else:
+            self._solver.update(c=2.0 * c, G=g_qp, h_u=h_u)
+        status = self._solver.solve()
+        iterations = int(self._solver.result.info.iter)
+        if status != piqp.PIQP_SOLVED:
+            return False, iterations
+        c += self._solver.result.x
+        return True, iterations
+
+    def allocate(self, wrench_body: np.ndarray, quad_offsets_body: np.ndarray) -> AllocationResult:
+        start = time.perf_counter()
+        f_ln = self._geometry.least_norm(wrench_body)
+        if not self._started:
+            candidate = self.splayed_start(f_ln)
+            budget = self.initial_iterations
+        else:
+            candidate = self._c.copy()
+            budget = self.iterations_per_period
+        status, total_iterations = SolveStatus.MAX_ITERATIONS, 0
+        for _ in range(budget):
+            before = candidate.copy()
+            ok, iterations = self._qp_step(f_ln, candidate, quad_offsets_body)
+            total_iterations += iterations
+            if not ok:
+                status = SolveStatus.INFEASIBLE
+                break
+            if np.max(np.abs(candidate - before)) < self.step_tolerance_N:
+                status = SolveStatus.SOLVED
+                break
+        if status == SolveStatus.MAX_ITERATIONS and not self._started:
+            status = (
+                SolveStatus.SOLVED
+                if self.max_violation(self.forces_from(f_ln, candidate), quad_offsets_body)
+                <= self.feasibility_tolerance
+                else SolveStatus.INFEASIBLE
+            )
+        if status != SolveStatus.INFEASIBLE:
+            self._c = candidate
+            self._started = True
+        elif not self._started:
+            self._c = np.zeros_like(self._c)  # no feasible allocation yet: least-norm fallback
+        forces = self.forces_from(f_ln, self._c).reshape(-1, 3)
+        elapsed = (time.perf_counter() - start) * 1e6
+        return AllocationResult(forces, status, total_iterations, elapsed)
+
+
+@dataclass
+class SlsqpAllocator(_ConstrainedAllocatorBase):
+    """Reference allocator: eq. 22 with exact non-linear constraints, scipy SLSQP (slow)."""
+
+    max_iterations: int = 200
+    tolerance: float = 1e-10
+
+    def reset(self, geometry: AllocationGeometry) -> None:
+        self._setup_common(geometry)
+
+    def allocate(self, wrench_body: np.ndarray, quad_offsets_body: np.ndarray) -> AllocationResult:
+        start = time.perf_counter()
+        f_ln = self._geometry.least_norm(wrench_body)
+        x0 = self._c if self._started else self.splayed_start(f_ln)
+        basis = self._geometry.null_basis
+
+        def constraint_values(c: np.ndarray) -> np.ndarray:
+            self._evaluate(f_ln + basis @ c, quad_offsets_body)
+            return -self._values.copy()
+
+        def constraint_jacobian(c: np.ndarray) -> np.ndarray:
+            self._evaluate(f_ln + basis @ c, quad_offsets_body)
+            return -(self._jacobian @ basis)
+
+        result = scipy.optimize.minimize(
+            lambda c: float(c @ c),
+            x0,
+            jac=lambda c: 2.0 * c,
+            method="SLSQP",
+            constraints=[{"type": "ineq", "fun": constraint_values, "jac": constraint_jacobian}],
+            options={"maxiter": self.max_iterations, "ftol": self.tolerance},
+        )
+        feasible = self.max_violation(f_ln + basis @ result.x, quad_offsets_body) <= max(
+            self.feasibility_tolerance, 1e-6
+        )
+        status = SolveStatus.SOLVED if feasible else SolveStatus.INFEASIBLE
+        if feasible:
+            self._c = np.asarray(result.x)
+            self._started = True
+        forces = (f_ln + basis @ self._c).reshape(-1, 3)
+        elapsed = (time.perf_counter() - start) * 1e6
+        return AllocationResult(forces, status, int(result.nit), elapsed)

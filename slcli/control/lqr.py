@@ -1,0 +1,156 @@
+"""Load wrench controller: LQR on the simplified 12-state load model (report §3.1, eq. 12-16).
+
+The controller runs once per allocation period and returns the total force (world frame) and
+moment (load body frame) that the cables should apply on the load c.g. (F_CG, eq. 15).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import control
+import numpy as np
+
+from slcli.model.params import PlantParams
+from slcli.model.rotation import euler_to_matrix, quaternions_to_matrices, rotation_vector
+from slcli.trajectory import Reference
+
+DESIGN_MODELS = ("report", "physical")
+INTEGRAL_MODES = ("report", "augmented", "none")
+
+
+@dataclass
+class LoadState:
+    """Load state as the controllers see it (world position/velocity, body rates)."""
+
+    position_m: np.ndarray
+    velocity_mps: np.ndarray
+    quaternion_wxyz: np.ndarray
+    angular_velocity_radps: np.ndarray
+
+    @property
+    def rotation(self) -> np.ndarray:
+        return quaternions_to_matrices(self.quaternion_wxyz)
+
+
+class LoadController(Protocol):
+    """Load controller plugin interface."""
+
+    gain: np.ndarray  # the gain matrix actually used (6 x 12, or 6 x 15 when augmented)
+
+    def reset(self, plant: PlantParams) -> None: ...
+
+    def wrench(self, state: LoadState, ref: Reference, dt_s: float) -> np.ndarray:
+        """(F_world [3], M_body [3]) for the current state and reference sample."""
+        ...
+
+
+def simplified_model(
+    plant: PlantParams, design_model: str = "report"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 12: A (12 x 12), B (12 x 6) for x = (pos, att, vel, rates), u = (F, M).
+
+    ``report`` keeps the printed ``+A_l/m_l`` velocity entries (which reproduce eq. 36);
+    ``physical`` uses the dissipative ``-A_l/m_l``. B maps u one-to-one onto the six
+    acceleration rows (the printed B has its columns shifted).
+    """
+    sign = 1.0 if design_model == "report" else -1.0
+    a = np.zeros((12, 12))
+    a[0:6, 6:12] = np.eye(6)
+    a[6:9, 6:9] = np.diag(sign * plant.load_drag_Nspm / plant.load_mass_kg)
+    b = np.zeros((12, 6))
+    b[6:9, 0:3] = np.eye(3) / plant.load_mass_kg
+    b[9:12, 3:6] = np.diag(1.0 / plant.load_inertia_kgm2)
+    return a, b
+
+
+def lqr_gain(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Continuous-time LQR gain with python-control (u = -K x)."""
+    gain, _, _ = control.lqr(a, b, q, r)
+    return np.asarray(gain)
+
+
+def augment_with_position_integral(
+    a: np.ndarray, b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """LQI model: extra states z = integral of position error (z_dot = -position)."""
+    a_aug = np.zeros((15, 15))
+    a_aug[:12, :12] = a
+    a_aug[12:15, 0:3] = -np.eye(3)
+    b_aug = np.zeros((15, 6))
+    b_aug[:12] = b
+    return a_aug, b_aug
+
+
+@dataclass
+class LqrLoadController:
+    """LQR wrench controller with position-error integral (eq. 16) and feed-forward.
+
+    F = m_l (g e_z + a_des) + A_l v_des + K_p e_p + K_v e_v [+ K_I int e_p]
+    M = K_att e_att + K_rate (omega_des - omega), e_att = log(R^T R_des) (body frame),
+    so large yaw and angle wrapping are handled by the rotation error, not Euler differences.
+    """
+
+    state_weights: Sequence[float] = (100, 100, 100, 400, 400, 400, 4, 4, 4, 4, 4, 4)
+    input_weights: Sequence[float] = (400, 400, 400, 625, 625, 625)
+    design_model: str = "report"
+    integral: str = "report"
+    integral_gain: float = 0.075  # K_pI of Table 4
+    integral_weights: Sequence[float] = (10.0, 10.0, 10.0)  # LQI only
+    integral_limit_ms: float = 5.0  # anti-windup: |int e_p| per axis [m s]
+
+    def __post_init__(self) -> None:
+        self.gain = np.zeros((6, 12))
+        self._integral = np.zeros(3)
+        self._mass = 0.0
+        self._drag = np.zeros(3)
+        self._gravity = 0.0
+
+    def reset(self, plant: PlantParams) -> None:
+        a, b = simplified_model(plant, self.design_model)
+        q = np.diag(np.asarray(self.state_weights, dtype=float))
+        r = np.diag(np.asarray(self.input_weights, dtype=float))
+        if self.integral == "augmented":
+            a, b = augment_with_position_integral(a, b)
+            q = np.diag(np.concatenate([np.diag(q), np.asarray(self.integral_weights, float)]))
+        self.gain = lqr_gain(a, b, q, r)
+        self._integral = np.zeros(3)
+        self._mass = plant.load_mass_kg
+        self._drag = np.asarray(plant.load_drag_Nspm, dtype=float)
+        self._gravity = plant.gravity_mps2
+
+    def error_vector(self, state: LoadState, ref: Reference) -> np.ndarray:
+        """Tracking error (desired - actual) in the eq. 13 order (pos, att, vel, rates)."""
+        rotation = state.rotation
+        desired_rotation = euler_to_matrix(*ref.euler_rad[0])
+        attitude_error = rotation_vector(rotation.T @ desired_rotation)
+        rate_error = rotation.T @ desired_rotation @ ref.body_rate_radps[0] - (
+            state.angular_velocity_radps
+        )
+        return np.concatenate(
+            [
+                ref.position_m[0] - state.position_m,
+                attitude_error,
+                ref.velocity_mps[0] - state.velocity_mps,
+                rate_error,
+            ]
+        )
+
+    def wrench(self, state: LoadState, ref: Reference, dt_s: float) -> np.ndarray:
+        error = self.error_vector(state, ref)
+        limit = self.integral_limit_ms
+        self._integral = np.clip(self._integral + error[0:3] * dt_s, -limit, limit)
+        if self.integral == "augmented":
+            feedback = self.gain @ np.concatenate([error, -self._integral])
+        else:
+            feedback = self.gain @ error
+            if self.integral == "report":
+                feedback[0:3] += self.integral_gain * self._integral
+        feedforward = np.zeros(6)
+        feedforward[0:3] = (
+            self._mass * (ref.acceleration_mps2[0] + np.array([0.0, 0.0, self._gravity]))
+            + self._drag * ref.velocity_mps[0]
+        )
+        return feedforward + feedback

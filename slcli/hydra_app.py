@@ -1,0 +1,99 @@
+"""The Hydra application behind ``slcli run``: compose, validate, launch one run or a sweep."""
+
+from __future__ import annotations
+
+import sys
+import traceback
+from pathlib import Path
+
+import hydra
+from hydra import compose, initialize_config_dir
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from slcli.cli import EXIT_CONFIG, EXIT_INTERNAL, conf_dir, fail
+from slcli.config import ConfigError, register_configs
+from slcli.io.atomic import write_json_atomic
+
+HYDRA_FLAGS = ("-m", "--multirun", "--help", "-h", "--hydra-help", "--info", "--cfg", "-c",
+               "--resolve", "--package", "-p", "--config-dir", "-cd", "--config-name", "-cn")
+
+
+class _LastRun:
+    code = 0
+
+
+def _is_sweep_value(override: str) -> bool:
+    value = override.split("=", 1)[1] if "=" in override else ""
+    return "," in value.replace("\\,", "") or value.startswith(("range(", "choice(", "interval("))
+
+
+def first_line(error: BaseException) -> str:
+    text = str(error).strip() or type(error).__name__
+    return " ".join(text.splitlines()[0].split())
+
+
+def compose_config(overrides: list[str]) -> DictConfig:
+    """Compose the config as Hydra will (without the hydra node); raises on bad overrides."""
+    register_configs()
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        return compose(config_name="config", overrides=overrides)
+
+
+def prevalidate(args: list[str]) -> str | None:
+    """The one-line error of a bad command line or config, or None when it is valid."""
+    overrides = [a for a in args if not a.startswith("-") and not a.startswith("hydra.")]
+    if any(_is_sweep_value(o) for o in overrides) or any(a in ("-m", "--multirun") for a in args):
+        overrides = [o for o in overrides if not _is_sweep_value(o)]
+        sweep = True
+    else:
+        sweep = False
+    try:
+        cfg = compose_config(overrides)
+    except Exception as error:
+        return first_line(error)
+    if sweep or "+sweep=" in " ".join(args):
+        return None  # each job validates its own values and reports them in its row
+    from slcli.assemble import assemble
+
+    try:
+        assemble(cfg)
+    except ConfigError as error:
+        return str(error)
+    return None
+
+
+def _job(cfg: DictConfig) -> int:
+    from slcli.run import run_config
+
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    try:
+        code = run_config(cfg, out_dir)
+    except Exception as error:  # the job fails alone: its summary says why
+        traceback.print_exc()
+        write_json_atomic(
+            out_dir / "summary.json",
+            {"status": "error", "status_reason": f"internal error: {first_line(error)}"},
+        )
+        code = EXIT_INTERNAL
+    _LastRun.code = code
+    return code
+
+
+def run_command(args: list[str]) -> int:
+    if not any(a in ("--help", "-h", "--hydra-help", "--info", "--cfg", "-c") for a in args):
+        problem = prevalidate(args)
+        if problem is not None:
+            return fail(problem, EXIT_CONFIG)
+    register_configs()
+    app = hydra.main(config_path=str(conf_dir()), config_name="config", version_base="1.3")(_job)
+    saved = sys.argv
+    sys.argv = ["slcli-run", *args]
+    try:
+        app()
+    except SystemExit as stop:  # Hydra exits on its own errors (already printed)
+        return int(stop.code) if isinstance(stop.code, int) and stop.code != 1 else EXIT_CONFIG
+    finally:
+        sys.argv = saved
+    multirun = HydraConfig.initialized() and str(HydraConfig.get().mode) == "RunMode.MULTIRUN"
+    return 0 if multirun else _LastRun.code

@@ -1,0 +1,129 @@
+"""One run, end to end: config -> system -> simulation -> summary.json, log.mcap, figures.
+
+Outputs are written atomically. SIGINT/SIGTERM stop the loop at the next allocation period; the
+run then writes complete outputs with status ``interrupted`` (exit 130).
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from slcli.assemble import assemble
+from slcli.config import ConfigError
+from slcli.io.atomic import write_json_atomic
+from slcli.metrics import config_hash, summarize
+from slcli.sim import Outcome, simulate
+
+EXIT_OK, EXIT_FAILED_RUN, EXIT_CONFIG, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_CODES = {"ok": EXIT_OK, "diverged": EXIT_FAILED_RUN, "infeasible": EXIT_FAILED_RUN,
+              "interrupted": EXIT_INTERRUPTED}
+
+
+class StopRequest:
+    """Signal handler state: set by SIGINT/SIGTERM, polled by the loop once per period."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: dict[int, Any] = {}
+
+    def __call__(self) -> bool:
+        return self.requested
+
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        self.requested = True
+
+    def __enter__(self) -> StopRequest:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._previous[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not the main thread (e.g. a launcher worker): no handler
+                pass
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
+def summary_for(outcome: Outcome, cfg: DictConfig, wall_time_s: float) -> dict[str, Any]:
+    plant_max_thrust = 4 * cfg.plant.quadrotor.lift_constant * cfg.plant.quadrotor.rotor_speed_max_radps**2
+    return summarize(
+        outcome.log,
+        status=outcome.status,
+        status_reason=outcome.status_reason,
+        sim_time_s=outcome.sim_time_s,
+        wall_time_s=wall_time_s,
+        max_thrust_N=plant_max_thrust,
+        settling_tolerance_m=float(cfg.scenario.settling_tolerance_m),
+        lqr_gain=outcome.lqr_gain,
+        cfg_hash=config_hash(cfg),
+    )
+
+
+def write_outputs(outcome: Outcome, summary: dict[str, Any], cfg: DictConfig, out_dir: Path) -> None:
+    """log.mcap, figures/ and summary.json (last, so a summary means the run dir is complete)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if cfg.logging.mcap:
+        from slcli.io.mcap_log import write_run_mcap
+
+        write_run_mcap(
+            out_dir / "log.mcap",
+            outcome.log,
+            config_yaml=OmegaConf.to_yaml(cfg, resolve=True),
+            run_metadata={k: str(summary[k]) for k in ("status", "status_reason", "scenario",
+                                                       "config_hash")},
+            scene_rate_hz=float(cfg.logging.scene_rate_hz),
+        )
+    if cfg.logging.figures:
+        from slcli.plots import plot_run
+
+        plot_run(outcome.log, out_dir / "figures")
+    write_json_atomic(out_dir / "summary.json", summary)
+
+
+TABLE_KEYS = (
+    ("status", "status"), ("sim_time_s", "sim time [s]"), ("realtime_factor", "real-time factor"),
+    ("pos_err_rms_m", "pos err RMS [m]"), ("pos_err_final_m", "pos err final [m]"),
+    ("att_err_final_deg", "att err final [deg]"), ("settling_time_s", "settling time [s]"),
+    ("separation_min_m", "min separation [m]"),
+    ("separation_violation_max_pct", "max separation violation [%]"),
+    ("cable_tension_min_N", "min tension [N]"), ("thrust_ratio_max", "max thrust ratio"),
+    ("qp_failures", "QP failures"), ("qp_solve_time_median_us", "QP median [us]"),
+)
+
+
+def format_table(summary: dict[str, Any]) -> str:
+    width = max(len(label) for _, label in TABLE_KEYS)
+    lines = [f"scenario {summary['scenario']}: {summary['status_reason'] or 'completed'}"]
+    for key, label in TABLE_KEYS:
+        value = summary[key]
+        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+        lines.append(f"  {label:<{width}}  {shown}")
+    return "\n".join(lines)
+
+
+def run_config(cfg: DictConfig, out_dir: Path) -> int:
+    """Run one composed config into ``out_dir``; returns the process exit code."""
+    try:
+        system = assemble(cfg)
+    except ConfigError as error:
+        print(f"slcli: error: {error}", file=sys.stderr)
+        write_json_atomic(out_dir / "summary.json", {"status": "invalid", "status_reason": str(error)})
+        return EXIT_CONFIG
+    with StopRequest() as stop:
+        start = time.perf_counter()
+        outcome = simulate(system, should_stop=stop)
+        wall = time.perf_counter() - start
+        summary = summary_for(outcome, cfg, wall)
+        write_outputs(outcome, summary, cfg, out_dir)
+    if cfg.logging.table:
+        print(format_table(summary))
+        print(f"  outputs in {out_dir}")
+    return EXIT_CODES[outcome.status]

@@ -1,0 +1,86 @@
+"""Sweep results: collect every job's summary.json into sweep_summary.csv/.md and sweep plots.
+
+Hydra 1.3's ``on_multirun_end`` callback gets no job returns, so each job writes its own
+summary.json and this callback reads them back from the sweep directory.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import yaml
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, OmegaConf
+
+from slcli.io.atomic import write_text_atomic
+
+LIST_KEYS = ("cable_force_final_N", "lqr_gain")
+
+
+def _parse_override(text: str) -> tuple[str, Any]:
+    key, _, value = text.partition("=")
+    key = key.lstrip("+~")
+    try:
+        parsed = yaml.safe_load(value)
+    except yaml.YAMLError:
+        parsed = value
+    return key, parsed if isinstance(parsed, int | float | str | bool) else value
+
+
+def collect(sweep_dir: Path) -> pd.DataFrame:
+    """One row per job directory: job number, its overrides, then its summary metrics."""
+    rows = []
+    for job_dir in sorted(
+        (d for d in sweep_dir.iterdir() if d.is_dir() and d.name.isdigit()), key=lambda d: int(d.name)
+    ):
+        row: dict[str, Any] = {"job": int(job_dir.name)}
+        overrides = job_dir / ".hydra" / "overrides.yaml"
+        if overrides.exists():
+            for item in yaml.safe_load(overrides.read_text()) or []:
+                key, value = _parse_override(str(item))
+                if not key.startswith("hydra.") and key != "sweep":
+                    row[key] = value
+        summary_path = job_dir / "summary.json"
+        if summary_path.exists():
+            summary = json.loads(summary_path.read_text())
+            row.update({k: v for k, v in summary.items() if k not in LIST_KEYS})
+        else:
+            row.update({"status": "error", "status_reason": "job wrote no summary.json"})
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def write_sweep_outputs(sweep_dir: Path, plots: list[dict[str, Any]]) -> pd.DataFrame:
+    table = collect(sweep_dir)
+    write_text_atomic(sweep_dir / "sweep_summary.csv", table.to_csv(index=False))
+    write_text_atomic(sweep_dir / "sweep_summary.md", table.to_markdown(index=False) + "\n")
+    if plots and not table.empty:
+        from slcli.plots import plot_sweep_heatmap, plot_sweep_line
+
+        for spec in plots:
+            x, metric = spec["x"], spec["metric"]
+            if x not in table or metric not in table:
+                continue
+            out = sweep_dir / f"{spec.get('name', metric)}.png"
+            title = spec.get("title", "")
+            if spec.get("y") and spec["y"] in table:
+                plot_sweep_heatmap(table, x, spec["y"], metric, out, title=title)
+            else:
+                plot_sweep_line(table, x, metric, out, title=title, group=spec.get("group"))
+    return table
+
+
+class SweepSummaryCallback(Callback):
+    """Writes the sweep table and plots when a multirun ends."""
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        sweep_dir = Path(config.hydra.sweep.dir)
+        if not sweep_dir.exists():
+            return
+        plots = OmegaConf.to_container(config.get("sweep_plots", []), resolve=True)
+        table = write_sweep_outputs(sweep_dir, plots if isinstance(plots, list) else [])
+        ok = int((table.get("status") == "ok").sum()) if "status" in table else 0
+        print(f"sweep: {len(table)} jobs, {ok} ok; table in {sweep_dir / 'sweep_summary.csv'}")

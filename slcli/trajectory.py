@@ -1,0 +1,150 @@
+"""Reference trajectories for the load (report §4, eq. 35).
+
+A pose trajectory is six independent channels (x, y, z [m]; roll, pitch, yaw [rad]), each the
+start value plus a superposition of smooth *moves* built from the minimum-jerk polynomial of
+eq. 35: a position move goes from the current value to a target in a given time; a velocity
+move changes the channel's rate from its current value to a target (position integrates it).
+Moves are evaluated in closed form with their first and second derivatives.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from slcli.model.rotation import euler_rates_to_body_rates
+
+AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def min_jerk(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. 35 normalised to s0 = 0, sf = 1, t_f = 1: (integral, value, 1st, 2nd derivative).
+
+    ``tau`` is clipped to [0, 1]; the integral continues linearly past tau = 1.
+    """
+    u = np.clip(tau, 0.0, 1.0)
+    value = 6 * u**5 - 15 * u**4 + 10 * u**3
+    d1 = 30 * u**4 - 60 * u**3 + 30 * u**2
+    d2 = 120 * u**3 - 180 * u**2 + 60 * u
+    integral = u**6 - 3 * u**5 + 2.5 * u**4 + np.maximum(tau - 1.0, 0.0)
+    return integral, value, d1, d2
+
+
+@dataclass
+class Reference:
+    """Desired load motion at sample times ``t_s`` (world frame; Euler ZYX of eq. 3)."""
+
+    t_s: np.ndarray
+    position_m: np.ndarray  # (N, 3)
+    velocity_mps: np.ndarray
+    acceleration_mps2: np.ndarray
+    euler_rad: np.ndarray  # (N, 3)
+    euler_rate_radps: np.ndarray
+
+    @property
+    def body_rate_radps(self) -> np.ndarray:
+        return euler_rates_to_body_rates(self.euler_rad, self.euler_rate_radps)
+
+    def at(self, k: int) -> Reference:
+        """Sample k as a one-row Reference."""
+        s = slice(k, k + 1)
+        return Reference(
+            self.t_s[s],
+            self.position_m[s],
+            self.velocity_mps[s],
+            self.acceleration_mps2[s],
+            self.euler_rad[s],
+            self.euler_rate_radps[s],
+        )
+
+
+class Trajectory(Protocol):
+    """Trajectory plugin interface: the desired load motion at given times."""
+
+    def sample(self, t_s: np.ndarray) -> Reference: ...
+
+
+@dataclass
+class Move:
+    """One eq. 35 transition of all six channels, starting at ``start_time_s``.
+
+    ``kind: position``: each channel goes to ``target`` (x, y, z [m], roll, pitch, yaw [deg]).
+    ``kind: velocity``: each channel's rate goes to ``target`` (m/s, deg/s).
+    A ``null`` entry leaves that channel alone.
+    """
+
+    kind: str = "position"
+    start_time_s: float = 0.0
+    duration_s: float = 20.0
+    target: Sequence[float | None] = (None, None, None, None, None, None)
+
+
+def _to_si(values: Sequence[float | None]) -> np.ndarray:
+    """Targets in config units (m, deg) to SI (m, rad); None -> nan."""
+    out = np.array([np.nan if v is None else float(v) for v in values], dtype=float)
+    out[3:] = np.radians(out[3:])
+    return out
+
+
+@dataclass
+class PoseTrajectory:
+    """Start pose plus a list of moves (report §4; §5.1 and §5.3 references)."""
+
+    start: Sequence[float] = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+    moves: Sequence[Move | dict[str, Any]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self._start = _to_si(self.start)
+        moves = [m if isinstance(m, Move) else Move(**m) for m in self.moves]
+        self._moves = sorted(moves, key=lambda m: m.start_time_s)
+        # Each move's per-channel change: target minus the value (or rate) the earlier moves give.
+        self._deltas: list[np.ndarray] = []
+        for move in self._moves:
+            target = _to_si(move.target)
+            before = self._evaluate(np.array([move.start_time_s]))
+            current = before[0][0] if move.kind == "position" else before[1][0]
+            self._deltas.append(np.where(np.isnan(target), 0.0, target - current))
+
+    def _evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        value = np.broadcast_to(self._start, (t.size, 6)).copy()
+        rate = np.zeros((t.size, 6))
+        accel = np.zeros((t.size, 6))
+        for move, delta in zip(self._moves, self._deltas, strict=False):
+            duration = move.duration_s
+            tau = (t - move.start_time_s) / duration
+            integral, s, ds, dds = min_jerk(tau)
+            if move.kind == "position":
+                value += np.outer(s, delta)
+                rate += np.outer(ds / duration, delta)
+                accel += np.outer(dds / duration**2, delta)
+            else:
+                value += np.outer(integral * duration, delta)
+                rate += np.outer(s, delta)
+                accel += np.outer(ds / duration, delta)
+        return value, rate, accel
+
+    def sample(self, t_s: np.ndarray) -> Reference:
+        t = np.asarray(t_s, dtype=float)
+        value, rate, accel = self._evaluate(t)
+        return Reference(t, value[:, :3], rate[:, :3], accel[:, :3], value[:, 3:], rate[:, 3:])
+
+
+def validate_moves(moves: Sequence[Move]) -> None:
+    for k, move in enumerate(moves):
+        if move.kind not in ("position", "velocity"):
+            raise ValueError(
+                f"scenario.trajectory.moves[{k}].kind={move.kind!r}: allowed position, velocity"
+            )
+        if not (move.duration_s > 0 and math.isfinite(move.duration_s)):
+            raise ValueError(
+                f"scenario.trajectory.moves[{k}].duration_s={move.duration_s}: must be > 0"
+            )
+        if len(move.target) != 6:
+            raise ValueError(
+                f"scenario.trajectory.moves[{k}].target has {len(move.target)} entries: "
+                f"need 6 ({', '.join(AXES)})"
+            )
