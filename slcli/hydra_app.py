@@ -9,6 +9,7 @@ from pathlib import Path
 import hydra
 from hydra import compose, initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
+from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import DictConfig
 
 from slcli.cli import EXIT_CONFIG, EXIT_INTERNAL, conf_dir, fail
@@ -24,13 +25,22 @@ class _LastRun:
 
 
 def _is_sweep_value(override: str) -> bool:
-    value = override.split("=", 1)[1] if "=" in override else ""
-    return "," in value.replace("\\,", "") or value.startswith(("range(", "choice(", "interval("))
+    """True for a sweep override (``a=1,2``, ``a=range(3)``), as Hydra's own parser reads it."""
+    try:
+        return bool(OverridesParser.create().parse_override(override).is_sweep_override())
+    except Exception:  # unparsable: let composition report it
+        return False
 
 
 def first_line(error: BaseException) -> str:
+    """One line for an error; Hydra's "Available options" list is folded into it."""
     text = str(error).strip() or type(error).__name__
-    return " ".join(text.splitlines()[0].split())
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    head = " ".join(lines[0].split())
+    if any(line.startswith("Available options") for line in lines):
+        start = next(k for k, line in enumerate(lines) if line.startswith("Available options"))
+        head += "; allowed: " + ", ".join(lines[start + 1 :])
+    return head
 
 
 def compose_config(overrides: list[str]) -> DictConfig:

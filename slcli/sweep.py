@@ -53,10 +53,22 @@ def collect(sweep_dir: Path) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def markdown_table(table: pd.DataFrame) -> str:
+    """A GitHub-flavoured Markdown table (numbers to 4 significant digits)."""
+
+    def cell(value: Any) -> str:
+        return f"{value:.4g}" if isinstance(value, float) else str(value).replace("|", "\\|")
+
+    header = "| " + " | ".join(map(str, table.columns)) + " |"
+    rule = "|" + "|".join("---" for _ in table.columns) + "|"
+    body = ["| " + " | ".join(cell(v) for v in row) + " |" for row in table.itertuples(index=False)]
+    return "\n".join([header, rule, *body]) + "\n"
+
+
 def write_sweep_outputs(sweep_dir: Path, plots: list[dict[str, Any]]) -> pd.DataFrame:
     table = collect(sweep_dir)
     write_text_atomic(sweep_dir / "sweep_summary.csv", table.to_csv(index=False))
-    write_text_atomic(sweep_dir / "sweep_summary.md", table.to_markdown(index=False) + "\n")
+    write_text_atomic(sweep_dir / "sweep_summary.md", markdown_table(table))
     if plots and not table.empty:
         from slcli.plots import plot_sweep_heatmap, plot_sweep_line
 

@@ -70,11 +70,15 @@ from slcli.runlog import RunLog
 
 __all__ = ["FixedLayout", "Slot", "read_topic_messages", "scene_sample_indices", "write_run_mcap"]
 
-#: Chunk compression, chosen by measurement (see ``write_run_mcap``): LZ4 costs a few ms on a
-#: 60 s run and shrinks the file about 3x; ZSTD shrinks it a little more but costs more time.
+#: Chunk compression, chosen by measurement on a 60 s, 100 Hz, 3-quadrotor run (26 407 messages):
+#: NONE 15.1 MB, LZ4 4.25 MB for about +3 ms, ZSTD 2.5 MB for about +10 ms over NONE. The total
+#: write time (~0.14 s) is dominated by the mcap writer's per-message cost (~4 us a message).
 COMPRESSION = CompressionType.LZ4
-CHUNK_SIZE = 1024 * 1024  # bytes of uncompressed messages per chunk
-TRAIL_S = 5.0  # length of the quadrotor and load path trails drawn in the scene
+#: Uncompressed bytes per chunk; 1 MiB (the mcap default) measured faster than 4 or 16 MiB.
+CHUNK_SIZE = 1024 * 1024
+#: Length of the quadrotor and load path trails in the scene (points at the scene rate; early
+#: frames repeat the first point so that every frame has the same layout).
+TRAIL_S = 5.0
 
 # ----------------------------------------------------------------------------------------------
 # Protobuf wire format: messages with a fixed byte layout

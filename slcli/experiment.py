@@ -1,0 +1,35 @@
+"""Run a scenario programmatically (used by ``slcli report`` and ``slcli bench``)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig
+
+from slcli.assemble import assemble
+from slcli.hydra_app import compose_config
+from slcli.run import summary_for, write_outputs
+from slcli.sim import Outcome, simulate
+
+
+@dataclass
+class Experiment:
+    cfg: DictConfig
+    outcome: Outcome
+    summary: dict[str, Any]
+    wall_time_s: float  # simulation + outputs written
+
+
+def run_experiment(overrides: list[str], out_dir: Path | None) -> Experiment:
+    """Compose, simulate and (if ``out_dir``) write the run's outputs; the wall time covers both."""
+    cfg = compose_config([*overrides, "sim.progress=false"])
+    system = assemble(cfg)
+    start = time.perf_counter()
+    outcome = simulate(system)
+    summary = summary_for(outcome, cfg, outcome.wall_time_s)
+    if out_dir is not None:
+        write_outputs(outcome, summary, cfg, out_dir)
+    return Experiment(cfg, outcome, summary, time.perf_counter() - start)

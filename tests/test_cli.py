@@ -1,0 +1,205 @@
+"""End-to-end behaviour of the ``slcli`` command: real subprocesses, real files read back."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from slcli.io.mcap_log import read_topic_messages
+
+SUMMARY_KEYS = (
+    "status status_reason scenario n_quadrotors sim_time_s wall_time_s realtime_factor "
+    "pos_err_rms_m pos_err_max_m pos_err_final_m att_err_rms_deg att_err_max_deg "
+    "att_err_final_deg settling_time_s separation_min_m separation_violation_max_pct "
+    "cable_tension_min_N cable_tension_max_N cable_slack_time_s thrust_max_N thrust_ratio_max "
+    "qp_solves qp_failures qp_solve_time_median_us cable_force_final_N lqr_gain config_hash"
+).split()
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def slcli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "slcli.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def _finite_tree(value: object) -> bool:
+    if isinstance(value, list):
+        return all(_finite_tree(v) for v in value)
+    if isinstance(value, float):
+        return math.isfinite(value)
+    return True
+
+
+@pytest.mark.parametrize(
+    ("scenario", "duration_s"),
+    [
+        ("hover", 2.0),
+        ("nominal", 3.0),
+        ("offset_attachment", 3.0),
+        ("constant_velocity_disturbance", 3.0),
+    ],
+)
+def test_run_each_scenario_writes_complete_outputs(
+    tmp_path: Path, scenario: str, duration_s: float
+) -> None:
+    out = tmp_path / scenario
+    result = slcli(
+        "run", f"scenario={scenario}", f"scenario.duration_s={duration_s}", f"hydra.run.dir={out}"
+    )
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(SUMMARY_KEYS) <= set(summary)
+    assert all(_finite_tree(summary[k]) for k in SUMMARY_KEYS)
+    assert summary["status"] == "ok" and summary["scenario"] == scenario
+    assert summary["sim_time_s"] == pytest.approx(duration_s)
+    assert len(summary["cable_force_final_N"]) == 3
+    assert len(summary["lqr_gain"]) == 6 and len(summary["lqr_gain"][0]) == 12
+    for name in ("states", "errors", "forces_separation", "trajectory_3d"):
+        png = out / "figures" / f"{name}.png"
+        assert png.read_bytes()[:8] == PNG_SIGNATURE and png.stat().st_size > 20_000
+    assert (out / ".hydra" / "config.yaml").exists()
+    assert "pos err RMS" in result.stdout  # the terminal summary table
+
+
+def test_mcap_log_has_expected_channels_counts_and_config(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    result = slcli(
+        "run", "scenario=nominal", "scenario.duration_s=2", "logging.figures=false",
+        "logging.rate_hz=50", f"hydra.run.dir={out}",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    load = read_topic_messages(out / "log.mcap", "/load")
+    assert len(load) == 2 * 50 + 1  # duration x log rate, both ends included
+    times = [t for t, _ in load]
+    assert all(b > a for a, b in zip(times, times[1:], strict=False))
+    quads = read_topic_messages(out / "log.mcap", "/quadrotors")
+    assert len(quads) == len(load) and len(quads[0][1].quadrotors) == 3
+    allocation = read_topic_messages(out / "log.mcap", "/allocation")
+    assert len(allocation) == 40  # one per T_opt = 0.05 s
+    final_position = load[-1][1]
+    summary = json.loads((out / "summary.json").read_text())
+    error = math.dist(
+        (final_position.position_x_m, final_position.position_y_m, final_position.position_z_m),
+        (
+            final_position.desired_position_x_m,
+            final_position.desired_position_y_m,
+            final_position.desired_position_z_m,
+        ),
+    )
+    assert error == pytest.approx(summary["pos_err_final_m"], rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("plant.load.mass_kg=-1", "plant.load.mass_kg"),
+        ("scenario=nope", "scenario"),
+        ("sim.dt_s=0.5", "sim.dt_s"),
+        ("plant.team.cable_length_m=[3,3]", "plant.team.cable_length_m"),
+        ("plant.quadrotor.rotor_speed_max_radps=300", "plant.quadrotor.rotor_speed_max_radps"),
+        ("sim.allocation_period_s=0.0505", "sim.allocation_period_s"),
+        ("plant.load.mas_kg=1", "mas_kg"),
+    ],
+)
+def test_bad_configuration_exits_2_with_one_line(tmp_path: Path, override: str, key: str) -> None:
+    out = tmp_path / "bad"
+    result = slcli("run", override, f"hydra.run.dir={out}")
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and key in lines[0], result.stderr
+    assert "Traceback" not in result.stderr
+    assert not out.exists()
+
+
+def test_unknown_scenario_lists_valid_names() -> None:
+    result = slcli("run", "scenario=nope")
+    assert result.returncode == 2
+    assert "nominal" in result.stderr and "offset_attachment" in result.stderr
+
+
+def test_multirun_writes_sweep_summary_with_swept_columns(tmp_path: Path) -> None:
+    sweep_dir = tmp_path / "sweep"
+    result = slcli(
+        "run", "-m", "scenario=hover", "scenario.duration_s=1", "logging.figures=false",
+        "allocation.safety_distance_m=1.3,1.45,1.6", f"hydra.sweep.dir={sweep_dir}",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    with open(sweep_dir / "sweep_summary.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 3
+    assert sorted(float(r["allocation.safety_distance_m"]) for r in rows) == [1.3, 1.45, 1.6]
+    assert all(r["status"] == "ok" for r in rows)
+    for row in rows:  # the hover spreads the quadrotors exactly to d_s
+        assert float(row["separation_min_m"]) == pytest.approx(
+            float(row["allocation.safety_distance_m"]), abs=2e-3
+        )
+    assert (sweep_dir / "sweep_summary.md").read_text().startswith("| job |")
+
+
+def test_sigint_finishes_log_and_summary(tmp_path: Path) -> None:
+    out = tmp_path / "interrupted"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "slcli.cli", "run", "scenario=nominal", "scenario.duration_s=600",
+         "logging.figures=false", f"hydra.run.dir={out}"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.time() + 120
+    while not (out / ".hydra").exists() and time.time() < deadline:
+        time.sleep(0.1)
+    time.sleep(2.0)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    assert 0 < summary["sim_time_s"] < 600
+    load = read_topic_messages(out / "log.mcap", "/load")
+    assert load[-1][0] == pytest.approx(summary["sim_time_s"] * 1e9, abs=1e6)
+
+
+def test_sigkill_leaves_no_incomplete_file_under_a_final_name(tmp_path: Path) -> None:
+    out = tmp_path / "killed"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "slcli.cli", "run", "scenario=nominal", "scenario.duration_s=600",
+         f"hydra.run.dir={out}"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    deadline = time.time() + 120
+    while not (out / ".hydra").exists() and time.time() < deadline:
+        time.sleep(0.1)
+    time.sleep(1.0)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait(timeout=30)
+    for name in ("summary.json", "log.mcap"):
+        assert not (out / name).exists()
+
+
+def test_help_commands() -> None:
+    top = slcli("--help")
+    assert top.returncode == 0 and "run" in top.stdout and "bench" in top.stdout
+    run_help = slcli("run", "--help")
+    assert run_help.returncode == 0 and "scenario" in run_help.stdout
+
+
+@pytest.mark.slow
+def test_report_writes_twelve_figures_and_markdown(tmp_path: Path) -> None:
+    result = slcli("report", f"out={tmp_path}", timeout=900)
+    assert result.returncode == 0, result.stderr
+    for number in range(2, 14):
+        png = tmp_path / f"fig{number:02d}.png"
+        assert png.read_bytes()[:8] == PNG_SIGNATURE
+    text = (tmp_path / "report.md").read_text()
+    assert "separation violation" in text and "fig13.png" in text
