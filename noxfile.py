@@ -8,7 +8,7 @@ nox.options.reuse_existing_virtualenvs = True
 
 @nox.session
 def tests(session: nox.Session) -> None:
-    """All tests, the slow report scenarios included (deselect with: nox -s tests -- -m 'not slow')."""
+    """All tests, the slow report scenarios too (skip them: nox -s tests -- -m 'not slow')."""
     session.install("-e", ".[test]")
     session.run("pytest", "-q", *session.posargs)
 

@@ -171,8 +171,12 @@ def _vector(cfg: DictConfig, key: str, length: int, positive: bool) -> np.ndarra
 def team_geometry(cfg: DictConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(load attachment rho (n, 3), quadrotor offsets R_q (n, 3), cable lengths (n,))."""
     team = cfg.plant.team
-    _check(team.layout in ("explicit", "ring"), "plant.team.layout", team.layout,
-           "allowed: explicit, ring")
+    _check(
+        team.layout in ("explicit", "ring"),
+        "plant.team.layout",
+        team.layout,
+        "allowed: explicit, ring",
+    )
     if team.layout == "ring":
         n = int(team.n_quadrotors)
         _check(n >= 3, "plant.team.n_quadrotors", n, "must be >= 3")
@@ -184,14 +188,22 @@ def team_geometry(cfg: DictConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         )
         offsets = np.broadcast_to(_vector(cfg, "plant.team.quad_attachment_m.0", 3, False), (n, 3))
         lengths = np.full(n, float(team.cable_length_m[0]))
-        _check(float(lengths[0]) > 0, "plant.team.cable_length_m", list(team.cable_length_m),
-               "entries must be > 0")
+        _check(
+            float(lengths[0]) > 0,
+            "plant.team.cable_length_m",
+            list(team.cable_length_m),
+            "entries must be > 0",
+        )
         return rho, offsets.copy(), lengths
     n = len(team.load_attachment_m)
     _check(n >= 3, "plant.team.load_attachment_m", n, "needs at least 3 attachment points")
     rho = np.array([_vector(cfg, f"plant.team.load_attachment_m.{i}", 3, False) for i in range(n)])
-    _check(len(team.quad_attachment_m) == n, "plant.team.quad_attachment_m",
-           f"{len(team.quad_attachment_m)} entries", f"needs {n} entries (one per quadrotor)")
+    _check(
+        len(team.quad_attachment_m) == n,
+        "plant.team.quad_attachment_m",
+        f"{len(team.quad_attachment_m)} entries",
+        f"needs {n} entries (one per quadrotor)",
+    )
     offsets = np.array(
         [_vector(cfg, f"plant.team.quad_attachment_m.{i}", 3, False) for i in range(n)]
     )
@@ -231,48 +243,88 @@ def validate(cfg: DictConfig) -> None:
     _vector(cfg, "scenario.initial_euler_deg", 3, positive=False)
     for key in ("sim.max_quad_tilt_deg", "sim.max_load_tilt_deg"):
         value = OmegaConf.select(cfg, key)
-        _check(isinstance(value, int | float) and 0 < value <= 180, key, value,
-               "must be in (0, 180] degrees")
+        _check(
+            isinstance(value, int | float) and 0 < value <= 180,
+            key,
+            value,
+            "must be in (0, 180] degrees",
+        )
     rho, offsets, lengths = team_geometry(cfg)
     n = rho.shape[0]
     quad = cfg.plant.quadrotor
     sim = cfg.sim
     # Integrator stability: RK4 needs dt well below the fastest time constants.
-    cable_period = 2 * math.pi * math.sqrt(
-        min(cfg.plant.load.mass_kg / n, quad.mass_kg) / cfg.plant.cable.stiffness_Npm
+    cable_period = (
+        2
+        * math.pi
+        * math.sqrt(min(cfg.plant.load.mass_kg / n, quad.mass_kg) / cfg.plant.cable.stiffness_Npm)
     )
     dt_max = min(quad.motor_time_constant_s, cable_period / 10.0, 0.005)
-    _check(sim.dt_s <= dt_max, "sim.dt_s", sim.dt_s,
-           f"must be <= {dt_max:.4g} s (motor time constant and cable period / 10)")
+    _check(
+        sim.dt_s <= dt_max,
+        "sim.dt_s",
+        sim.dt_s,
+        f"must be <= {dt_max:.4g} s (motor time constant and cable period / 10)",
+    )
     ratio = sim.allocation_period_s / sim.dt_s
-    _check(abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1, "sim.allocation_period_s",
-           sim.allocation_period_s, f"must be a whole multiple of sim.dt_s={sim.dt_s}")
+    _check(
+        abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1,
+        "sim.allocation_period_s",
+        sim.allocation_period_s,
+        f"must be a whole multiple of sim.dt_s={sim.dt_s}",
+    )
     log_ratio = 1.0 / (cfg.logging.rate_hz * sim.dt_s)
-    _check(log_ratio >= 1 - 1e-9, "logging.rate_hz", cfg.logging.rate_hz,
-           f"must be <= 1/sim.dt_s = {1 / sim.dt_s:g} Hz")
-    _check(cfg.scenario.duration_s >= sim.allocation_period_s, "scenario.duration_s",
-           cfg.scenario.duration_s, f"must be >= sim.allocation_period_s={sim.allocation_period_s}")
+    _check(
+        log_ratio >= 1 - 1e-9,
+        "logging.rate_hz",
+        cfg.logging.rate_hz,
+        f"must be <= 1/sim.dt_s = {1 / sim.dt_s:g} Hz",
+    )
+    _check(
+        cfg.scenario.duration_s >= sim.allocation_period_s,
+        "scenario.duration_s",
+        cfg.scenario.duration_s,
+        f"must be >= sim.allocation_period_s={sim.allocation_period_s}",
+    )
     # Hover feasibility: each rotor set must lift its airframe plus a fair share of the load.
     max_thrust = 4 * quad.lift_constant * quad.rotor_speed_max_radps**2
     needed = (quad.mass_kg + cfg.plant.load.mass_kg / n) * cfg.plant.gravity_mps2
-    _check(max_thrust > 1.2 * needed, "plant.quadrotor.rotor_speed_max_radps",
-           quad.rotor_speed_max_radps,
-           f"gives {max_thrust:.3g} N of thrust; hover needs > {1.2 * needed:.3g} N "
-           f"(1.2 x weight of quadrotor + load share), i.e. > "
-           f"{math.sqrt(1.2 * needed / (4 * quad.lift_constant)):.4g} rad/s")
+    _check(
+        max_thrust > 1.2 * needed,
+        "plant.quadrotor.rotor_speed_max_radps",
+        quad.rotor_speed_max_radps,
+        f"gives {max_thrust:.3g} N of thrust; hover needs > {1.2 * needed:.3g} N "
+        f"(1.2 x weight of quadrotor + load share), i.e. > "
+        f"{math.sqrt(1.2 * needed / (4 * quad.lift_constant)):.4g} rad/s",
+    )
     allocation = cfg.allocation
     if "safety_distance_m" in allocation:
         d_s = allocation.safety_distance_m
-        _check(isinstance(d_s, int | float) and d_s >= 0, "allocation.safety_distance_m", d_s,
-               "must be >= 0")
+        _check(
+            isinstance(d_s, int | float) and d_s >= 0,
+            "allocation.safety_distance_m",
+            d_s,
+            "must be >= 0",
+        )
         reach = float(np.max(np.linalg.norm(rho[:, :2], axis=1)) + lengths.max())
-        _check(d_s < 2 * reach, "allocation.safety_distance_m", d_s,
-               f"must be < {2 * reach:.3g} m (twice the farthest cable reach)")
+        _check(
+            d_s < 2 * reach,
+            "allocation.safety_distance_m",
+            d_s,
+            f"must be < {2 * reach:.3g} m (twice the farthest cable reach)",
+        )
         for key in ("max_force_N", "cone_half_angle_deg"):
             _positive(cfg, f"allocation.{key}")
         _non_negative(cfg, "allocation.min_tension_N")
-        _check(allocation.cone_half_angle_deg < 90, "allocation.cone_half_angle_deg",
-               allocation.cone_half_angle_deg, "must be < 90")
-        _check(allocation.max_force_N > allocation.min_tension_N, "allocation.max_force_N",
-               allocation.max_force_N, f"must be > allocation.min_tension_N="
-               f"{allocation.min_tension_N}")
+        _check(
+            allocation.cone_half_angle_deg < 90,
+            "allocation.cone_half_angle_deg",
+            allocation.cone_half_angle_deg,
+            "must be < 90",
+        )
+        _check(
+            allocation.max_force_N > allocation.min_tension_N,
+            "allocation.max_force_N",
+            allocation.max_force_N,
+            f"must be > allocation.min_tension_N={allocation.min_tension_N}",
+        )

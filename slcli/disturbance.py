@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
-
-import math
 
 import numpy as np
 
@@ -23,13 +22,17 @@ class NoDisturbance:
         return np.zeros((np.asarray(t_s).size, 6))
 
 
-def second_order_step(tau_s: np.ndarray, natural_frequency_radps: float, damping_ratio: float) -> np.ndarray:
+def second_order_step(
+    tau_s: np.ndarray, natural_frequency_radps: float, damping_ratio: float
+) -> np.ndarray:
     """Unit-step response of w^2 / (s^2 + 2 zeta w s + w^2) at times tau >= 0 (0 before)."""
     tau = np.maximum(np.asarray(tau_s, dtype=float), 0.0)
     w, z = natural_frequency_radps, damping_ratio
     if z < 1.0:
         wd = w * math.sqrt(1.0 - z * z)
-        y = 1.0 - np.exp(-z * w * tau) * (np.cos(wd * tau) + z / math.sqrt(1.0 - z * z) * np.sin(wd * tau))
+        y = 1.0 - np.exp(-z * w * tau) * (
+            np.cos(wd * tau) + z / math.sqrt(1.0 - z * z) * np.sin(wd * tau)
+        )
     elif z == 1.0:
         y = 1.0 - np.exp(-w * tau) * (1.0 + w * tau)
     else:
@@ -54,7 +57,9 @@ class FilteredStep:
     damping_ratio: float = 0.7
 
     def sample(self, t_s: np.ndarray) -> np.ndarray:
-        wrench = np.concatenate([np.asarray(self.force_N, float), np.asarray(self.moment_Nm, float)])
+        wrench = np.concatenate(
+            [np.asarray(self.force_N, float), np.asarray(self.moment_Nm, float)]
+        )
         response = second_order_step(
             np.asarray(t_s, dtype=float) - self.start_time_s,
             self.natural_frequency_radps,

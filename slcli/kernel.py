@@ -90,7 +90,7 @@ def check_divergence(x: np.ndarray, p: PlantParams, limits: DivergenceLimits) ->
             return NONFINITE, -1
     if x[POS + 2] < limits.ground_height_m:
         return BELOW_GROUND, -1
-    qw, qx, qy, qz = x[QUAT], x[QUAT + 1], x[QUAT + 2], x[QUAT + 3]
+    _qw, qx, qy, _qz = x[QUAT], x[QUAT + 1], x[QUAT + 2], x[QUAT + 3]
     if 1.0 - 2.0 * (qx * qx + qy * qy) < limits.max_load_tilt_cos:
         return LOAD_TILT, -1
     for i in range(p.load_attachment_m.shape[0]):
@@ -134,7 +134,14 @@ def advance(
         v_des = (desired_velocity[k, 0], desired_velocity[k, 1], desired_velocity[k, 2])
         a_des = (desired_acceleration[k, 0], desired_acceleration[k, 1], desired_acceleration[k, 2])
         geometric_control(
-            x, p, gains, allocated_force, v_des, a_des, attitude_integral, dt_s,
+            x,
+            p,
+            gains,
+            allocated_force,
+            v_des,
+            a_des,
+            attitude_integral,
+            dt_s,
             scratch.rotor_command,
         )
         if step % log_every == 0:

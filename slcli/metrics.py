@@ -62,8 +62,10 @@ def summarize(
     slack = np.any(log.cable_tension_N <= 0.0, axis=1)
     separation = log.separation_m
     if separation.size:
-        violation = 100.0 * np.maximum(0.0, log.safety_distance_m - separation) / max(
-            log.safety_distance_m, 1e-12
+        violation = (
+            100.0
+            * np.maximum(0.0, log.safety_distance_m - separation)
+            / max(log.safety_distance_m, 1e-12)
         )
         separation_min, violation_max = float(separation.min()), float(violation.max())
     else:

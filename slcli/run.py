@@ -6,6 +6,7 @@ run then writes complete outputs with status ``interrupted`` (exit 130).
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import sys
 import time
@@ -22,8 +23,12 @@ from slcli.metrics import config_hash, summarize
 from slcli.sim import Outcome, simulate
 
 EXIT_OK, EXIT_FAILED_RUN, EXIT_CONFIG, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
-EXIT_CODES = {"ok": EXIT_OK, "diverged": EXIT_FAILED_RUN, "infeasible": EXIT_FAILED_RUN,
-              "interrupted": EXIT_INTERRUPTED}
+EXIT_CODES = {
+    "ok": EXIT_OK,
+    "diverged": EXIT_FAILED_RUN,
+    "infeasible": EXIT_FAILED_RUN,
+    "interrupted": EXIT_INTERRUPTED,
+}
 
 
 class StopRequest:
@@ -41,10 +46,9 @@ class StopRequest:
 
     def __enter__(self) -> StopRequest:
         for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
+            # outside the main thread (a launcher worker) no handler can be installed
+            with contextlib.suppress(ValueError):
                 self._previous[sig] = signal.signal(sig, self._handle)
-            except ValueError:  # not the main thread (e.g. a launcher worker): no handler
-                pass
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -53,7 +57,9 @@ class StopRequest:
 
 
 def summary_for(outcome: Outcome, cfg: DictConfig, wall_time_s: float) -> dict[str, Any]:
-    plant_max_thrust = 4 * cfg.plant.quadrotor.lift_constant * cfg.plant.quadrotor.rotor_speed_max_radps**2
+    plant_max_thrust = (
+        4 * cfg.plant.quadrotor.lift_constant * cfg.plant.quadrotor.rotor_speed_max_radps**2
+    )
     return summarize(
         outcome.log,
         status=outcome.status,
@@ -67,7 +73,9 @@ def summary_for(outcome: Outcome, cfg: DictConfig, wall_time_s: float) -> dict[s
     )
 
 
-def write_outputs(outcome: Outcome, summary: dict[str, Any], cfg: DictConfig, out_dir: Path) -> None:
+def write_outputs(
+    outcome: Outcome, summary: dict[str, Any], cfg: DictConfig, out_dir: Path
+) -> None:
     """log.mcap, figures/ and summary.json (last, so a summary means the run dir is complete)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     if cfg.logging.mcap:
@@ -77,8 +85,9 @@ def write_outputs(outcome: Outcome, summary: dict[str, Any], cfg: DictConfig, ou
             out_dir / "log.mcap",
             outcome.log,
             config_yaml=OmegaConf.to_yaml(cfg, resolve=True),
-            run_metadata={k: str(summary[k]) for k in ("status", "status_reason", "scenario",
-                                                       "config_hash")},
+            run_metadata={
+                k: str(summary[k]) for k in ("status", "status_reason", "scenario", "config_hash")
+            },
             scene_rate_hz=float(cfg.logging.scene_rate_hz),
         )
     if cfg.logging.figures:
@@ -89,13 +98,19 @@ def write_outputs(outcome: Outcome, summary: dict[str, Any], cfg: DictConfig, ou
 
 
 TABLE_KEYS = (
-    ("status", "status"), ("sim_time_s", "sim time [s]"), ("realtime_factor", "real-time factor"),
-    ("pos_err_rms_m", "pos err RMS [m]"), ("pos_err_final_m", "pos err final [m]"),
-    ("att_err_final_deg", "att err final [deg]"), ("settling_time_s", "settling time [s]"),
+    ("status", "status"),
+    ("sim_time_s", "sim time [s]"),
+    ("realtime_factor", "real-time factor"),
+    ("pos_err_rms_m", "pos err RMS [m]"),
+    ("pos_err_final_m", "pos err final [m]"),
+    ("att_err_final_deg", "att err final [deg]"),
+    ("settling_time_s", "settling time [s]"),
     ("separation_min_m", "min separation [m]"),
     ("separation_violation_max_pct", "max separation violation [%]"),
-    ("cable_tension_min_N", "min tension [N]"), ("thrust_ratio_max", "max thrust ratio"),
-    ("qp_failures", "QP failures"), ("qp_solve_time_median_us", "QP median [us]"),
+    ("cable_tension_min_N", "min tension [N]"),
+    ("thrust_ratio_max", "max thrust ratio"),
+    ("qp_failures", "QP failures"),
+    ("qp_solve_time_median_us", "QP median [us]"),
 )
 
 
@@ -115,7 +130,9 @@ def run_config(cfg: DictConfig, out_dir: Path) -> int:
         system = assemble(cfg)
     except ConfigError as error:
         print(f"slcli: error: {error}", file=sys.stderr)
-        write_json_atomic(out_dir / "summary.json", {"status": "invalid", "status_reason": str(error)})
+        write_json_atomic(
+            out_dir / "summary.json", {"status": "invalid", "status_reason": str(error)}
+        )
         return EXIT_CONFIG
     with StopRequest() as stop:
         start = time.perf_counter()

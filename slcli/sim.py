@@ -119,7 +119,11 @@ def simulate(
     failing_since: float | None = None
 
     bar = tqdm(
-        total=n_periods, desc=system.scenario, unit="period", delay=2.0, leave=False,
+        total=n_periods,
+        desc=system.scenario,
+        unit="period",
+        delay=2.0,
+        leave=False,
         disable=not s.progress,
     )
     for period in range(n_periods):
@@ -137,7 +141,8 @@ def simulate(
             if error > s.max_position_error_m:
                 status, reason, end_step = (
                     "diverged",
-                    f"position error {error:.3g} m beyond {s.max_position_error_m} m at t={t_s:.3f} s",
+                    f"position error {error:.3g} m beyond {s.max_position_error_m} m "
+                    f"at t={t_s:.3f} s",
                     first,
                 )
                 break
@@ -221,6 +226,7 @@ def build_runlog(
         [np.linalg.norm(quad_pos[:, i] - quad_pos[:, j], axis=1) for i, j in pairs], axis=1
     )
     n_events = len(alloc_results)
+    alloc_times: np.ndarray = np.arange(n_events) * (steps_per_period * dt)
     period_of_sample = np.minimum(sample_steps // steps_per_period, max(n_events - 1, 0))
     return RunLog(
         t_s=t,
@@ -248,7 +254,7 @@ def build_runlog(
         wrench_command=wrenches[period_of_sample],
         allocated_force_N=allocated[period_of_sample],
         separation_m=separation,
-        alloc_t_s=np.arange(n_events) * steps_per_period * dt,
+        alloc_t_s=alloc_times,
         qp_status=np.array([int(r.status) for r in alloc_results], dtype=np.int64),
         qp_iterations=np.array([r.iterations for r in alloc_results], dtype=np.int64),
         qp_solve_time_us=np.array([r.solve_time_us for r in alloc_results], dtype=float),

@@ -34,7 +34,8 @@ def collect(sweep_dir: Path) -> pd.DataFrame:
     """One row per job directory: job number, its overrides, then its summary metrics."""
     rows = []
     for job_dir in sorted(
-        (d for d in sweep_dir.iterdir() if d.is_dir() and d.name.isdigit()), key=lambda d: int(d.name)
+        (d for d in sweep_dir.iterdir() if d.is_dir() and d.name.isdigit()),
+        key=lambda d: int(d.name),
     ):
         row: dict[str, Any] = {"job": int(job_dir.name)}
         overrides = job_dir / ".hydra" / "overrides.yaml"
@@ -94,5 +95,5 @@ class SweepSummaryCallback(Callback):
             return
         plots = OmegaConf.to_container(config.get("sweep_plots", []), resolve=True)
         table = write_sweep_outputs(sweep_dir, plots if isinstance(plots, list) else [])
-        ok = int((table.get("status") == "ok").sum()) if "status" in table else 0
+        ok = int((table["status"] == "ok").sum()) if "status" in table else 0
         print(f"sweep: {len(table)} jobs, {ok} ok; table in {sweep_dir / 'sweep_summary.csv'}")

@@ -16,13 +16,35 @@ import pytest
 
 from slcli.io.mcap_log import read_topic_messages
 
-SUMMARY_KEYS = (
-    "status status_reason scenario n_quadrotors sim_time_s wall_time_s realtime_factor "
-    "pos_err_rms_m pos_err_max_m pos_err_final_m att_err_rms_deg att_err_max_deg "
-    "att_err_final_deg settling_time_s separation_min_m separation_violation_max_pct "
-    "cable_tension_min_N cable_tension_max_N cable_slack_time_s thrust_max_N thrust_ratio_max "
-    "qp_solves qp_failures qp_solve_time_median_us cable_force_final_N lqr_gain config_hash"
-).split()
+SUMMARY_KEYS = [
+    "status",
+    "status_reason",
+    "scenario",
+    "n_quadrotors",
+    "sim_time_s",
+    "wall_time_s",
+    "realtime_factor",
+    "pos_err_rms_m",
+    "pos_err_max_m",
+    "pos_err_final_m",
+    "att_err_rms_deg",
+    "att_err_max_deg",
+    "att_err_final_deg",
+    "settling_time_s",
+    "separation_min_m",
+    "separation_violation_max_pct",
+    "cable_tension_min_N",
+    "cable_tension_max_N",
+    "cable_slack_time_s",
+    "thrust_max_N",
+    "thrust_ratio_max",
+    "qp_solves",
+    "qp_failures",
+    "qp_solve_time_median_us",
+    "cable_force_final_N",
+    "lqr_gain",
+    "config_hash",
+]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 

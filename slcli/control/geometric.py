@@ -20,7 +20,7 @@ from slcli.model.rotation import (
     cross,
     dot,
     from_columns,
-    inline,
+    inline_jit,
     matTmat,
     mul,
     norm,
@@ -70,7 +70,7 @@ class GeometricForceController:
         )
 
 
-@njit(**inline)
+@inline_jit
 def desired_force(
     p: PlantParams, gains: GeometricGains, allocated: Vec3, v_des: Vec3, a_des: Vec3
 ) -> Vec3:
@@ -82,7 +82,7 @@ def desired_force(
     return add(add(allocated, mul(drag, v_des)), add(weight, scale(p.quad_mass_kg, a_des)))
 
 
-@njit(**inline)
+@inline_jit
 def desired_attitude(force_des: Vec3, reference_x: Vec3) -> Mat3:
     """Eq. 26-29: body z along F_des, body y from z_des x x_arb, body x = y x z."""
     z_des = scale(1.0 / norm(force_des), force_des)
@@ -96,7 +96,7 @@ def desired_attitude(force_des: Vec3, reference_x: Vec3) -> Mat3:
     return from_columns(cross(y_des, z_des), y_des, z_des)
 
 
-@njit(**inline)
+@inline_jit
 def attitude_error(attitude: Mat3, attitude_des: Mat3) -> Vec3:
     """Eq. 30: e_R = 1/2 (R_d^T R - R^T R_d)^vee."""
     return scale(0.5, vee_skew_part(matTmat(attitude_des, attitude)))

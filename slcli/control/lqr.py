@@ -72,9 +72,7 @@ def lqr_gain(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.n
     return np.asarray(gain)
 
 
-def augment_with_position_integral(
-    a: np.ndarray, b: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def augment_with_position_integral(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """LQI model: extra states z = integral of position error (z_dot = -position)."""
     a_aug = np.zeros((15, 15))
     a_aug[:12, :12] = a

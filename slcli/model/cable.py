@@ -8,9 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from numba import njit
-
-from slcli.model.rotation import Vec3, dot, inline, norm, scale, sub
+from slcli.model.rotation import Vec3, dot, inline_jit, norm, scale, sub
 
 #: Damping as printed in eq. 11: C_d * l_dot only while the cable is taut *and* stretching.
 DAMPING_STRETCHING_ONLY = 0
@@ -33,7 +31,7 @@ class SpringDamperCable:
         return DAMPING_MODES[self.damping]
 
 
-@njit(**inline)
+@inline_jit
 def cable_tension(
     model: int, stiffness: float, damping: float, stretch_m: float, stretch_rate_mps: float
 ) -> float:
@@ -46,7 +44,7 @@ def cable_tension(
     return max(spring + damping * stretch_rate_mps, 0.0)
 
 
-@njit(**inline)
+@inline_jit
 def cable_force_on_load(
     model: int,
     stiffness: float,

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from slcli.model.rotation import Vec3, add, cross, inline, mul, scale, sub
-from numba import njit
+from slcli.model.rotation import Vec3, add, cross, inline_jit, mul, scale, sub
 
 
-@njit(**inline)
+@inline_jit
 def load_accelerations(
     gravity: float,
     mass: float,
@@ -24,7 +23,9 @@ def load_accelerations(
     ``total_force_world`` is sum F_i plus any disturbance; ``total_moment_body`` is
     sum rho_i x F_i (F_i in body axes) plus any disturbance moment.
     """
-    accel = add(scale(1.0 / mass, sub(total_force_world, mul(drag, velocity))), (0.0, 0.0, -gravity))
+    accel = add(
+        scale(1.0 / mass, sub(total_force_world, mul(drag, velocity))), (0.0, 0.0, -gravity)
+    )
     torque = sub(total_moment_body, cross(omega, mul(inertia, omega)))
     alpha = (torque[0] / inertia[0], torque[1] / inertia[1], torque[2] / inertia[2])
     return accel, alpha
@@ -32,6 +33,8 @@ def load_accelerations(
 
 def box_inertia(mass_kg: float, length_m: float, width_m: float, height_m: float) -> np.ndarray:
     """Principal inertia of a homogeneous box (for user-defined loads without given inertia)."""
-    return mass_kg / 12.0 * np.array(
-        [width_m**2 + height_m**2, length_m**2 + height_m**2, length_m**2 + width_m**2]
+    return (
+        mass_kg
+        / 12.0
+        * np.array([width_m**2 + height_m**2, length_m**2 + height_m**2, length_m**2 + width_m**2])
     )

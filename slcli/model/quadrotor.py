@@ -6,14 +6,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from slcli.model.rotation import (
     Mat3,
     Vec3,
     add,
     cross,
-    inline,
+    inline_jit,
     matTvec,
     matvec,
     mul,
@@ -44,7 +43,7 @@ def motor_coefficients(lift_constant: float, drag_constant: float, arm_m: float)
 def mixer_matrices(
     lift_constant: float, drag_constant: float, arm_m: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(mixer, mixer_inverse) with (tau, T) = mixer @ omega^2 and omega^2 = mixer_inverse @ (tau, T).
+    """(mixer, mixer_inverse): (tau, T) = mixer @ omega^2, omega^2 = mixer_inverse @ (tau, T).
 
     With column vectors eq. 4 reads omega^2 = M_C^T (tau, T), so mixer_inverse = M_C^T.
     """
@@ -52,8 +51,10 @@ def mixer_matrices(
     return np.linalg.inv(mixer_inverse), mixer_inverse
 
 
-@njit(**inline)
-def rotor_wrench(mixer: np.ndarray, w1: float, w2: float, w3: float, w4: float) -> tuple:  # type: ignore[type-arg]
+@inline_jit
+def rotor_wrench(
+    mixer: np.ndarray, w1: float, w2: float, w3: float, w4: float
+) -> tuple[float, float, float, float]:
     """(tau_phi, tau_theta, tau_psi, T) of rotor speeds, eq. 4."""
     s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
     return (
@@ -64,9 +65,14 @@ def rotor_wrench(mixer: np.ndarray, w1: float, w2: float, w3: float, w4: float) 
     )
 
 
-@njit(**inline)
+@inline_jit
 def rotor_speed_command(
-    mixer_inverse: np.ndarray, moment: Vec3, thrust_N: float, speed_max: float, i: int, out: np.ndarray
+    mixer_inverse: np.ndarray,
+    moment: Vec3,
+    thrust_N: float,
+    speed_max: float,
+    i: int,
+    out: np.ndarray,
 ) -> None:
     """Eq. 4 inverted: rotor speeds for a commanded (moment, thrust), clipped to [0, speed_max]."""
     for j in range(4):
@@ -79,7 +85,7 @@ def rotor_speed_command(
         out[i, j] = math.sqrt(min(max(w2, 0.0), speed_max * speed_max))
 
 
-@njit(**inline)
+@inline_jit
 def quad_accelerations(
     gravity: float,
     mass: float,
@@ -107,13 +113,13 @@ def quad_accelerations(
     return accel, alpha
 
 
-@njit(**inline)
+@inline_jit
 def attachment_point(position: Vec3, attitude: Mat3, offset_body: Vec3) -> Vec3:
     """World position of a body-fixed point."""
     return add(position, matvec(attitude, offset_body))
 
 
-@njit(**inline)
+@inline_jit
 def attachment_velocity(velocity: Vec3, attitude: Mat3, omega: Vec3, offset_body: Vec3) -> Vec3:
     """World velocity of a body-fixed point: v + R (omega x r)."""
     return add(velocity, matvec(attitude, cross(omega, offset_body)))

@@ -19,51 +19,51 @@ Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
 
-inline = {"inline": "always", "cache": True}
+inline_jit = njit(inline="always", cache=True)
 
 
-@njit(**inline)
+@inline_jit
 def add(a: Vec3, b: Vec3) -> Vec3:
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
-@njit(**inline)
+@inline_jit
 def sub(a: Vec3, b: Vec3) -> Vec3:
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
-@njit(**inline)
+@inline_jit
 def scale(s: float, a: Vec3) -> Vec3:
     return (s * a[0], s * a[1], s * a[2])
 
 
-@njit(**inline)
+@inline_jit
 def mul(a: Vec3, b: Vec3) -> Vec3:
     """Element-wise product (diagonal matrix times vector)."""
     return (a[0] * b[0], a[1] * b[1], a[2] * b[2])
 
 
-@njit(**inline)
+@inline_jit
 def dot(a: Vec3, b: Vec3) -> float:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@njit(**inline)
+@inline_jit
 def cross(a: Vec3, b: Vec3) -> Vec3:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@njit(**inline)
+@inline_jit
 def norm(a: Vec3) -> float:
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
 
-@njit(**inline)
+@inline_jit
 def matvec(m: Mat3, v: Vec3) -> Vec3:
     return (dot(m[0], v), dot(m[1], v), dot(m[2], v))
 
 
-@njit(**inline)
+@inline_jit
 def matTvec(m: Mat3, v: Vec3) -> Vec3:
     """Transpose(m) @ v: a world vector expressed in the body frame."""
     return (
@@ -73,29 +73,31 @@ def matTvec(m: Mat3, v: Vec3) -> Vec3:
     )
 
 
-@njit(**inline)
+@inline_jit
 def column(m: Mat3, j: int) -> Vec3:
     return (m[0][j], m[1][j], m[2][j])
 
 
-@njit(**inline)
+@inline_jit
 def from_columns(c0: Vec3, c1: Vec3, c2: Vec3) -> Mat3:
     return ((c0[0], c1[0], c2[0]), (c0[1], c1[1], c2[1]), (c0[2], c1[2], c2[2]))
 
 
-@njit(**inline)
+@inline_jit
 def matTmat(a: Mat3, b: Mat3) -> Mat3:
     """Transpose(a) @ b."""
-    return from_columns(matTvec(a, column(b, 0)), matTvec(a, column(b, 1)), matTvec(a, column(b, 2)))
+    return from_columns(
+        matTvec(a, column(b, 0)), matTvec(a, column(b, 1)), matTvec(a, column(b, 2))
+    )
 
 
-@njit(**inline)
+@inline_jit
 def vee_skew_part(m: Mat3) -> Vec3:
     """vee(m - m^T): the vector of the skew-symmetric part times two (report eq. 30)."""
     return (m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1])
 
 
-@njit(**inline)
+@inline_jit
 def quat_to_matrix(q: Quat) -> Mat3:
     """Rotation matrix D_e^q (body -> world) of a unit quaternion."""
     w, x, y, z = q
@@ -106,7 +108,7 @@ def quat_to_matrix(q: Quat) -> Mat3:
     )
 
 
-@njit(**inline)
+@inline_jit
 def quat_derivative(q: Quat, omega_body: Vec3) -> Quat:
     """q_dot = 1/2 q (x) (0, omega): attitude kinematics with the body angular velocity."""
     w, x, y, z = q

@@ -9,9 +9,7 @@
 
 from __future__ import annotations
 
-from numba import njit
-
-from slcli.model.rotation import Quat, Vec3, inline
+from slcli.model.rotation import Quat, Vec3, inline_jit
 
 LOAD_SIZE = 13
 QUAD_SIZE = 17
@@ -22,31 +20,31 @@ def state_size(n_quadrotors: int) -> int:
     return LOAD_SIZE + QUAD_SIZE * n_quadrotors
 
 
-@njit(**inline)
+@inline_jit
 def quad_base(i: int) -> int:
     """Index of quadrotor i's first state entry."""
     return LOAD_SIZE + QUAD_SIZE * i
 
 
-@njit(**inline)
-def vec3(x, start: int) -> Vec3:  # type: ignore[no-untyped-def]
+@inline_jit
+def vec3(x, start: int) -> Vec3:
     return (x[start], x[start + 1], x[start + 2])
 
 
-@njit(**inline)
-def quat(x, start: int) -> Quat:  # type: ignore[no-untyped-def]
+@inline_jit
+def quat(x, start: int) -> Quat:
     return (x[start], x[start + 1], x[start + 2], x[start + 3])
 
 
-@njit(**inline)
-def put3(out, start: int, v: Vec3) -> None:  # type: ignore[no-untyped-def]
+@inline_jit
+def put3(out, start: int, v: Vec3) -> None:
     out[start] = v[0]
     out[start + 1] = v[1]
     out[start + 2] = v[2]
 
 
-@njit(**inline)
-def put4(out, start: int, q: Quat) -> None:  # type: ignore[no-untyped-def]
+@inline_jit
+def put4(out, start: int, q: Quat) -> None:
     out[start] = q[0]
     out[start + 1] = q[1]
     out[start + 2] = q[2]

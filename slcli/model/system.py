@@ -20,7 +20,15 @@ from slcli.model.quadrotor import (
     quad_accelerations,
     rotor_wrench,
 )
-from slcli.model.rotation import Vec3, add, cross, inline, matTvec, quat_derivative, quat_to_matrix
+from slcli.model.rotation import (
+    Vec3,
+    add,
+    cross,
+    inline_jit,
+    matTvec,
+    quat_derivative,
+    quat_to_matrix,
+)
 from slcli.model.state import (
     LOAD_SIZE,
     OMEGA,
@@ -36,7 +44,7 @@ from slcli.model.state import (
 )
 
 
-@njit(**inline)
+@inline_jit
 def cable_state(x: np.ndarray, p: PlantParams, i: int) -> tuple[Vec3, float, float]:
     """Force on the load (world), tension and stretch of cable i in state x."""
     load_rot = quat_to_matrix(quat(x, QUAT))
@@ -116,11 +124,9 @@ def system_rhs(
     put3(dx, OMEGA, alpha)
 
 
-@njit(**inline)
+@inline_jit
 def _normalize_quaternion(x: np.ndarray, start: int) -> None:
-    s = 1.0 / math.sqrt(
-        x[start] ** 2 + x[start + 1] ** 2 + x[start + 2] ** 2 + x[start + 3] ** 2
-    )
+    s = 1.0 / math.sqrt(x[start] ** 2 + x[start + 1] ** 2 + x[start + 2] ** 2 + x[start + 3] ** 2)
     for k in range(4):
         x[start + k] *= s
 

@@ -12,7 +12,7 @@ import numpy as np
 from slcli.control.geometric import GeometricGains, desired_attitude
 from slcli.model.params import PlantParams
 from slcli.model.rotation import matrix_to_quaternion, quaternions_to_matrices
-from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAT, QUAD_SIZE, ROTORS, state_size
+from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, state_size
 
 
 def hover_trim(

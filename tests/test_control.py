@@ -1,0 +1,443 @@
+"""Tests for slcli.control: LQR gains (eq. 12-16, 36), allocation (eq. 17-22), geometric
+controller (eq. 26-30), and the closed loop (report §5, §5.1)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from slcli.assemble import System, assemble
+from slcli.control.allocation import (
+    AllocationGeometry,
+    LeastNormAllocator,
+    NullspaceQpAllocator,
+    SlsqpAllocator,
+    SolveStatus,
+)
+from slcli.control.geometric import attitude_error, desired_attitude
+from slcli.control.lqr import (
+    LqrLoadController,
+    augment_with_position_integral,
+    simplified_model,
+)
+from slcli.hydra_app import compose_config
+from slcli.model.params import PlantParams
+from slcli.model.rotation import euler_to_matrix, matrix_to_quaternion
+from slcli.model.state import LOAD_SIZE, QUAD_SIZE, QUAT, state_size
+from slcli.sim import Outcome, _allocate, simulate
+
+# Table 3 of the report.
+RHO_TABLE3 = np.array([[0.4, 0.2, 0.1], [0.4, -0.2, 0.1], [-0.4, 0.0, 0.1]])
+CABLE_LENGTH_M = np.array([3.0, 3.0, 3.0])
+STIFFNESS_NPM = 100.0
+SAFETY_DISTANCE_M = 1.45
+LOAD_MASS_KG = 0.4
+GRAVITY = 9.81
+HOVER_WRENCH = np.array([0.0, 0.0, LOAD_MASS_KG * GRAVITY, 0.0, 0.0, 0.0])
+NO_OFFSETS = np.zeros((3, 3))
+
+
+@pytest.fixture(scope="module")
+def plant() -> PlantParams:
+    return assemble(compose_config(["scenario=hover"])).plant
+
+
+@pytest.fixture()
+def geometry() -> AllocationGeometry:
+    return AllocationGeometry(RHO_TABLE3, CABLE_LENGTH_M, STIFFNESS_NPM)
+
+
+def _controller(plant: PlantParams, **settings: object) -> LqrLoadController:
+    controller = LqrLoadController(**settings)  # type: ignore[arg-type]
+    controller.reset(plant)
+    return controller
+
+
+def _is_hurwitz(matrix: np.ndarray) -> bool:
+    return bool(np.linalg.eigvals(matrix).real.max() < 0.0)
+
+
+def _separations(positions: np.ndarray) -> np.ndarray:
+    return np.array(
+        [
+            np.linalg.norm(positions[i] - positions[j])
+            for i, j in itertools.combinations(range(3), 2)
+        ]
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Load wrench controller: LQR (eq. 12-16, 36)
+# ---------------------------------------------------------------------------------------------
+
+
+def test_report_design_model_reproduces_eq36_gains(plant: PlantParams) -> None:
+    """Eq. 36 with the printed +A_l/m_l (eq. 12): K_p 0.5, K_v 1.0071, K_att 0.8 and the rate
+    gains 0.0955, 0.1246, 0.1308 (the report's three 0.0955 are a typo, DESIGN.md §1)."""
+    gain = _controller(plant, design_model="report").gain
+    assert gain.shape == (6, 12)
+    expected = np.zeros((6, 12))
+    expected[0:3, 0:3] = 0.5 * np.eye(3)
+    expected[3:6, 3:6] = 0.8 * np.eye(3)
+    expected[0:3, 6:9] = 1.0071 * np.eye(3)
+    expected[3:6, 9:12] = np.diag([0.0955, 0.1246, 0.1308])
+    np.testing.assert_allclose(np.round(gain, 4), expected, rtol=0, atol=1e-12)
+
+
+def test_physical_design_model_gives_velocity_gain_04071(plant: PlantParams) -> None:
+    """Eq. 12 with the dissipative -A_l/m_l: velocity gain 0.4071, the other gains unchanged."""
+    physical = _controller(plant, design_model="physical").gain
+    report = _controller(plant, design_model="report").gain
+    np.testing.assert_allclose(np.round(np.diag(physical[0:3, 6:9]), 4), [0.4071] * 3, atol=1e-12)
+    mask = np.ones((6, 12), dtype=bool)
+    mask[0:3, 6:9] = False
+    np.testing.assert_allclose(physical[mask], report[mask], atol=1e-9)
+
+
+@pytest.mark.parametrize("design_model", ["report", "physical"])
+def test_lqr_gain_stabilises_the_physical_model(plant: PlantParams, design_model: str) -> None:
+    """Both eq. 36 designs make the physical (dissipative) eq. 12 model Hurwitz."""
+    a_physical, b = simplified_model(plant, "physical")
+    gain = _controller(plant, design_model=design_model).gain
+    assert _is_hurwitz(a_physical - b @ gain)
+
+
+def test_augmented_lqi_gain_is_6x15_and_closed_loop_hurwitz(plant: PlantParams) -> None:
+    """LQI (position-error integral as states): K is 6 x 15 and A_aug - B_aug K is Hurwitz."""
+    controller = _controller(plant, integral="augmented")
+    assert controller.gain.shape == (6, 15)
+    a_aug, b_aug = augment_with_position_integral(*simplified_model(plant, "report"))
+    assert _is_hurwitz(a_aug - b_aug @ controller.gain)
+    # The integral columns are active (a 12-state gain padded with zeros would not be Hurwitz).
+    assert np.abs(controller.gain[0:3, 12:15]).min() > 1e-3
+
+
+# ---------------------------------------------------------------------------------------------
+# Allocation (eq. 17-22), Table 3 geometry
+# ---------------------------------------------------------------------------------------------
+
+
+def test_nullspace_qp_hover_spreads_quadrotors_to_safety_distance(
+    geometry: AllocationGeometry,
+) -> None:
+    """Eq. 22 at the hover wrench: every pair of predicted positions ends >= d_s = 1.45 m
+    (within 1%), and the separation constraint is active at the optimum (not far beyond)."""
+    allocator = NullspaceQpAllocator()
+    allocator.reset(geometry)
+    result = allocator.allocate(HOVER_WRENCH, NO_OFFSETS)
+    assert result.status == SolveStatus.SOLVED
+    separations = _separations(geometry.predicted_positions(result.forces_body_N, NO_OFFSETS))
+    assert separations.min() >= 0.99 * SAFETY_DISTANCE_M
+    assert separations.min() <= 1.01 * SAFETY_DISTANCE_M
+
+
+def test_nullspace_qp_hover_rear_quadrotor_carries_twice_the_front_share(
+    geometry: AllocationGeometry,
+) -> None:
+    """Hover split (DESIGN.md §1): vertical shares 0.981, 0.981, 1.962 N (rear = 2 x front)."""
+    allocator = NullspaceQpAllocator()
+    allocator.reset(geometry)
+    forces = allocator.allocate(HOVER_WRENCH, NO_OFFSETS).forces_body_N
+    np.testing.assert_allclose(forces[:, 2], [0.981, 0.981, 1.962], atol=1e-3)
+
+
+@pytest.mark.parametrize("allocator_class", [NullspaceQpAllocator, SlsqpAllocator])
+def test_allocation_reproduces_the_wrench_exactly(
+    geometry: AllocationGeometry, allocator_class: type
+) -> None:
+    """Eq. 19-21: G F = F_CG to machine precision (null-space term adds no wrench)."""
+    allocator = allocator_class()
+    allocator.reset(geometry)
+    forces = allocator.allocate(HOVER_WRENCH, NO_OFFSETS).forces_body_N
+    np.testing.assert_allclose(geometry.g @ forces.ravel(), HOVER_WRENCH, atol=1e-12)
+
+
+def test_nullspace_qp_hover_front_cables_splay_outward_without_crossing(
+    geometry: AllocationGeometry,
+) -> None:
+    """The cheapest local minimum of eq. 22 splays the front cables outward: quadrotor 1
+    (attached at +y) stays at +y, quadrotor 2 at -y, the rear one leans back (-x)."""
+    allocator = NullspaceQpAllocator()
+    allocator.reset(geometry)
+    forces = allocator.allocate(HOVER_WRENCH, NO_OFFSETS).forces_body_N
+    positions = geometry.predicted_positions(forces, NO_OFFSETS)
+    assert forces[0, 1] > 0.05 and forces[1, 1] < -0.05
+    assert positions[0, 1] > RHO_TABLE3[0, 1] and positions[1, 1] < RHO_TABLE3[1, 1]
+    assert positions[2, 0] < RHO_TABLE3[2, 0]
+    assert np.all(forces[:2, 0] > 0.0)  # front cables also lean forward (away from the rear)
+
+
+def test_least_norm_hover_cables_are_vertical(geometry: AllocationGeometry) -> None:
+    """Eq. 20 at the hover wrench: no lateral force on any cable, vertical shares 1:1:2."""
+    allocator = LeastNormAllocator()
+    allocator.reset(geometry)
+    forces = allocator.allocate(HOVER_WRENCH, NO_OFFSETS).forces_body_N
+    np.testing.assert_allclose(forces[:, :2], 0.0, atol=1e-12)
+    np.testing.assert_allclose(forces[:, 2], [0.981, 0.981, 1.962], atol=1e-12)
+
+
+def _random_feasible_wrenches(count: int, seed: int = 20240531) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return [
+        np.concatenate(
+            [rng.uniform(-0.8, 0.8, 2), [rng.uniform(3.0, 5.0)], rng.uniform(-0.05, 0.05, 3)]
+        )
+        for _ in range(count)
+    ]
+
+
+def _follow_ramp(allocator, geometry: AllocationGeometry, target: np.ndarray, hold: int = 30):  # type: ignore[no-untyped-def]
+    """Fresh allocator: warm start at hover, ramp to ``target`` in 10 calls, then hold it
+    (at most ``hold`` more calls) until the sequential QP reports convergence."""
+    allocator.reset(geometry)
+    result = allocator.allocate(HOVER_WRENCH, NO_OFFSETS)
+    for k in range(1, 11):
+        result = allocator.allocate(HOVER_WRENCH + (target - HOVER_WRENCH) * k / 10, NO_OFFSETS)
+    for _ in range(hold):
+        if result.status == SolveStatus.SOLVED:
+            break
+        result = allocator.allocate(target, NO_OFFSETS)
+    return result
+
+
+@pytest.mark.parametrize("index", range(20))
+def test_piqp_and_slsqp_allocators_agree_on_random_wrenches(
+    geometry: AllocationGeometry, index: int
+) -> None:
+    """Eq. 22 by sequential PIQP QPs and by SLSQP on the exact constraints reach the same
+    optimum (1e-3 N) on the same family of local minima, both feasible, equal cost ||F||^2."""
+    target = _random_feasible_wrenches(20)[index]
+    piqp_alloc, slsqp_alloc = NullspaceQpAllocator(), SlsqpAllocator()
+    piqp_result = _follow_ramp(piqp_alloc, geometry, target)
+    slsqp_result = _follow_ramp(slsqp_alloc, geometry, target)
+    assert piqp_result.status == SolveStatus.SOLVED
+    assert slsqp_result.status == SolveStatus.SOLVED
+    f_piqp, f_slsqp = piqp_result.forces_body_N, slsqp_result.forces_body_N
+    assert piqp_alloc.max_violation(f_piqp.ravel(), NO_OFFSETS) <= 1e-6
+    assert slsqp_alloc.max_violation(f_slsqp.ravel(), NO_OFFSETS) <= 1e-6
+    assert float((f_piqp**2).sum()) == pytest.approx(float((f_slsqp**2).sum()), rel=1e-6)
+    np.testing.assert_allclose(f_piqp, f_slsqp, atol=1e-3)
+
+
+@pytest.fixture(scope="module")
+def hover_system() -> System:
+    return assemble(compose_config(["scenario=hover", "sim.progress=false"]))
+
+
+def _state_with_load_attitude(system: System, euler_deg: tuple[float, float, float]) -> np.ndarray:
+    n = system.plant.n_quadrotors
+    x = np.zeros(state_size(n))
+    x[QUAT : QUAT + 4] = matrix_to_quaternion(euler_to_matrix(*np.radians(euler_deg)))
+    for i in range(n):
+        x[LOAD_SIZE + QUAD_SIZE * i + QUAT] = 1.0  # quadrotors level
+    return x
+
+
+def _fresh_allocate(system: System, x: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+    p = system.plant
+    system.allocator.reset(
+        AllocationGeometry(p.load_attachment_m, p.cable_length_m, p.cable_stiffness_Npm)
+    )
+    result, forces_world = _allocate(system, x, wrench)
+    assert not result.failed
+    return forces_world
+
+
+@pytest.mark.parametrize("euler_deg", [(0.0, 0.0, 70.0), (10.0, -10.0, 70.0)])
+def test_allocation_forces_rotate_with_the_load(
+    hover_system: System, euler_deg: tuple[float, float, float]
+) -> None:
+    """Frames (DESIGN.md §1): F_CG is given in the world frame, M and rho_i in the load body
+    frame. For a rotated load the world cable forces are R times those of the level load with
+    the body-frame wrench, and they still sum to F_CG with moment R M about the c.g. (eq. 17)."""
+    rotation = euler_to_matrix(*np.radians(euler_deg))
+    body_wrench = np.array([0.3, -0.2, 4.2, 0.02, -0.01, 0.03])
+    level = _fresh_allocate(
+        hover_system, _state_with_load_attitude(hover_system, (0, 0, 0)), body_wrench
+    )
+    world_wrench = np.concatenate([rotation @ body_wrench[:3], body_wrench[3:]])
+    rotated = _fresh_allocate(
+        hover_system, _state_with_load_attitude(hover_system, euler_deg), world_wrench
+    )
+    np.testing.assert_allclose(rotated, level @ rotation.T, atol=1e-9)
+    np.testing.assert_allclose(rotated.sum(axis=0), world_wrench[:3], atol=1e-9)
+    arms_world = hover_system.plant.load_attachment_m @ rotation.T
+    moment_world = np.cross(arms_world, rotated).sum(axis=0)
+    np.testing.assert_allclose(moment_world, rotation @ body_wrench[3:], atol=1e-9)
+
+
+@pytest.mark.parametrize("allocator_class", [NullspaceQpAllocator, SlsqpAllocator])
+def test_infeasible_request_is_flagged_with_least_norm_fallback(
+    geometry: AllocationGeometry, allocator_class: type
+) -> None:
+    """Eq. 22 infeasible (F_max = 1 N < 1.962 N needed by the rear cable): flagged failure,
+    the least-norm split of eq. 20 returned, no exception."""
+    allocator = allocator_class(max_force_N=1.0)
+    allocator.reset(geometry)
+    result = allocator.allocate(HOVER_WRENCH, NO_OFFSETS)
+    assert result.failed
+    assert result.status == SolveStatus.INFEASIBLE
+    np.testing.assert_allclose(
+        result.forces_body_N.ravel(), geometry.least_norm(HOVER_WRENCH), atol=1e-12
+    )
+
+
+@pytest.mark.parametrize("allocator_class", [NullspaceQpAllocator, SlsqpAllocator])
+def test_infeasible_request_after_feasible_is_flagged_and_recovers(
+    geometry: AllocationGeometry, allocator_class: type
+) -> None:
+    """An impossible wrench mid-run (30 N > 3 x F_max) is flagged without raising; the
+    null-space term of the last feasible solve is kept, and the next feasible wrench solves."""
+    allocator = allocator_class()
+    allocator.reset(geometry)
+    hover = allocator.allocate(HOVER_WRENCH, NO_OFFSETS).forces_body_N
+    impossible = np.array([0.0, 0.0, 30.0, 0.0, 0.0, 0.0])
+    result = allocator.allocate(impossible, NO_OFFSETS)
+    assert result.failed
+    kept = geometry.null_basis.T @ (result.forces_body_N.ravel() - geometry.least_norm(impossible))
+    expected = geometry.null_basis.T @ (hover.ravel() - geometry.least_norm(HOVER_WRENCH))
+    np.testing.assert_allclose(kept, expected, atol=1e-9)
+    recovered = allocator.allocate(HOVER_WRENCH, NO_OFFSETS)
+    assert not recovered.failed
+    np.testing.assert_allclose(recovered.forces_body_N, hover, atol=1e-6)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="bug: a non-finite wrench poisons the PIQP solver state; every later solve fails",
+)
+def test_nullspace_qp_recovers_after_non_finite_wrench(geometry: AllocationGeometry) -> None:
+    """A NaN wrench is flagged; the following finite hover wrench must solve again."""
+    allocator = NullspaceQpAllocator()
+    allocator.reset(geometry)
+    allocator.allocate(HOVER_WRENCH, NO_OFFSETS)
+    assert allocator.allocate(np.array([np.nan, 0, 3.0, 0, 0, 0]), NO_OFFSETS).failed
+    assert not allocator.allocate(HOVER_WRENCH, NO_OFFSETS).failed
+
+
+# ---------------------------------------------------------------------------------------------
+# Geometric quadrotor controller (eq. 26-30)
+# ---------------------------------------------------------------------------------------------
+
+
+def _as_tuple(matrix: np.ndarray) -> tuple:
+    return tuple(tuple(float(v) for v in row) for row in matrix)
+
+
+@pytest.mark.parametrize(
+    "force",
+    [(0.0, 0.0, 9.0), (0.5, -0.3, 6.0), (-2.0, 1.0, 4.0), (1.0, 0.0, 0.0), (0.0, 3.0, 0.1)],
+)
+def test_desired_attitude_z_along_force_and_proper_rotation(
+    force: tuple[float, float, float],
+) -> None:
+    """Eq. 26-29: z_des = F / |F|, R_des orthonormal with det +1, y_des normal to x_arb
+    (except in the F // x_arb fallback) and x_des in the (z_des, x_arb) half-plane."""
+    reference_x = (1.0, 0.0, 0.0)
+    r_des = np.array(desired_attitude(force, reference_x))
+    f = np.asarray(force)
+    np.testing.assert_allclose(r_des[:, 2], f / np.linalg.norm(f), atol=1e-12)
+    np.testing.assert_allclose(r_des.T @ r_des, np.eye(3), atol=1e-12)
+    assert np.linalg.det(r_des) == pytest.approx(1.0, abs=1e-12)
+    if np.linalg.norm(np.cross(f, reference_x)) > 1e-6:
+        assert abs(r_des[:, 1] @ reference_x) < 1e-12
+        assert r_des[:, 0] @ reference_x > 0.0
+
+
+def test_attitude_error_is_zero_at_the_desired_attitude() -> None:
+    """Eq. 30: e_R(R, R) = 0."""
+    rotation = Rotation.from_euler("ZYX", [70, -10, 10], degrees=True).as_matrix()
+    np.testing.assert_allclose(
+        attitude_error(_as_tuple(rotation), _as_tuple(rotation)), 0.0, atol=1e-15
+    )
+
+
+def test_attitude_error_small_x_rotation_is_along_x_with_the_angle() -> None:
+    """Eq. 30 for R = Rx(theta), R_d = I: e_R = (sin theta, 0, 0) ~ (theta, 0, 0)."""
+    angle = 0.01
+    rotation = Rotation.from_rotvec([angle, 0.0, 0.0]).as_matrix()
+    error = np.array(attitude_error(_as_tuple(rotation), _as_tuple(np.eye(3))))
+    np.testing.assert_allclose(error, [math.sin(angle), 0.0, 0.0], atol=1e-15)
+    assert error[0] == pytest.approx(angle, rel=1e-4)
+    reverse = np.array(attitude_error(_as_tuple(np.eye(3)), _as_tuple(rotation)))
+    np.testing.assert_allclose(reverse, -error, atol=1e-15)
+
+
+def test_attitude_error_is_sine_of_relative_rotation() -> None:
+    """Eq. 30 in general: e_R = sin(theta) k for R_d^T R = exp(theta k^), random attitudes."""
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        r_des = Rotation.random(random_state=rng).as_matrix()
+        relative = Rotation.from_rotvec(rng.uniform(-1.2, 1.2, 3))
+        rotation = r_des @ relative.as_matrix()
+        angle = relative.magnitude()
+        expected = math.sin(angle) * relative.as_rotvec() / angle
+        error = attitude_error(_as_tuple(rotation), _as_tuple(r_des))
+        np.testing.assert_allclose(error, expected, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# Closed loop (report §5, §5.1)
+# ---------------------------------------------------------------------------------------------
+
+
+def test_closed_loop_hover_from_trim_stays_within_1mm() -> None:
+    """§5 initial condition: from the hover trim of one allocation the load stays within 1 mm
+    of (0, 0, 1 m) for 30 s and no allocation fails."""
+    system = assemble(
+        compose_config(["scenario=hover", "scenario.duration_s=30", "sim.progress=false"])
+    )
+    outcome = simulate(system)
+    log = outcome.log
+    assert outcome.status == "ok", outcome.status_reason
+    assert log.t_s[-1] == pytest.approx(30.0)
+    deviation = np.linalg.norm(log.load_position_m - np.array([0.0, 0.0, 1.0]), axis=1)
+    assert deviation.max() < 1e-3
+    assert int(log.qp_failed.sum()) == 0
+    assert log.qp_failed.size == 600  # one allocation per T_opt = 0.05 s
+
+
+@pytest.fixture(scope="module")
+def nominal() -> tuple[Outcome, System]:
+    system = assemble(compose_config(["scenario=nominal", "sim.progress=false"]))
+    return simulate(system), system
+
+
+@pytest.mark.slow
+def test_nominal_maneuver_converges_at_60s(nominal: tuple[Outcome, System]) -> None:
+    """§5.1: (0,0,1) -> (5,3,8) m, (10,-10,70) deg in 20 s; at 60 s position error < 5 cm,
+    attitude error < 1 deg, status ok, no allocation failure."""
+    outcome, _ = nominal
+    log = outcome.log
+    assert outcome.status == "ok", outcome.status_reason
+    assert log.t_s[-1] == pytest.approx(60.0)
+    assert np.linalg.norm(log.position_error_m[-1]) < 0.05
+    assert math.degrees(log.attitude_error_rad[-1]) < 1.0
+    np.testing.assert_allclose(log.load_position_m[-1], [5.0, 3.0, 8.0], atol=0.05)
+    np.testing.assert_allclose(np.degrees(log.load_euler_rad[-1]), [10.0, -10.0, 70.0], atol=1.0)
+    assert int(log.qp_failed.sum()) == 0
+
+
+@pytest.mark.slow
+def test_nominal_maneuver_cables_stay_taut(nominal: tuple[Outcome, System]) -> None:
+    """Eq. 10-11: every cable carries tension > 0 at every logged sample of §5.1."""
+    log = nominal[0].log
+    assert log.cable_tension_N.min() > 0.0
+    assert log.cable_stretch_m.min() > 0.0
+
+
+@pytest.mark.slow
+def test_nominal_maneuver_respects_force_and_thrust_limits(
+    nominal: tuple[Outcome, System],
+) -> None:
+    """§5.1: allocated |F_i| <= max_force_N (eq. 22) and rotor thrust below 4 k w_max^2."""
+    outcome, system = nominal
+    log = outcome.log
+    max_force = float(system.allocator.max_force_N)  # type: ignore[attr-defined]
+    assert np.linalg.norm(log.allocated_force_N, axis=2).max() < max_force
+    assert log.thrust_N.max() < system.plant.max_thrust_N
+    assert log.rotor_speed_radps.max() <= system.plant.rotor_speed_max_radps
