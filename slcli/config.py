@@ -120,12 +120,22 @@ class Config:
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     logging: LoggingConfig = field(default_factory=LoggingConfig)
+    params: dict[str, Any] = field(default_factory=dict)  # free values for sweeps to interpolate
     sweep_plots: list[Any] = field(default_factory=list)
     resume: bool = False
 
 
 def register_configs() -> None:
+    """The schema in Hydra's ConfigStore, and arithmetic resolvers for sweep configs."""
     ConfigStore.instance().store(name="slcli_schema", node=Config)
+    resolvers = {
+        "mul": lambda a, b: float(a) * float(b),
+        "cos_deg": lambda a: math.cos(math.radians(float(a))),
+        "sin_deg": lambda a: math.sin(math.radians(float(a))),
+    }
+    for name, function in resolvers.items():
+        if not OmegaConf.has_resolver(name):
+            OmegaConf.register_new_resolver(name, function)
 
 
 # ---------------------------------------------------------------------------------------------

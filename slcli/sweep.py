@@ -51,7 +51,10 @@ def collect(sweep_dir: Path) -> pd.DataFrame:
         else:
             row.update({"status": "error", "status_reason": "job wrote no summary.json"})
         rows.append(row)
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    first = [c for c in ("job",) if c in table] + [c for c in table if "." in c]
+    first += [c for c in ("status", "status_reason") if c in table]
+    return table[first + [c for c in table if c not in first]]
 
 
 def markdown_table(table: pd.DataFrame) -> str:

@@ -112,8 +112,11 @@ def test_augmented_lqi_gain_is_6x15_and_closed_loop_hurwitz(plant: PlantParams) 
     assert controller.gain.shape == (6, 15)
     a_aug, b_aug = augment_with_position_integral(*simplified_model(plant, "report"))
     assert _is_hurwitz(a_aug - b_aug @ controller.gain)
-    # The integral columns are active (a 12-state gain padded with zeros would not be Hurwitz).
-    assert np.abs(controller.gain[0:3, 12:15]).min() > 1e-3
+    # Integral columns: the outermost integrator of each decoupled chain gets sqrt(q_z / r_F)
+    # = sqrt(10 / 400), negative because z_dot = -position.
+    np.testing.assert_allclose(
+        controller.gain[0:3, 12:15], -math.sqrt(10.0 / 400.0) * np.eye(3), atol=1e-6
+    )
 
 
 # ---------------------------------------------------------------------------------------------
