@@ -9,6 +9,7 @@ disturbance) carry a ``_target_`` and are typed by the plugin's own constructor.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -128,7 +129,7 @@ class Config:
 def register_configs() -> None:
     """The schema in Hydra's ConfigStore, and arithmetic resolvers for sweep configs."""
     ConfigStore.instance().store(name="slcli_schema", node=Config)
-    resolvers = {
+    resolvers: dict[str, Callable[..., float]] = {
         "mul": lambda a, b: float(a) * float(b),
         "cos_deg": lambda a: math.cos(math.radians(float(a))),
         "sin_deg": lambda a: math.sin(math.radians(float(a))),

@@ -87,6 +87,11 @@ def _min_separation_claim(log: RunLog, summary: dict) -> tuple[str, bool]:
     return f"min separation {value:.3f} m", value >= 1.0
 
 
+def _completes_claim(log: RunLog, summary: dict) -> tuple[str, bool]:
+    reason = f" ({summary['status_reason']})" if summary["status_reason"] else ""
+    return f"status {summary['status']}{reason}", summary["status"] == "ok"
+
+
 def _before(t_s: float) -> Callable[[RunLog], np.ndarray]:
     return lambda log: log.t_s < t_s
 
@@ -96,6 +101,7 @@ def _after(t_s: float) -> Callable[[RunLog], np.ndarray]:
 
 
 CLAIMS = (
+    *(Claim(name, "the maneuver completes stably", _completes_claim) for name, _, _ in SCENARIOS),
     Claim("nominal", "separation violation < 1 %", _violation_claim(1.0)),
     Claim("nominal", "errors decay to zero after about 40 s", _decay_claim),
     Claim("nominal", "rear quadrotor carries more weight", _rear_claim),

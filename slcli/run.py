@@ -7,6 +7,7 @@ run then writes complete outputs with status ``interrupted`` (exit 130).
 from __future__ import annotations
 
 import contextlib
+import json
 import signal
 import sys
 import time
@@ -124,8 +125,32 @@ def format_table(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+FINISHED_STATUSES = ("ok", "diverged", "infeasible")
+
+
+def finished_summary(cfg: DictConfig, out_dir: Path) -> dict[str, Any] | None:
+    """The summary of an earlier finished run of this same config in ``out_dir``, if any."""
+    path = out_dir / "summary.json"
+    if not path.exists():
+        return None
+    try:
+        summary = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    same = summary.get("config_hash") == config_hash(cfg)
+    return summary if same and summary.get("status") in FINISHED_STATUSES else None
+
+
 def run_config(cfg: DictConfig, out_dir: Path) -> int:
-    """Run one composed config into ``out_dir``; returns the process exit code."""
+    """Run one composed config into ``out_dir``; returns the process exit code.
+
+    With ``resume=true`` a run whose summary.json exists with the same config_hash is not rerun.
+    """
+    if cfg.resume:
+        previous = finished_summary(cfg, out_dir)
+        if previous is not None:
+            print(f"slcli: resume: {out_dir} already done ({previous['status']}), skipped")
+            return EXIT_CODES[previous["status"]]
     try:
         system = assemble(cfg)
     except ConfigError as error:

@@ -52,9 +52,10 @@ def collect(sweep_dir: Path) -> pd.DataFrame:
             row.update({"status": "error", "status_reason": "job wrote no summary.json"})
         rows.append(row)
     table = pd.DataFrame(rows)
-    first = [c for c in ("job",) if c in table] + [c for c in table if "." in c]
-    first += [c for c in ("status", "status_reason") if c in table]
-    return table[first + [c for c in table if c not in first]]
+    columns = [str(c) for c in table.columns]
+    first = [c for c in columns if c == "job" or "." in c]
+    first += [c for c in ("status", "status_reason") if c in columns]
+    return table[first + [c for c in columns if c not in first]]
 
 
 def markdown_table(table: pd.DataFrame) -> str:
