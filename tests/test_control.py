@@ -18,8 +18,9 @@ from slcli.control.allocation import (
     SlsqpAllocator,
     SolveStatus,
 )
-from slcli.control.geometric import attitude_error, desired_attitude
+from slcli.control.geometric import attitude_error, desired_attitude, geometric_control
 from slcli.control.lqr import (
+    LoadState,
     LqrLoadController,
     augment_with_position_integral,
     simplified_model,
@@ -27,8 +28,10 @@ from slcli.control.lqr import (
 from slcli.hydra_app import compose_config
 from slcli.model.params import PlantParams
 from slcli.model.rotation import euler_to_matrix, matrix_to_quaternion
-from slcli.model.state import LOAD_SIZE, QUAD_SIZE, QUAT, state_size
+from slcli.model.state import LOAD_SIZE, OMEGA, QUAD_SIZE, QUAT, ROTORS, state_size
+from slcli.model.trim import hover_trim
 from slcli.sim import Outcome, _allocate, simulate
+from slcli.trajectory import Move, PoseTrajectory
 
 # Table 3 of the report.
 RHO_TABLE3 = np.array([[0.4, 0.2, 0.1], [0.4, -0.2, 0.1], [-0.4, 0.0, 0.1]])
@@ -117,6 +120,49 @@ def test_augmented_lqi_gain_is_6x15_and_closed_loop_hurwitz(plant: PlantParams) 
     np.testing.assert_allclose(
         controller.gain[0:3, 12:15], -math.sqrt(10.0 / 400.0) * np.eye(3), atol=1e-6
     )
+
+
+def _state_on_reference(ref) -> LoadState:  # type: ignore[no-untyped-def]
+    return LoadState(
+        ref.position_m[0].copy(),
+        ref.velocity_mps[0].copy(),
+        matrix_to_quaternion(euler_to_matrix(*ref.euler_rad[0])),
+        ref.body_rate_radps[0].copy(),
+    )
+
+
+def test_lqr_wrench_on_reference_is_the_feedforward(plant: PlantParams) -> None:
+    """Zero tracking error: F = m_l (g e_z + a_des) + A_l v_des, M = 0 (DESIGN.md §1, eq. 16
+    has no gravity term), sampled mid-way through the §5.1 move."""
+    trajectory = PoseTrajectory(moves=[Move("position", 0.0, 20.0, (5, 3, 8, 10, -10, 70))])
+    ref = trajectory.sample(np.array([6.0]))
+    controller = _controller(plant)
+    wrench = controller.wrench(_state_on_reference(ref), ref, 0.05)
+    expected_force = (
+        plant.load_mass_kg * (ref.acceleration_mps2[0] + [0.0, 0.0, plant.gravity_mps2])
+        + plant.load_drag_Nspm * ref.velocity_mps[0]
+    )
+    assert np.abs(ref.velocity_mps[0]).min() > 0.1  # the drag term is exercised
+    np.testing.assert_allclose(wrench[:3], expected_force, atol=1e-9)
+    np.testing.assert_allclose(wrench[3:], 0.0, atol=1e-9)
+
+
+def test_lqr_feedback_signs_and_position_integral(plant: PlantParams) -> None:
+    """Eq. 16: F = ... + K_p e_p + K_pI int e_p pushes toward the reference; a yaw error gives a
+    restoring body moment K_att e_att (errors are desired - actual)."""
+    ref = PoseTrajectory(start=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0)).sample(np.array([0.0]))
+    state = _state_on_reference(ref)
+    state.position_m = state.position_m - [0.1, 0.0, 0.0]  # 0.1 m behind in x
+    state.quaternion_wxyz = matrix_to_quaternion(euler_to_matrix(0.0, 0.0, -0.01))
+    controller = _controller(plant)
+    gain = controller.gain
+    first = controller.wrench(state, ref, 1.0)
+    second = controller.wrench(state, ref, 1.0)
+    weight = plant.load_mass_kg * plant.gravity_mps2
+    np.testing.assert_allclose(first[:3], [gain[0, 0] * 0.1 + 0.075 * 0.1, 0.0, weight], atol=1e-9)
+    np.testing.assert_allclose(second[0] - first[0], 0.075 * 0.1, atol=1e-12)
+    assert first[5] == pytest.approx(gain[5, 5] * 0.01, rel=1e-6)
+    np.testing.assert_allclose(first[3:5], 0.0, atol=1e-12)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -309,10 +355,6 @@ def test_infeasible_request_after_feasible_is_flagged_and_recovers(
     np.testing.assert_allclose(recovered.forces_body_N, hover, atol=1e-6)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: a non-finite wrench poisons the PIQP solver state; every later solve fails",
-)
 def test_nullspace_qp_recovers_after_non_finite_wrench(geometry: AllocationGeometry) -> None:
     """A NaN wrench is flagged; the following finite hover wrench must solve again."""
     allocator = NullspaceQpAllocator()
@@ -381,6 +423,83 @@ def test_attitude_error_is_sine_of_relative_rotation() -> None:
         expected = math.sin(angle) * relative.as_rotvec() / angle
         error = attitude_error(_as_tuple(rotation), _as_tuple(r_des))
         np.testing.assert_allclose(error, expected, atol=1e-12)
+
+
+@pytest.fixture()
+def trimmed(hover_system: System):  # type: ignore[no-untyped-def]
+    """Hover trim of the least-norm (vertical-cable) split: state, integral, forces."""
+    p = hover_system.plant
+    geometry = AllocationGeometry(p.load_attachment_m, p.cable_length_m, p.cable_stiffness_Npm)
+    forces = geometry.least_norm(HOVER_WRENCH).reshape(-1, 3)
+    gains = hover_system.quad_controller.gains()
+    x, integral = hover_trim(p, gains, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0, 0, 0]), forces)
+    return x, integral, forces, gains
+
+
+def _commanded_wrench(  # type: ignore[no-untyped-def]
+    system: System, x, integral, forces, gains, v_des=(0.0, 0.0, 0.0), a_des=(0.0, 0.0, 0.0)
+) -> np.ndarray:
+    """(tau, T) per quadrotor behind the rotor commands of geometric_control (eq. 4 forward)."""
+    p = system.plant
+    command = np.zeros((p.n_quadrotors, 4))
+    geometric_control(x, p, gains, forces, v_des, a_des, integral, 0.0, command)
+    return (p.mixer @ (command**2).T).T
+
+
+def test_geometric_control_at_hover_trim_commands_the_trimmed_rotor_speeds(
+    hover_system: System, trimmed
+) -> None:  # type: ignore[no-untyped-def]
+    """Eq. 23-34 at the §5 trim: zero moment, thrust |F_i + m g e_z|, rotor speeds unchanged."""
+    x, integral, forces, gains = trimmed
+    p = hover_system.plant
+    wrench = _commanded_wrench(hover_system, x, integral, forces, gains)
+    np.testing.assert_allclose(wrench[:, :3], 0.0, atol=1e-9)
+    np.testing.assert_allclose(wrench[:, 3], forces[:, 2] + p.quad_mass_kg * p.gravity_mps2)
+    command = np.zeros((3, 4))
+    geometric_control(x, p, gains, forces, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), integral, 0.0, command)
+    for i in range(3):
+        b = LOAD_SIZE + QUAD_SIZE * i + ROTORS
+        np.testing.assert_allclose(command[i], x[b : b + 4], rtol=1e-12)
+
+
+def test_geometric_control_moment_terms_of_eq34(hover_system: System, trimmed) -> None:  # type: ignore[no-untyped-def]
+    """Eq. 34: M = -K_R e_R - K_Omega Omega - K_RI e_RI + Omega x I Omega; eq. 24-25: thrust
+    = F_des . b_3 (quadrotor 0 tilted by theta about x, spinning, with an integral state)."""
+    x, integral, forces, gains = trimmed
+    p = hover_system.plant
+    theta = 0.02
+    omega = np.array([0.1, -0.05, 0.2])
+    b = LOAD_SIZE + QUAD_SIZE * 0
+    x[b + QUAT : b + QUAT + 4] = matrix_to_quaternion(
+        Rotation.from_rotvec([theta, 0, 0]).as_matrix()
+    )
+    x[b + OMEGA : b + OMEGA + 3] = omega
+    integral[0] = [0.02, -0.01, 0.005]
+    wrench = _commanded_wrench(hover_system, x, integral.copy(), forces, gains)
+    e_r = np.array([math.sin(theta), 0.0, 0.0])
+    inertia = p.quad_inertia_kgm2
+    expected = (
+        -gains.attitude_gain * e_r
+        - gains.rate_gain * omega
+        - gains.integral_gain * integral[0]
+        + np.cross(omega, inertia * omega)
+    )
+    np.testing.assert_allclose(wrench[0, :3], expected, atol=1e-9)
+    f_des = forces[0, 2] + p.quad_mass_kg * p.gravity_mps2
+    assert wrench[0, 3] == pytest.approx(f_des * math.cos(theta), rel=1e-9)
+    np.testing.assert_allclose(wrench[1:, :3], 0.0, atol=1e-9)  # the others are untouched
+
+
+def test_geometric_control_feedforward_of_eq23(hover_system: System, trimmed) -> None:  # type: ignore[no-untyped-def]
+    """Eq. 23: F_des = F_i + A v_des + m g e_z + m a_des (load's desired motion, vertical here
+    so the attitude stays level and the thrust carries the whole feed-forward)."""
+    x, integral, forces, gains = trimmed
+    p = hover_system.plant
+    v_des, a_des = (0.0, 0.0, 0.8), (0.0, 0.0, 0.5)
+    wrench = _commanded_wrench(hover_system, x, integral, forces, gains, v_des, a_des)
+    expected = forces[:, 2] + p.quad_drag_Nspm[2] * 0.8 + p.quad_mass_kg * (p.gravity_mps2 + 0.5)
+    np.testing.assert_allclose(wrench[:, 3], expected, rtol=1e-12)
+    np.testing.assert_allclose(wrench[:, :3], 0.0, atol=1e-9)
 
 
 # ---------------------------------------------------------------------------------------------

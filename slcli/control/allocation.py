@@ -323,9 +323,6 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
     def reset(self, geometry: AllocationGeometry) -> None:
         self._setup_common(geometry)
         nc = self._c.size
-        self._solver = piqp.DenseSolver()
-        self._solver.settings.verbose = False
-        self._solver.settings.max_iter = self.max_qp_iterations
         self._hessian = np.asfortranarray(2.0 * np.eye(nc))
         self._bound = np.full(nc, self.trust_region_N)
         self._solver_ready = False
@@ -336,15 +333,21 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
         g_qp = np.asfortranarray(self._jacobian @ self._geometry.null_basis)
         h_u = -self._values
         if not self._solver_ready:
+            self._solver = piqp.DenseSolver()
+            self._solver.settings.verbose = False
+            self._solver.settings.max_iter = self.max_qp_iterations
             self._solver.setup(
                 self._hessian, 2.0 * c, None, None, g_qp, None, h_u, -self._bound, self._bound
             )
             self._solver_ready = True
         else:
             self._solver.update(c=2.0 * c, G=g_qp, h_u=h_u)
+        if not (np.all(np.isfinite(g_qp)) and np.all(np.isfinite(h_u))):
+            return False, 0
         status = self._solver.solve()
         iterations = int(self._solver.result.info.iter)
         if status != piqp.PIQP_SOLVED:
+            self._solver_ready = False  # start the next solve from a fresh setup
             return False, iterations
         c += self._solver.result.x
         return True, iterations
@@ -352,6 +355,9 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
     def allocate(self, wrench_body: np.ndarray, quad_offsets_body: np.ndarray) -> AllocationResult:
         start = time.perf_counter()
         f_ln = self._geometry.least_norm(wrench_body)
+        if not np.all(np.isfinite(f_ln)):
+            forces = self.forces_from(np.zeros_like(f_ln), self._c).reshape(-1, 3) * np.nan
+            return AllocationResult(forces, SolveStatus.NUMERICAL_ERROR, 0, 0.0)
         if not self._started:
             candidate = self.splayed_start(f_ln)
             budget = self.initial_iterations
