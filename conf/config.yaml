@@ -20,8 +20,6 @@ hydra:
     subdir: ${hydra.job.num}
   job:
     chdir: false
-  launcher:
-    n_jobs: 2
   callbacks:
     sweep_summary:
       _target_: slcli.sweep.SweepSummaryCallback

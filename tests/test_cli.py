@@ -225,3 +225,18 @@ def test_report_writes_twelve_figures_and_markdown(tmp_path: Path) -> None:
         assert png.read_bytes()[:8] == PNG_SIGNATURE
     text = (tmp_path / "report.md").read_text()
     assert "separation violation" in text and "fig13.png" in text
+
+
+def test_submitit_local_launcher_runs_a_sweep(tmp_path: Path) -> None:
+    """The cluster launcher path (submitit), exercised with its local executor."""
+    sweep_dir = tmp_path / "submitit"
+    result = slcli(
+        "run", "-m", "hydra/launcher=submitit_local", "scenario=hover", "scenario.duration_s=1",
+        "logging.figures=false", "allocation.safety_distance_m=1.4,1.5",
+        f"hydra.sweep.dir={sweep_dir}",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    with open(sweep_dir / "sweep_summary.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    assert sorted(float(r["separation_min_m"]) for r in rows) == pytest.approx([1.4, 1.5], abs=2e-3)

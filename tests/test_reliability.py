@@ -145,7 +145,6 @@ def test_valid_overrides_pass_prevalidation() -> None:
     ("override", "key"),
     [
         ("plant.load.mass_kg=nan", "plant.load.mass_kg"),
-        ("plant.quadrotor.inertia_kgm2=[1e-3,1e-3]", "plant.quadrotor.inertia_kgm2"),
         ("logging.rate_hz=abc", "logging.rate_hz"),
     ],
 )

@@ -1,0 +1,53 @@
+"""Bare plant + per-step geometric control: 60 s of the 3-quadrotor team at dt = 1 ms in one
+compiled call (the allocation held at its hover value). Prints the median of 5 warm runs."""
+
+from __future__ import annotations
+
+import json
+import statistics
+import time
+
+import numpy as np
+
+from slcli.assemble import assemble
+from slcli.control.allocation import AllocationGeometry
+from slcli.hydra_app import compose_config
+from slcli.kernel import LogBuffers, Scratch, advance
+from slcli.model.trim import hover_trim
+from slcli.sim import _allocate, load_state
+
+
+def main(duration_s: float = 60.0, dt_s: float = 0.001, repeat: int = 5) -> dict[str, float]:
+    system = assemble(compose_config(["scenario=hover", "sim.progress=false"]))
+    p, s = system.plant, system.settings
+    system.load_controller.reset(p)
+    system.allocator.reset(
+        AllocationGeometry(p.load_attachment_m, p.cable_length_m, p.cable_stiffness_Npm)
+    )
+    gains = system.quad_controller.gains()
+    x = np.zeros(13 + 17 * p.n_quadrotors)
+    x[2], x[6] = 1.0, 1.0
+    reference = system.trajectory.sample(np.zeros(1))
+    wrench = system.load_controller.wrench(load_state(x), reference, 0.0)
+    _, forces = _allocate(system, x, wrench)
+    n_steps = round(duration_s / dt_s)
+    zeros3 = np.zeros((n_steps, 3))
+    disturbance = np.zeros((n_steps, 6))
+    times = []
+    for _ in range(repeat + 1):
+        x0, integral = hover_trim(p, gains, system.initial_position_m,
+                                  system.initial_quaternion_wxyz, forces)  # fmt: skip
+        n_log = n_steps // 10 + 1
+        log = LogBuffers(np.zeros((n_log, x0.size)), np.zeros((n_log, p.n_quadrotors, 5)),
+                         np.zeros((n_log, p.n_quadrotors)), np.zeros((n_log, 3)))  # fmt: skip
+        scratch = Scratch(np.zeros((6, x0.size)), np.zeros(x0.size), np.zeros((p.n_quadrotors, 4)))
+        start = time.perf_counter()
+        advance(x0, p, gains, s.limits, forces, integral, zeros3, zeros3, disturbance, dt_s, 0,
+                10, log, scratch)  # fmt: skip
+        times.append(time.perf_counter() - start)
+    wall = statistics.median(times[1:])
+    return {"sim_time_s": duration_s, "wall_time_s": wall, "us_per_step": wall / n_steps * 1e6}
+
+
+if __name__ == "__main__":
+    print(json.dumps(main()))
