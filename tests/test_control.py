@@ -1,5 +1,5 @@
 """Tests for slcli.control: LQR gains (eq. 12-16, 36), allocation (eq. 17-22), geometric
-controller (eq. 26-30), and the closed loop (report §5, §5.1)."""
+controller (eq. 23-34), and the closed loop (report §5, §5.1)."""
 
 from __future__ import annotations
 
@@ -13,12 +13,18 @@ from scipy.spatial.transform import Rotation
 from slcli.assemble import System, assemble
 from slcli.control.allocation import (
     AllocationGeometry,
+    AllocationResult,
     LeastNormAllocator,
     NullspaceQpAllocator,
     SlsqpAllocator,
     SolveStatus,
 )
-from slcli.control.geometric import attitude_error, desired_attitude, geometric_control
+from slcli.control.geometric import (
+    GeometricGains,
+    attitude_error,
+    desired_attitude,
+    geometric_control,
+)
 from slcli.control.lqr import (
     LoadState,
     LqrLoadController,
@@ -31,7 +37,7 @@ from slcli.model.rotation import euler_to_matrix, matrix_to_quaternion
 from slcli.model.state import LOAD_SIZE, OMEGA, QUAD_SIZE, QUAT, ROTORS, state_size
 from slcli.model.trim import hover_trim
 from slcli.sim import Outcome, _allocate, simulate
-from slcli.trajectory import Move, PoseTrajectory
+from slcli.trajectory import Move, PoseTrajectory, Reference
 
 # Table 3 of the report.
 RHO_TABLE3 = np.array([[0.4, 0.2, 0.1], [0.4, -0.2, 0.1], [-0.4, 0.0, 0.1]])
@@ -42,6 +48,8 @@ LOAD_MASS_KG = 0.4
 GRAVITY = 9.81
 HOVER_WRENCH = np.array([0.0, 0.0, LOAD_MASS_KG * GRAVITY, 0.0, 0.0, 0.0])
 NO_OFFSETS = np.zeros((3, 3))
+
+Trimmed = tuple[np.ndarray, np.ndarray, np.ndarray, GeometricGains]
 
 
 @pytest.fixture(scope="module")
@@ -122,7 +130,7 @@ def test_augmented_lqi_gain_is_6x15_and_closed_loop_hurwitz(plant: PlantParams) 
     )
 
 
-def _state_on_reference(ref) -> LoadState:  # type: ignore[no-untyped-def]
+def _state_on_reference(ref: Reference) -> LoadState:
     return LoadState(
         ref.position_m[0].copy(),
         ref.velocity_mps[0].copy(),
@@ -239,7 +247,12 @@ def _random_feasible_wrenches(count: int, seed: int = 20240531) -> list[np.ndarr
     ]
 
 
-def _follow_ramp(allocator, geometry: AllocationGeometry, target: np.ndarray, hold: int = 30):  # type: ignore[no-untyped-def]
+def _follow_ramp(
+    allocator: NullspaceQpAllocator | SlsqpAllocator,
+    geometry: AllocationGeometry,
+    target: np.ndarray,
+    hold: int = 30,
+) -> AllocationResult:
     """Fresh allocator: warm start at hover, ramp to ``target`` in 10 calls, then hold it
     (at most ``hold`` more calls) until the sequential QP reports convergence."""
     allocator.reset(geometry)
@@ -426,7 +439,7 @@ def test_attitude_error_is_sine_of_relative_rotation() -> None:
 
 
 @pytest.fixture()
-def trimmed(hover_system: System):  # type: ignore[no-untyped-def]
+def trimmed(hover_system: System) -> Trimmed:
     """Hover trim of the least-norm (vertical-cable) split: state, integral, forces."""
     p = hover_system.plant
     geometry = AllocationGeometry(p.load_attachment_m, p.cable_length_m, p.cable_stiffness_Npm)
@@ -436,23 +449,27 @@ def trimmed(hover_system: System):  # type: ignore[no-untyped-def]
     return x, integral, forces, gains
 
 
-def _commanded_wrench(  # type: ignore[no-untyped-def]
-    system: System, x, integral, forces, gains, v_des=(0.0, 0.0, 0.0), a_des=(0.0, 0.0, 0.0)
+def _commanded_wrench(
+    system: System,
+    trimmed: Trimmed,
+    v_des: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    a_des: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> np.ndarray:
     """(tau, T) per quadrotor behind the rotor commands of geometric_control (eq. 4 forward)."""
+    x, integral, forces, gains = trimmed
     p = system.plant
     command = np.zeros((p.n_quadrotors, 4))
-    geometric_control(x, p, gains, forces, v_des, a_des, integral, 0.0, command)
+    geometric_control(x, p, gains, forces, v_des, a_des, integral.copy(), 0.0, command)
     return (p.mixer @ (command**2).T).T
 
 
 def test_geometric_control_at_hover_trim_commands_the_trimmed_rotor_speeds(
-    hover_system: System, trimmed
-) -> None:  # type: ignore[no-untyped-def]
+    hover_system: System, trimmed: Trimmed
+) -> None:
     """Eq. 23-34 at the §5 trim: zero moment, thrust |F_i + m g e_z|, rotor speeds unchanged."""
     x, integral, forces, gains = trimmed
     p = hover_system.plant
-    wrench = _commanded_wrench(hover_system, x, integral, forces, gains)
+    wrench = _commanded_wrench(hover_system, trimmed)
     np.testing.assert_allclose(wrench[:, :3], 0.0, atol=1e-9)
     np.testing.assert_allclose(wrench[:, 3], forces[:, 2] + p.quad_mass_kg * p.gravity_mps2)
     command = np.zeros((3, 4))
@@ -462,7 +479,7 @@ def test_geometric_control_at_hover_trim_commands_the_trimmed_rotor_speeds(
         np.testing.assert_allclose(command[i], x[b : b + 4], rtol=1e-12)
 
 
-def test_geometric_control_moment_terms_of_eq34(hover_system: System, trimmed) -> None:  # type: ignore[no-untyped-def]
+def test_geometric_control_moment_terms_of_eq34(hover_system: System, trimmed: Trimmed) -> None:
     """Eq. 34: M = -K_R e_R - K_Omega Omega - K_RI e_RI + Omega x I Omega; eq. 24-25: thrust
     = F_des . b_3 (quadrotor 0 tilted by theta about x, spinning, with an integral state)."""
     x, integral, forces, gains = trimmed
@@ -475,7 +492,7 @@ def test_geometric_control_moment_terms_of_eq34(hover_system: System, trimmed) -
     )
     x[b + OMEGA : b + OMEGA + 3] = omega
     integral[0] = [0.02, -0.01, 0.005]
-    wrench = _commanded_wrench(hover_system, x, integral.copy(), forces, gains)
+    wrench = _commanded_wrench(hover_system, trimmed)
     e_r = np.array([math.sin(theta), 0.0, 0.0])
     inertia = p.quad_inertia_kgm2
     expected = (
@@ -490,13 +507,13 @@ def test_geometric_control_moment_terms_of_eq34(hover_system: System, trimmed) -
     np.testing.assert_allclose(wrench[1:, :3], 0.0, atol=1e-9)  # the others are untouched
 
 
-def test_geometric_control_feedforward_of_eq23(hover_system: System, trimmed) -> None:  # type: ignore[no-untyped-def]
+def test_geometric_control_feedforward_of_eq23(hover_system: System, trimmed: Trimmed) -> None:
     """Eq. 23: F_des = F_i + A v_des + m g e_z + m a_des (load's desired motion, vertical here
     so the attitude stays level and the thrust carries the whole feed-forward)."""
-    x, integral, forces, gains = trimmed
+    forces = trimmed[2]
     p = hover_system.plant
     v_des, a_des = (0.0, 0.0, 0.8), (0.0, 0.0, 0.5)
-    wrench = _commanded_wrench(hover_system, x, integral, forces, gains, v_des, a_des)
+    wrench = _commanded_wrench(hover_system, trimmed, v_des, a_des)
     expected = forces[:, 2] + p.quad_drag_Nspm[2] * 0.8 + p.quad_mass_kg * (p.gravity_mps2 + 0.5)
     np.testing.assert_allclose(wrench[:, 3], expected, rtol=1e-12)
     np.testing.assert_allclose(wrench[:, :3], 0.0, atol=1e-9)
