@@ -444,6 +444,48 @@ def test_cable_force_on_load_points_along_chord_with_rate_projected():
     assert slack[2] == pytest.approx(-0.1, abs=1e-12)
 
 
+def test_cable_state_uses_body_fixed_attachment_points_and_their_velocities(plant):
+    """Eq. 10-11 between the points rho_i (load) and R_q,i (quadrotor): stretch from the rotated
+    offsets, stretch rate from v + R (omega x r) of both points (body rates)."""
+    p = plant._replace(quad_attachment_m=np.array(EQ37_OFFSETS))
+    rng = np.random.default_rng(4)
+    x = np.zeros(state_size(p.n_quadrotors))
+    frames = {}
+    for base, _, _ in _bodies(p):
+        frames[base] = euler_to_matrix(*rng.uniform(-0.5, 0.5, 3))
+        x[base + QUAT : base + QUAT + 4] = matrix_to_quaternion(frames[base])
+        x[base + VEL : base + VEL + 3] = 0.3 * rng.standard_normal(3)
+        x[base + OMEGA : base + OMEGA + 3] = 3.0 * rng.standard_normal(3)
+    x[POS : POS + 3] = [0.2, -0.1, 1.0]
+    direction = np.array([0.3, 0.1, 1.0]) / math.sqrt(1.1)
+    for i in range(p.n_quadrotors):
+        b = quad_base(i)
+        load_point = x[POS : POS + 3] + frames[0] @ p.load_attachment_m[i]
+        quad_point = load_point + (p.cable_length_m[i] + 0.04) * direction
+        x[b + POS : b + POS + 3] = quad_point - frames[b] @ p.quad_attachment_m[i]
+    stretching = 0
+    for i in range(p.n_quadrotors):
+        b = quad_base(i)
+        points, velocities = [], []
+        for base, offset in ((0, p.load_attachment_m[i]), (b, p.quad_attachment_m[i])):
+            rot, omega = frames[base], x[base + OMEGA : base + OMEGA + 3]
+            points.append(x[base + POS : base + POS + 3] + rot @ offset)
+            velocities.append(x[base + VEL : base + VEL + 3] + rot @ np.cross(omega, offset))
+        chord = points[1] - points[0]
+        unit = chord / np.linalg.norm(chord)
+        stretch = np.linalg.norm(chord) - p.cable_length_m[i]
+        rate = unit @ (velocities[1] - velocities[0])
+        translation_only = unit @ (x[b + VEL : b + VEL + 3] - x[VEL : VEL + 3])
+        assert abs(rate - translation_only) > 0.05  # the rotation matters in this state
+        tension = p.cable_stiffness_Npm * stretch + p.cable_damping_Nspm * max(rate, 0.0)
+        stretching += rate > 0.0
+        force, t, s = cable_state(x, p, i)
+        assert s == pytest.approx(stretch, abs=1e-12)
+        assert t == pytest.approx(tension, rel=1e-12)
+        np.testing.assert_allclose(force, tension * unit, rtol=1e-12, atol=1e-12)
+    assert 0 < stretching < p.n_quadrotors  # both branches of eq. 11 are exercised
+
+
 # ---------------------------------------------------------------------------------------------
 # mixing (eq. 4) and rotation (eq. 3, 7)
 # ---------------------------------------------------------------------------------------------
@@ -586,9 +628,12 @@ def test_halving_dt_changes_disturbed_hover_by_less_than_1mm():
 def test_ring_team_trims_and_holds_hover_within_1um_for_5s(overrides):
     """§5 trim and hover for n = 4, 6 on a ring: still within 1 um, cables carry m_l g, d_s kept.
 
-    n = 6: six quadrotors need a wider ring and a smaller d_s than the report's 1.45 m (see the
-    module notes in the final report); the load's roll mode damped by six cables 0.69 m off its
-    x axis has eigenvalue ~ -C_d sum(y_i^2) / I_lx = -1.1e4 1/s, which RK4 at 1 ms cannot take.
+    n = 4 uses the defaults (0.4 m ring, d_s = 1.45 m). n = 6: on the 0.4 m ring with
+    d_s = 1.45 m the allocator's first, symmetric split is not a minimum (a 3-in/3-out splay
+    costs less) and the team walks ~0.8 m away from the trim; a 0.8 m ring with
+    d_s = 1.0 m (2 L + 0.55 m) needs little splay and the symmetric split stays optimal. The
+    load's roll mode damped by six cables 0.69 m off its x axis has eigenvalue about
+    -C_d sum(y_i^2) / I_lx = -1.1e4 1/s, beyond RK4's stability limit at 1 ms: dt = 0.25 ms.
     """
     system = _system("plant.team.layout=ring", "scenario.duration_s=5", *overrides)
     outcome = simulate(system)
