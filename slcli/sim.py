@@ -100,6 +100,11 @@ def simulate(
     x[QUAT : QUAT + 4] = system.initial_quaternion_wxyz
     wrench = system.load_controller.wrench(load_state(x), reference.at(0), 0.0)
     result, forces_world = _allocate(system, x, wrench)
+    for _ in range(2):  # the cable offsets depend on the trimmed attitudes: trim, allocate again
+        x, attitude_integral = hover_trim(
+            p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world
+        )
+        result, forces_world = _allocate(system, x, wrench)
     x, attitude_integral = hover_trim(
         p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world
     )

@@ -6,6 +6,8 @@ max_force_N: 6.0          # per cable (not given; ~11.9 N thrust minus 4.6 N own
 cone_half_angle_deg: 45.0 # cable direction region about the load z axis (not given)
 cone_faces: 8
 initial_splay_deg: 15.0
+initial_starts: 4        # first solve: splayed guess + seeded perturbations, best kept
+seed: 0
 trust_region_N: 1.0
 iterations_per_period: 3
 initial_iterations: 100

@@ -6,3 +6,5 @@ max_force_N: 6.0
 cone_half_angle_deg: 45.0
 cone_faces: 8
 initial_splay_deg: 15.0
+initial_starts: 4        # first solve: splayed guess + seeded perturbations, best kept
+seed: 0

@@ -248,6 +248,8 @@ class _ConstrainedAllocatorBase:
     cone_half_angle_deg: float = 45.0
     cone_faces: int = 8
     initial_splay_deg: float = 15.0
+    initial_starts: int = 4  # first solve: the splayed guess plus perturbed copies, best kept
+    seed: int = 0
     feasibility_tolerance: float = 1e-4
     _c: np.ndarray = field(init=False, repr=False, default_factory=lambda: np.zeros(0))
 
@@ -285,6 +287,16 @@ class _ConstrainedAllocatorBase:
             self._values,
             self._jacobian,
         )
+
+    def initial_guesses(self, f_ln: np.ndarray) -> list[np.ndarray]:
+        """Starts of the first solve: the outward-splayed guess, then seeded perturbations of it
+        (a symmetric team can sit on a saddle of eq. 22; a perturbed start rolls off it)."""
+        base = self.splayed_start(f_ln)
+        rng = np.random.default_rng(self.seed)
+        scale = 0.1 * max(float(np.linalg.norm(f_ln)) / max(self._geometry.n, 1), 1e-3)
+        return [base] + [
+            base + scale * rng.standard_normal(base.size) for _ in range(self.initial_starts - 1)
+        ]
 
     def splayed_start(self, f_ln: np.ndarray) -> np.ndarray:
         """Null-space coordinates of an outward-splayed guess: each cable leans away from the
@@ -352,36 +364,54 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
         c += self._solver.result.x
         return True, iterations
 
+    def _sqp(
+        self, f_ln: np.ndarray, candidate: np.ndarray, offsets: np.ndarray, budget: int
+    ) -> tuple[SolveStatus, int]:
+        """Up to ``budget`` linearised QPs from ``candidate`` (advanced in place)."""
+        total_iterations = 0
+        for _ in range(budget):
+            before = candidate.copy()
+            ok, iterations = self._qp_step(f_ln, candidate, offsets)
+            total_iterations += iterations
+            if not ok:
+                return SolveStatus.INFEASIBLE, total_iterations
+            if np.max(np.abs(candidate - before)) < self.step_tolerance_N:
+                return SolveStatus.SOLVED, total_iterations
+        return SolveStatus.MAX_ITERATIONS, total_iterations
+
+    def _first_solve(
+        self, f_ln: np.ndarray, offsets: np.ndarray
+    ) -> tuple[SolveStatus, np.ndarray, int]:
+        """Solve from every initial guess; keep the feasible result of least cost."""
+        best: tuple[float, np.ndarray] | None = None
+        total_iterations = 0
+        for candidate in self.initial_guesses(f_ln):
+            status, iterations = self._sqp(f_ln, candidate, offsets, self.initial_iterations)
+            total_iterations += iterations
+            feasible = status != SolveStatus.INFEASIBLE and (
+                self.max_violation(self.forces_from(f_ln, candidate), offsets)
+                <= self.feasibility_tolerance
+            )
+            cost = float(candidate @ candidate)
+            if feasible and (best is None or cost < best[0] - 1e-9):
+                best = (cost, candidate)
+        if best is None:
+            return SolveStatus.INFEASIBLE, self._c, total_iterations
+        return SolveStatus.SOLVED, best[1], total_iterations
+
     def allocate(self, wrench_body: np.ndarray, quad_offsets_body: np.ndarray) -> AllocationResult:
         start = time.perf_counter()
         f_ln = self._geometry.least_norm(wrench_body)
         if not np.all(np.isfinite(f_ln)):
             forces = self.forces_from(np.zeros_like(f_ln), self._c).reshape(-1, 3) * np.nan
             return AllocationResult(forces, SolveStatus.NUMERICAL_ERROR, 0, 0.0)
-        if not self._started:
-            candidate = self.splayed_start(f_ln)
-            budget = self.initial_iterations
-        else:
+        if self._started:
             candidate = self._c.copy()
-            budget = self.iterations_per_period
-        status, total_iterations = SolveStatus.MAX_ITERATIONS, 0
-        for _ in range(budget):
-            before = candidate.copy()
-            ok, iterations = self._qp_step(f_ln, candidate, quad_offsets_body)
-            total_iterations += iterations
-            if not ok:
-                status = SolveStatus.INFEASIBLE
-                break
-            if np.max(np.abs(candidate - before)) < self.step_tolerance_N:
-                status = SolveStatus.SOLVED
-                break
-        if status == SolveStatus.MAX_ITERATIONS and not self._started:
-            status = (
-                SolveStatus.SOLVED
-                if self.max_violation(self.forces_from(f_ln, candidate), quad_offsets_body)
-                <= self.feasibility_tolerance
-                else SolveStatus.INFEASIBLE
+            status, total_iterations = self._sqp(
+                f_ln, candidate, quad_offsets_body, self.iterations_per_period
             )
+        else:
+            status, candidate, total_iterations = self._first_solve(f_ln, quad_offsets_body)
         if status != SolveStatus.INFEASIBLE:
             self._c = candidate
             self._started = True
@@ -405,7 +435,7 @@ class SlsqpAllocator(_ConstrainedAllocatorBase):
     def allocate(self, wrench_body: np.ndarray, quad_offsets_body: np.ndarray) -> AllocationResult:
         start = time.perf_counter()
         f_ln = self._geometry.least_norm(wrench_body)
-        x0 = self._c if self._started else self.splayed_start(f_ln)
+        starts = [self._c] if self._started else self.initial_guesses(f_ln)
         basis = self._geometry.null_basis
 
         def constraint_values(c: np.ndarray) -> np.ndarray:
@@ -416,21 +446,29 @@ class SlsqpAllocator(_ConstrainedAllocatorBase):
             self._evaluate(f_ln + basis @ c, quad_offsets_body)
             return -(self._jacobian @ basis)
 
-        result = scipy.optimize.minimize(
-            lambda c: float(c @ c),
-            x0,
-            jac=lambda c: 2.0 * c,
-            method="SLSQP",
-            constraints=[{"type": "ineq", "fun": constraint_values, "jac": constraint_jacobian}],
-            options={"maxiter": self.max_iterations, "ftol": self.tolerance},
-        )
-        feasible = self.max_violation(f_ln + basis @ result.x, quad_offsets_body) <= max(
-            self.feasibility_tolerance, 1e-6
-        )
-        status = SolveStatus.SOLVED if feasible else SolveStatus.INFEASIBLE
-        if feasible:
-            self._c = np.asarray(result.x)
+        best: np.ndarray | None = None
+        iterations = 0
+        for x0 in starts:
+            result = scipy.optimize.minimize(
+                lambda c: float(c @ c),
+                x0,
+                jac=lambda c: 2.0 * c,
+                method="SLSQP",
+                constraints=[
+                    {"type": "ineq", "fun": constraint_values, "jac": constraint_jacobian}
+                ],
+                options={"maxiter": self.max_iterations, "ftol": self.tolerance},
+            )
+            iterations += int(result.nit)
+            feasible = self.max_violation(f_ln + basis @ result.x, quad_offsets_body) <= max(
+                self.feasibility_tolerance, 1e-6
+            )
+            if feasible and (best is None or result.x @ result.x < best @ best - 1e-9):
+                best = np.asarray(result.x)
+        status = SolveStatus.SOLVED if best is not None else SolveStatus.INFEASIBLE
+        if best is not None:
+            self._c = best
             self._started = True
         forces = (f_ln + basis @ self._c).reshape(-1, 3)
         elapsed = (time.perf_counter() - start) * 1e6
-        return AllocationResult(forces, status, int(result.nit), elapsed)
+        return AllocationResult(forces, status, iterations, elapsed)
