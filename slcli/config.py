@@ -58,10 +58,12 @@ class TeamConfig:
 
     layout: str = "explicit"
     n_quadrotors: int = 3
-    load_attachment_m: list[list[float]] = field(
+    # list[list[Any]]: OmegaConf would reject whole numbers in nested float lists; the
+    # entries are checked (and converted) by team_geometry.
+    load_attachment_m: list[list[Any]] = field(
         default_factory=lambda: [[0.4, 0.2, 0.1], [0.4, -0.2, 0.1], [-0.4, 0.0, 0.1]]
     )
-    quad_attachment_m: list[list[float]] = field(
+    quad_attachment_m: list[list[Any]] = field(
         default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
     )
     cable_length_m: list[float] = field(default_factory=lambda: [3.0, 3.0, 3.0])
@@ -169,9 +171,13 @@ def _non_negative(cfg: DictConfig, key: str) -> None:
 
 def _vector(cfg: DictConfig, key: str, length: int, positive: bool) -> np.ndarray:
     value = OmegaConf.select(cfg, key)
-    values = list(value) if value is not None else []
-    _check(len(values) == length, key, values, f"needs {length} entries")
-    arr = np.asarray(values, dtype=float)
+    is_list = value is not None and not isinstance(value, str | int | float | bool)
+    values = list(value) if is_list else []
+    _check(is_list and len(values) == length, key, value, f"needs a list of {length} numbers")
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{key}={_show(values)}: entries must be numbers") from None
     if positive:
         _check(bool(np.all(np.isfinite(arr) & (arr > 0))), key, values, "entries must be > 0")
     else:
@@ -222,6 +228,31 @@ def team_geometry(cfg: DictConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return rho, offsets, lengths
 
 
+def max_stable_dt(cfg: DictConfig, rho: np.ndarray) -> float:
+    """Largest RK4 step that resolves the plant's fastest modes with a safety margin.
+
+    Modes: the motor lag (eq. 5), each body bouncing on its cables (K_s, C_d with the body's
+    mass), and the load rotating about each axis against the cables, whose stiffness and damping
+    act through the lever arms of the attachment points (sum of squared distances from the axis).
+    RK4 is stable to |lambda dt| ~ 2.8 on the real axis; the limit keeps |lambda dt| <= 2.5.
+    """
+    stiffness, damping = float(cfg.plant.cable.stiffness_Npm), float(cfg.plant.cable.damping_Nspm)
+    n = rho.shape[0]
+    inertia = np.asarray(cfg.plant.load.inertia_kgm2, dtype=float)
+    # near-vertical cables: roll acts through y, pitch through x, yaw through the radius
+    lever_sq = np.array(
+        [np.sum(rho[:, 1] ** 2), np.sum(rho[:, 0] ** 2), np.sum(rho[:, 0] ** 2 + rho[:, 1] ** 2)]
+    )
+    rates = [1.0 / float(cfg.plant.quadrotor.motor_time_constant_s)]
+    for mass, stiff, damp in (
+        (float(cfg.plant.quadrotor.mass_kg), stiffness, damping),
+        (float(cfg.plant.load.mass_kg), n * stiffness, n * damping),
+    ):
+        rates += [math.sqrt(stiff / mass), damp / mass]
+    rates += list(np.sqrt(stiffness * lever_sq / inertia)) + list(damping * lever_sq / inertia)
+    return min(2.5 / max(rates), 0.005)
+
+
 def validate(cfg: DictConfig) -> None:
     """Physics checks on a composed config; raises ConfigError naming the first bad key."""
     for key in (
@@ -264,18 +295,12 @@ def validate(cfg: DictConfig) -> None:
     n = rho.shape[0]
     quad = cfg.plant.quadrotor
     sim = cfg.sim
-    # Integrator stability: RK4 needs dt well below the fastest time constants.
-    cable_period = (
-        2
-        * math.pi
-        * math.sqrt(min(cfg.plant.load.mass_kg / n, quad.mass_kg) / cfg.plant.cable.stiffness_Npm)
-    )
-    dt_max = min(quad.motor_time_constant_s, cable_period / 10.0, 0.005)
+    dt_max = max_stable_dt(cfg, rho)
     _check(
         sim.dt_s <= dt_max,
         "sim.dt_s",
         sim.dt_s,
-        f"must be <= {dt_max:.4g} s (motor time constant and cable period / 10)",
+        f"must be <= {dt_max:.4g} s for this plant (fastest cable, motor and load modes)",
     )
     ratio = sim.allocation_period_s / sim.dt_s
     _check(

@@ -55,6 +55,11 @@ def first_line(error: BaseException) -> str:
     if any(line.startswith("Available options") for line in lines):
         start = next(k for k, line in enumerate(lines) if line.startswith("Available options"))
         head += "; allowed: " + ", ".join(lines[start + 1 :])
+    cause = error.__cause__
+    if cause is not None and str(cause).strip():
+        reason = " ".join(str(cause).strip().splitlines()[0].split())
+        if reason not in head:
+            head += f": {reason}"
     return head
 
 

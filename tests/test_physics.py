@@ -616,24 +616,24 @@ def test_halving_dt_changes_disturbed_hover_by_less_than_1mm():
     "overrides",
     [
         ("plant.team.n_quadrotors=4",),
+        ("plant.team.n_quadrotors=6", "sim.dt_s=0.0005"),
         (
             "plant.team.n_quadrotors=6",
             "plant.team.ring_radii_m=[0.8,0.8]",
             "allocation.safety_distance_m=1.0",
-            "sim.dt_s=0.00025",
+            "sim.dt_s=0.0002",
         ),
     ],
-    ids=["n4", "n6"],
+    ids=["n4", "n6", "n6_wide"],
 )
 def test_ring_team_trims_and_holds_hover_within_1um_for_5s(overrides):
     """§5 trim and hover for n = 4, 6 on a ring: still within 1 um, cables carry m_l g, d_s kept.
 
-    n = 4 uses the defaults (0.4 m ring, d_s = 1.45 m). n = 6: on the 0.4 m ring with
-    d_s = 1.45 m the allocator's first, symmetric split is not a minimum (a 3-in/3-out splay
-    costs less) and the team walks ~0.8 m away from the trim; a 0.8 m ring with
-    d_s = 1.0 m (2 L + 0.55 m) needs little splay and the symmetric split stays optimal. The
-    load's roll mode damped by six cables 0.69 m off its x axis has eigenvalue about
-    -C_d sum(y_i^2) / I_lx = -1.1e4 1/s, beyond RK4's stability limit at 1 ms: dt = 0.25 ms.
+    n = 4 uses the defaults (0.4 m ring, d_s = 1.45 m). n = 6 on the same ring: the symmetric
+    first split is a saddle of eq. 22; the multi-start first solve finds the cheaper in/out
+    splay, which then holds. The load's roll mode damped by the cables has eigenvalue about
+    -C_d sum(y_i^2) / I_lx (-2.8e3 1/s on the 0.4 m ring, -1.1e4 1/s on the 0.8 m ring), so
+    these teams need smaller steps than the report's; config validation enforces it.
     """
     system = _system("plant.team.layout=ring", "scenario.duration_s=5", *overrides)
     outcome = simulate(system)
