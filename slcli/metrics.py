@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from slcli.control.allocation import SolveStatus
 from slcli.runlog import RunLog
 
 #: Keys that do not change the result and so stay out of the config hash.
@@ -95,6 +96,7 @@ def summarize(
         "thrust_ratio_max": float(log.thrust_N.max() / max_thrust_N),
         "qp_solves": int(log.qp_status.size),
         "qp_failures": int(log.qp_failed.sum()),
+        "qp_relaxed": int(np.sum(log.qp_status == SolveStatus.RELAXED)),
         "qp_solve_time_median_us": float(np.median(solve_times)) if solve_times.size else 0.0,
         "cable_force_final_N": log.cable_force_on_load_N[-1].tolist(),
         "lqr_gain": np.asarray(lqr_gain).tolist(),

@@ -17,7 +17,7 @@ import numpy as np
 from tqdm import tqdm
 
 from slcli.assemble import System
-from slcli.control.allocation import AllocationGeometry, AllocationResult
+from slcli.control.allocation import AllocationGeometry, AllocationResult, SolveStatus
 from slcli.control.lqr import LoadState
 from slcli.kernel import DIVERGENCE_REASONS, OK, LogBuffers, Scratch, advance, record_sample
 from slcli.model.rotation import (
@@ -151,7 +151,7 @@ def simulate(
                     first,
                 )
                 break
-        if not result.failed:
+        if not (result.failed or result.status == SolveStatus.RELAXED):
             failing_since = None
         elif failing_since is None:
             failing_since = t_s
@@ -160,7 +160,10 @@ def simulate(
         allocated[period] = forces_world
         if failing_since is not None and t_s - failing_since >= s.infeasible_after_s:
             status = "infeasible"
-            reason = f"allocation failed continuously since t={failing_since:.3f} s"
+            reason = (
+                f"allocation failed or relaxed its constraints continuously since "
+                f"t={failing_since:.3f} s"
+            )
             end_step = first
             break
         if should_stop():

@@ -353,8 +353,13 @@ def test_infeasible_request_after_feasible_is_flagged_and_recovers(
     geometry: AllocationGeometry, allocator_class: type
 ) -> None:
     """An impossible wrench mid-run (30 N > 3 x F_max) is flagged without raising; the
-    null-space term of the last feasible solve is kept, and the next feasible wrench solves."""
-    allocator = allocator_class()
+    null-space term of the last feasible solve is kept, and the next feasible wrench solves.
+    (The PIQP allocator does this with its elastic mode off; see the RELAXED test below.)"""
+    allocator = (
+        allocator_class(elastic=False)
+        if allocator_class is NullspaceQpAllocator
+        else (allocator_class())
+    )
     allocator.reset(geometry)
     hover = allocator.allocate(HOVER_WRENCH, NO_OFFSETS).forces_body_N
     impossible = np.array([0.0, 0.0, 30.0, 0.0, 0.0, 0.0])
@@ -366,6 +371,26 @@ def test_infeasible_request_after_feasible_is_flagged_and_recovers(
     recovered = allocator.allocate(HOVER_WRENCH, NO_OFFSETS)
     assert not recovered.failed
     np.testing.assert_allclose(recovered.forces_body_N, hover, atol=1e-6)
+
+
+def test_elastic_mode_returns_least_violating_allocation_flagged_relaxed(
+    geometry: AllocationGeometry,
+) -> None:
+    """With elastic mode (default) an impossible request yields a usable, RELAXED allocation:
+    G F = wrench still holds exactly, the force limit is exceeded (it must be, 30 N > 3 x 6 N),
+    and the next feasible wrench is solved exactly again."""
+    allocator = NullspaceQpAllocator()
+    allocator.reset(geometry)
+    hover = allocator.allocate(HOVER_WRENCH, NO_OFFSETS).forces_body_N
+    impossible = np.array([0.0, 0.0, 30.0, 0.0, 0.0, 0.0])
+    result = allocator.allocate(impossible, NO_OFFSETS)
+    assert result.status == SolveStatus.RELAXED and not result.failed
+    np.testing.assert_allclose(geometry.g @ result.forces_body_N.ravel(), impossible, atol=1e-9)
+    assert allocator.max_violation(result.forces_body_N.ravel(), NO_OFFSETS) > 1.0
+    for _ in range(20):
+        recovered = allocator.allocate(HOVER_WRENCH, NO_OFFSETS)
+    assert recovered.status == SolveStatus.SOLVED
+    np.testing.assert_allclose(recovered.forces_body_N, hover, atol=1e-5)
 
 
 def test_nullspace_qp_recovers_after_non_finite_wrench(geometry: AllocationGeometry) -> None:

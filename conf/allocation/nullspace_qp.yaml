@@ -12,3 +12,5 @@ trust_region_N: 1.0
 iterations_per_period: 3
 initial_iterations: 100
 step_tolerance_N: 1.0e-7
+elastic: true             # infeasible linearisation: take the least-violating step (RELAXED)
+elastic_penalty: 100.0

@@ -6,4 +6,4 @@ design_model: report     # report (+A_l/m_l as printed, reproduces eq. 36) | phy
 integral: report         # report (eq. 16) | augmented (LQI) | none
 integral_gain: 0.075
 integral_weights: [10.0, 10.0, 10.0]
-integral_limit_ms: 5.0
+integral_limit_ms: 40.0      # anti-windup |int e_p| [m s]: K_pI * 40 = 3 N of integral force

@@ -39,6 +39,7 @@ class SolveStatus(IntEnum):
     MAX_ITERATIONS = 1  # QPs solved, SQP not converged within the period's iterations (accepted)
     INFEASIBLE = 2  # fallback to the last feasible allocation
     NUMERICAL_ERROR = 3  # fallback to the last feasible allocation
+    RELAXED = 4  # linearised constraints could not all be met: least-violating step used
 
 
 @dataclass
@@ -322,62 +323,116 @@ class _ConstrainedAllocatorBase:
         return float(self._values.max())
 
 
+class DenseQp:
+    """A PIQP dense solver for QPs of one fixed size: set up once, then updated and re-solved.
+
+    min 1/2 x^T P x + q^T x  s.t.  G x <= h,  lower <= x <= upper.
+    After a failed solve the solver is rebuilt on the next call (a failure can leave PIQP's
+    internal state unusable).
+    """
+
+    def __init__(self, hessian: np.ndarray, lower: np.ndarray, upper: np.ndarray, max_iter: int):
+        self._hessian = np.asfortranarray(hessian)
+        self._lower, self._upper, self._max_iter = lower, upper, max_iter
+        self._solver: piqp.DenseSolver | None = None
+
+    def solve(self, q: np.ndarray, g: np.ndarray, h: np.ndarray) -> tuple[np.ndarray | None, int]:
+        """(solution or None, interior-point iterations)."""
+        g = np.asfortranarray(g)
+        if self._solver is None:
+            self._solver = piqp.DenseSolver()
+            self._solver.settings.verbose = False
+            self._solver.settings.max_iter = self._max_iter
+            self._solver.setup(self._hessian, q, None, None, g, None, h, self._lower, self._upper)
+        else:
+            self._solver.update(c=q, G=g, h_u=h)
+        status = self._solver.solve()
+        iterations = int(self._solver.result.info.iter)
+        if status != piqp.PIQP_SOLVED:
+            self._solver = None
+            return None, iterations
+        return np.array(self._solver.result.x), iterations
+
+
 @dataclass
 class NullspaceQpAllocator(_ConstrainedAllocatorBase):
-    """Eq. 21-22 as sequential QPs solved by PIQP (the production allocator)."""
+    """Eq. 21-22 as sequential QPs solved by PIQP (the production allocator).
+
+    When the linearised constraints cannot all be met inside the trust region, an elastic QP
+    (each row may be violated by a slack s >= 0 at cost ``elastic_penalty`` * s) gives the
+    least-violating step instead of no step (the Sl1QP idea); such periods are RELAXED.
+    """
 
     trust_region_N: float = 1.0
     iterations_per_period: int = 3
     initial_iterations: int = 100
     step_tolerance_N: float = 1e-7
     max_qp_iterations: int = 100
+    elastic: bool = True
+    elastic_penalty: float = 100.0
 
     def reset(self, geometry: AllocationGeometry) -> None:
         self._setup_common(geometry)
-        nc = self._c.size
-        self._hessian = np.asfortranarray(2.0 * np.eye(nc))
-        self._bound = np.full(nc, self.trust_region_N)
-        self._solver_ready = False
+        nc, rows = self._c.size, self._values.size
+        bound = np.full(nc, self.trust_region_N)
+        self._strict = DenseQp(2.0 * np.eye(nc), -bound, bound, self.max_qp_iterations)
+        elastic_hessian = np.diag(np.concatenate([np.full(nc, 2.0), np.full(rows, 1e-9)]))
+        self._elastic = DenseQp(
+            elastic_hessian,
+            np.concatenate([-bound, np.zeros(rows)]),
+            np.concatenate([bound, np.full(rows, np.inf)]),
+            self.max_qp_iterations,
+        )
+        self._elastic_slack = -np.eye(rows)
+        self._elastic_cost = np.full(rows, self.elastic_penalty)
 
-    def _qp_step(self, f_ln: np.ndarray, c: np.ndarray, offsets: np.ndarray) -> tuple[bool, int]:
-        """One linearised QP from iterate c; on success c is advanced in place."""
+    def _qp_step(
+        self, f_ln: np.ndarray, c: np.ndarray, offsets: np.ndarray
+    ) -> tuple[bool, int, bool]:
+        """One linearised QP from iterate c; on success c is advanced in place.
+
+        Returns (step taken, QP iterations, whether the elastic QP had to be used).
+        """
         self._evaluate(self.forces_from(f_ln, c), offsets)
-        g_qp = np.asfortranarray(self._jacobian @ self._geometry.null_basis)
+        g_qp = self._jacobian @ self._geometry.null_basis
         h_u = -self._values
-        if not self._solver_ready:
-            self._solver = piqp.DenseSolver()
-            self._solver.settings.verbose = False
-            self._solver.settings.max_iter = self.max_qp_iterations
-            self._solver.setup(
-                self._hessian, 2.0 * c, None, None, g_qp, None, h_u, -self._bound, self._bound
-            )
-            self._solver_ready = True
-        else:
-            self._solver.update(c=2.0 * c, G=g_qp, h_u=h_u)
         if not (np.all(np.isfinite(g_qp)) and np.all(np.isfinite(h_u))):
-            return False, 0
-        status = self._solver.solve()
-        iterations = int(self._solver.result.info.iter)
-        if status != piqp.PIQP_SOLVED:
-            self._solver_ready = False  # start the next solve from a fresh setup
-            return False, iterations
-        c += self._solver.result.x
-        return True, iterations
+            return False, 0, False
+        step, iterations = self._strict.solve(2.0 * c, g_qp, h_u)
+        if step is not None:
+            c += step
+            return True, iterations, False
+        if not self.elastic:
+            return False, iterations, False
+        q = np.concatenate([2.0 * c, self._elastic_cost])
+        relaxed, more = self._elastic.solve(q, np.hstack([g_qp, self._elastic_slack]), h_u)
+        if relaxed is None:
+            return False, iterations + more, False
+        c += relaxed[: c.size]
+        return True, iterations + more, True
 
     def _sqp(
         self, f_ln: np.ndarray, candidate: np.ndarray, offsets: np.ndarray, budget: int
     ) -> tuple[SolveStatus, int]:
         """Up to ``budget`` linearised QPs from ``candidate`` (advanced in place)."""
-        total_iterations = 0
+        total_iterations, relaxed = 0, False
+        status = SolveStatus.MAX_ITERATIONS
         for _ in range(budget):
             before = candidate.copy()
-            ok, iterations = self._qp_step(f_ln, candidate, offsets)
+            ok, iterations, used_elastic = self._qp_step(f_ln, candidate, offsets)
             total_iterations += iterations
+            relaxed |= used_elastic
             if not ok:
                 return SolveStatus.INFEASIBLE, total_iterations
             if np.max(np.abs(candidate - before)) < self.step_tolerance_N:
-                return SolveStatus.SOLVED, total_iterations
-        return SolveStatus.MAX_ITERATIONS, total_iterations
+                status = SolveStatus.SOLVED
+                break
+        if relaxed and (
+            self.max_violation(self.forces_from(f_ln, candidate), offsets)
+            > self.feasibility_tolerance
+        ):
+            status = SolveStatus.RELAXED
+        return status, total_iterations
 
     def _first_solve(
         self, f_ln: np.ndarray, offsets: np.ndarray

@@ -97,7 +97,7 @@ class LqrLoadController:
     integral: str = "report"
     integral_gain: float = 0.075  # K_pI of Table 4
     integral_weights: Sequence[float] = (10.0, 10.0, 10.0)  # LQI only
-    integral_limit_ms: float = 5.0  # anti-windup: |int e_p| per axis [m s]
+    integral_limit_ms: float = 40.0  # anti-windup: |int e_p| per axis [m s] (3 N at K_pI)
 
     def __post_init__(self) -> None:
         self.gain = np.zeros((6, 12))
