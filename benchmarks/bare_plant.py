@@ -14,7 +14,7 @@ from slcli.control.allocation import AllocationGeometry
 from slcli.hydra_app import compose_config
 from slcli.kernel import LogBuffers, Scratch, advance
 from slcli.model.trim import hover_trim
-from slcli.sim import _allocate, load_state
+from slcli.sim import control_period
 
 
 def main(duration_s: float = 60.0, dt_s: float = 0.001, repeat: int = 5) -> dict[str, float]:
@@ -27,9 +27,7 @@ def main(duration_s: float = 60.0, dt_s: float = 0.001, repeat: int = 5) -> dict
     gains = system.quad_controller.gains()
     x = np.zeros(13 + 17 * p.n_quadrotors)
     x[2], x[6] = 1.0, 1.0
-    reference = system.trajectory.sample(np.zeros(1))
-    wrench = system.load_controller.wrench(load_state(x), reference, 0.0)
-    _, forces = _allocate(system, x, wrench)
+    _, _, _, forces = control_period(system, x, system.trajectory.sample(np.zeros(1)).at(0), 0.0)
     n_steps = round(duration_s / dt_s)
     zeros3 = np.zeros((n_steps, 3))
     disturbance = np.zeros((n_steps, 6))

@@ -19,16 +19,13 @@ from tqdm import tqdm
 from slcli.assemble import System
 from slcli.control.allocation import AllocationGeometry, AllocationResult, SolveStatus
 from slcli.control.lqr import LoadState
+from slcli.frames import load_frame
 from slcli.kernel import DIVERGENCE_REASONS, OK, LogBuffers, Scratch, advance, record_sample
-from slcli.model.rotation import (
-    euler_to_matrix,
-    matrices_to_euler,
-    quaternions_to_matrices,
-    rotation_vector,
-)
+from slcli.model.rotation import matrices_to_euler, quaternions_to_matrices, rotation_vector
 from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, VEL, state_size
 from slcli.model.trim import hover_trim
 from slcli.runlog import RunLog, quadrotor_pairs
+from slcli.trajectory import ReferencePoint
 
 
 @dataclass
@@ -43,31 +40,43 @@ class Outcome:
     wall_time_s: float
 
 
-def load_state(x: np.ndarray) -> LoadState:
+def load_state(x: np.ndarray, rotation: np.ndarray) -> LoadState:
     return LoadState(
         x[POS : POS + 3].copy(),
         x[VEL : VEL + 3].copy(),
         x[QUAT : QUAT + 4].copy(),
         x[OMEGA : OMEGA + 3].copy(),
+        rotation,
     )
 
 
-def quad_offsets_in_load_frame(x: np.ndarray, system: System) -> np.ndarray:
-    """o_i = R_L^T R_q,i R_q-offset_i: each cable's quadrotor offset seen from the load."""
-    n = system.plant.n_quadrotors
-    quats = np.stack([x[LOAD_SIZE + QUAD_SIZE * i + QUAT :][:4] for i in range(n)])
-    quad_rot = quaternions_to_matrices(quats)
-    load_rot = quaternions_to_matrices(x[QUAT : QUAT + 4])
-    return np.einsum("ji,njk,nk->ni", load_rot, quad_rot, system.plant.quad_attachment_m)
+def control_period(
+    system: System, x: np.ndarray, ref: ReferencePoint, dt_s: float
+) -> tuple[LoadState, np.ndarray, AllocationResult, np.ndarray]:
+    """One allocation period: load state -> wrench F_CG (eq. 12-16) -> allocation in the load
+    frame (eq. 17-22) -> cable forces in the world frame. Returns (state, wrench, result, F)."""
+    frame = load_frame(x, system.plant.quad_attachment_m)
+    state = load_state(x, frame[0])
+    wrench = system.load_controller.wrench(state, ref, dt_s)
+    result, forces_world = allocate_world(system, x, wrench, frame)
+    return state, wrench, result, forces_world
 
 
-def _allocate(
-    system: System, x: np.ndarray, wrench: np.ndarray
+def allocate_world(
+    system: System,
+    x: np.ndarray,
+    wrench: np.ndarray,
+    frame: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[AllocationResult, np.ndarray]:
-    """Load wrench (F world, M body) -> allocation in the load frame -> forces in world frame."""
-    load_rot = quaternions_to_matrices(x[QUAT : QUAT + 4])
+    """Load wrench (F world, M body) -> allocation in the load frame -> forces in world frame.
+
+    ``frame`` is ``load_frame(x, ...)`` when the caller has it already.
+    """
+    load_rot, offsets = (
+        frame if frame is not None else load_frame(x, system.plant.quad_attachment_m)
+    )
     wrench_body = np.concatenate([load_rot.T @ wrench[:3], wrench[3:]])
-    result = system.allocator.allocate(wrench_body, quad_offsets_in_load_frame(x, system))
+    result = system.allocator.allocate(wrench_body, offsets)
     return result, result.forces_body_N @ load_rot.T
 
 
@@ -98,13 +107,12 @@ def simulate(
     x = np.zeros(state_size(n))
     x[POS : POS + 3] = system.initial_position_m
     x[QUAT : QUAT + 4] = system.initial_quaternion_wxyz
-    wrench = system.load_controller.wrench(load_state(x), reference.at(0), 0.0)
-    result, forces_world = _allocate(system, x, wrench)
+    _, wrench, result, forces_world = control_period(system, x, reference.at(0), 0.0)
     for _ in range(2):  # the cable offsets depend on the trimmed attitudes: trim, allocate again
         x, attitude_integral = hover_trim(
             p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world
         )
-        result, forces_world = _allocate(system, x, wrench)
+        _, wrench, result, forces_world = control_period(system, x, reference.at(0), 0.0)
     x, attitude_integral = hover_trim(
         p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world
     )
@@ -135,11 +143,9 @@ def simulate(
         first = period * steps_per_period
         t_s = first * s.dt_s
         if period > 0:
-            state = load_state(x)
-            wrench = system.load_controller.wrench(
-                state, reference.at(first), s.allocation_period_s
+            state, wrench, result, candidate = control_period(
+                system, x, reference.at(first), s.allocation_period_s
             )
-            result, candidate = _allocate(system, x, wrench)
             if not result.failed:
                 forces_world = candidate
             error = float(np.linalg.norm(reference.position_m[first] - state.position_m))
@@ -224,7 +230,7 @@ def build_runlog(
     load_q = state[:, QUAT : QUAT + 4]
     load_rot = quaternions_to_matrices(load_q)
     ref = system.trajectory.sample(t)
-    desired_rot = np.stack([euler_to_matrix(*e) for e in ref.euler_rad])
+    desired_rot = ref.rotation
     attitude_error = np.linalg.norm(
         rotation_vector(np.einsum("nji,njk->nik", load_rot, desired_rot)), axis=1
     )

@@ -12,11 +12,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Protocol
 
 import numpy as np
 
-from slcli.model.rotation import euler_rates_to_body_rates
+from slcli.model.rotation import euler_rates_to_body_rates, euler_to_matrix
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 
@@ -45,21 +46,39 @@ class Reference:
     euler_rad: np.ndarray  # (N, 3)
     euler_rate_radps: np.ndarray
 
-    @property
+    @cached_property
     def body_rate_radps(self) -> np.ndarray:
+        """Desired body angular velocity (N, 3) from the Euler rates."""
         return euler_rates_to_body_rates(self.euler_rad, self.euler_rate_radps)
 
-    def at(self, k: int) -> Reference:
-        """Sample k as a one-row Reference."""
-        s = slice(k, k + 1)
-        return Reference(
-            self.t_s[s],
-            self.position_m[s],
-            self.velocity_mps[s],
-            self.acceleration_mps2[s],
-            self.euler_rad[s],
-            self.euler_rate_radps[s],
+    @cached_property
+    def rotation(self) -> np.ndarray:
+        """Desired attitude matrices D_e,des (N, 3, 3), eq. 3."""
+        e = self.euler_rad
+        return euler_to_matrix(e[:, 0], e[:, 1], e[:, 2])
+
+    def at(self, k: int) -> ReferencePoint:
+        """Sample k, with its attitude matrix and body rate."""
+        return ReferencePoint(
+            float(self.t_s[k]),
+            self.position_m[k],
+            self.velocity_mps[k],
+            self.acceleration_mps2[k],
+            self.rotation[k],
+            self.body_rate_radps[k],
         )
+
+
+@dataclass(frozen=True)
+class ReferencePoint:
+    """The desired load motion at one time (what the load controller reads)."""
+
+    t_s: float
+    position_m: np.ndarray
+    velocity_mps: np.ndarray
+    acceleration_mps2: np.ndarray
+    rotation: np.ndarray  # (3, 3) desired attitude
+    body_rate_radps: np.ndarray
 
 
 class Trajectory(Protocol):

@@ -36,7 +36,7 @@ from slcli.model.params import PlantParams
 from slcli.model.rotation import euler_to_matrix, matrix_to_quaternion
 from slcli.model.state import LOAD_SIZE, OMEGA, QUAD_SIZE, QUAT, ROTORS, state_size
 from slcli.model.trim import hover_trim
-from slcli.sim import Outcome, _allocate, simulate
+from slcli.sim import Outcome, allocate_world, simulate
 from slcli.trajectory import Move, PoseTrajectory, Reference
 
 # Table 3 of the report.
@@ -131,11 +131,13 @@ def test_augmented_lqi_gain_is_6x15_and_closed_loop_hurwitz(plant: PlantParams) 
 
 
 def _state_on_reference(ref: Reference) -> LoadState:
+    rotation = euler_to_matrix(*ref.euler_rad[0])
     return LoadState(
         ref.position_m[0].copy(),
         ref.velocity_mps[0].copy(),
-        matrix_to_quaternion(euler_to_matrix(*ref.euler_rad[0])),
+        matrix_to_quaternion(rotation),
         ref.body_rate_radps[0].copy(),
+        rotation,
     )
 
 
@@ -145,7 +147,7 @@ def test_lqr_wrench_on_reference_is_the_feedforward(plant: PlantParams) -> None:
     trajectory = PoseTrajectory(moves=[Move("position", 0.0, 20.0, (5, 3, 8, 10, -10, 70))])
     ref = trajectory.sample(np.array([6.0]))
     controller = _controller(plant)
-    wrench = controller.wrench(_state_on_reference(ref), ref, 0.05)
+    wrench = controller.wrench(_state_on_reference(ref), ref.at(0), 0.05)
     expected_force = (
         plant.load_mass_kg * (ref.acceleration_mps2[0] + [0.0, 0.0, plant.gravity_mps2])
         + plant.load_drag_Nspm * ref.velocity_mps[0]
@@ -161,11 +163,12 @@ def test_lqr_feedback_signs_and_position_integral(plant: PlantParams) -> None:
     ref = PoseTrajectory(start=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0)).sample(np.array([0.0]))
     state = _state_on_reference(ref)
     state.position_m = state.position_m - [0.1, 0.0, 0.0]  # 0.1 m behind in x
-    state.quaternion_wxyz = matrix_to_quaternion(euler_to_matrix(0.0, 0.0, -0.01))
+    state.rotation = euler_to_matrix(0.0, 0.0, -0.01)
+    state.quaternion_wxyz = matrix_to_quaternion(state.rotation)
     controller = _controller(plant)
     gain = controller.gain
-    first = controller.wrench(state, ref, 1.0)
-    second = controller.wrench(state, ref, 1.0)
+    first = controller.wrench(state, ref.at(0), 1.0)
+    second = controller.wrench(state, ref.at(0), 1.0)
     weight = plant.load_mass_kg * plant.gravity_mps2
     np.testing.assert_allclose(first[:3], [gain[0, 0] * 0.1 + 0.075 * 0.1, 0.0, weight], atol=1e-9)
     np.testing.assert_allclose(second[0] - first[0], 0.075 * 0.1, atol=1e-12)
@@ -304,7 +307,7 @@ def _fresh_allocate(system: System, x: np.ndarray, wrench: np.ndarray) -> np.nda
     system.allocator.reset(
         AllocationGeometry(p.load_attachment_m, p.cable_length_m, p.cable_stiffness_Npm)
     )
-    result, forces_world = _allocate(system, x, wrench)
+    result, forces_world = allocate_world(system, x, wrench)
     assert not result.failed
     return forces_world
 

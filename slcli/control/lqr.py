@@ -13,9 +13,9 @@ from typing import Protocol
 import control
 import numpy as np
 
+from slcli.frames import rotation_log
 from slcli.model.params import PlantParams
-from slcli.model.rotation import euler_to_matrix, quaternions_to_matrices, rotation_vector
-from slcli.trajectory import Reference
+from slcli.trajectory import ReferencePoint
 
 DESIGN_MODELS = ("report", "physical")
 INTEGRAL_MODES = ("report", "augmented", "none")
@@ -29,10 +29,7 @@ class LoadState:
     velocity_mps: np.ndarray
     quaternion_wxyz: np.ndarray
     angular_velocity_radps: np.ndarray
-
-    @property
-    def rotation(self) -> np.ndarray:
-        return quaternions_to_matrices(self.quaternion_wxyz)
+    rotation: np.ndarray  # (3, 3) body -> world
 
 
 class LoadController(Protocol):
@@ -42,7 +39,7 @@ class LoadController(Protocol):
 
     def reset(self, plant: PlantParams) -> None: ...
 
-    def wrench(self, state: LoadState, ref: Reference, dt_s: float) -> np.ndarray:
+    def wrench(self, state: LoadState, ref: ReferencePoint, dt_s: float) -> np.ndarray:
         """(F_world [3], M_body [3]) for the current state and reference sample."""
         ...
 
@@ -119,24 +116,19 @@ class LqrLoadController:
         self._drag = np.asarray(plant.load_drag_Nspm, dtype=float)
         self._gravity = plant.gravity_mps2
 
-    def error_vector(self, state: LoadState, ref: Reference) -> np.ndarray:
+    def error_vector(self, state: LoadState, ref: ReferencePoint) -> np.ndarray:
         """Tracking error (desired - actual) in the eq. 13 order (pos, att, vel, rates)."""
-        rotation = state.rotation
-        desired_rotation = euler_to_matrix(*ref.euler_rad[0])
-        attitude_error = rotation_vector(rotation.T @ desired_rotation)
-        rate_error = rotation.T @ desired_rotation @ ref.body_rate_radps[0] - (
-            state.angular_velocity_radps
-        )
+        relative = state.rotation.T @ ref.rotation
         return np.concatenate(
             [
-                ref.position_m[0] - state.position_m,
-                attitude_error,
-                ref.velocity_mps[0] - state.velocity_mps,
-                rate_error,
+                ref.position_m - state.position_m,
+                rotation_log(relative),
+                ref.velocity_mps - state.velocity_mps,
+                relative @ ref.body_rate_radps - state.angular_velocity_radps,
             ]
         )
 
-    def wrench(self, state: LoadState, ref: Reference, dt_s: float) -> np.ndarray:
+    def wrench(self, state: LoadState, ref: ReferencePoint, dt_s: float) -> np.ndarray:
         error = self.error_vector(state, ref)
         limit = self.integral_limit_ms
         self._integral = np.clip(self._integral + error[0:3] * dt_s, -limit, limit)
@@ -148,7 +140,7 @@ class LqrLoadController:
                 feedback[0:3] += self.integral_gain * self._integral
         feedforward = np.zeros(6)
         feedforward[0:3] = (
-            self._mass * (ref.acceleration_mps2[0] + np.array([0.0, 0.0, self._gravity]))
-            + self._drag * ref.velocity_mps[0]
+            self._mass * (ref.acceleration_mps2 + np.array([0.0, 0.0, self._gravity]))
+            + self._drag * ref.velocity_mps
         )
         return feedforward + feedback

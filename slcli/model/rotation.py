@@ -11,6 +11,7 @@ Euler angles are only used for inputs and outputs; attitude is integrated as a q
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -126,18 +127,20 @@ def quat_derivative(q: Quat, omega_body: Vec3) -> Quat:
 # ---------------------------------------------------------------------------------------------
 
 
-def euler_to_matrix(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
-    """Report eq. 3: D_e^q for ZYX Euler angles (phi, theta, psi)."""
-    cf, sf = math.cos(roll_rad), math.sin(roll_rad)
-    ct, st = math.cos(pitch_rad), math.sin(pitch_rad)
-    cp, sp = math.cos(yaw_rad), math.sin(yaw_rad)
-    return np.array(
-        [
-            [ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
-            [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
-            [-st, sf * ct, cf * ct],
-        ]
-    )
+def euler_to_matrix(roll_rad: Any, pitch_rad: Any, yaw_rad: Any) -> np.ndarray:
+    """Report eq. 3: D_e^q for ZYX Euler angles (phi, theta, psi).
+
+    Scalars give a (3, 3) matrix; arrays of angles give a stack (..., 3, 3).
+    """
+    cf, sf = np.cos(roll_rad), np.sin(roll_rad)
+    ct, st = np.cos(pitch_rad), np.sin(pitch_rad)
+    cp, sp = np.cos(yaw_rad), np.sin(yaw_rad)
+    rows = [
+        [ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
+        [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
+        [-st, sf * ct, cf * ct],
+    ]
+    return np.moveaxis(np.array(rows, dtype=float), (0, 1), (-2, -1))
 
 
 def matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
