@@ -30,7 +30,6 @@ from typing import Protocol
 import numpy as np
 import piqp
 import scipy.linalg
-import scipy.optimize
 from numba import njit
 
 
@@ -500,6 +499,8 @@ class SlsqpAllocator(_ConstrainedAllocatorBase):
         def constraint_jacobian(c: np.ndarray) -> np.ndarray:
             self._evaluate(f_ln + basis @ c, quad_offsets_body)
             return -(self._jacobian @ basis)
+
+        import scipy.optimize  # only this reference allocator needs it
 
         best: np.ndarray | None = None
         iterations = 0

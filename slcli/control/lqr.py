@@ -10,7 +10,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
-import control
 import numpy as np
 
 from slcli.frames import rotation_log
@@ -65,6 +64,8 @@ def simplified_model(
 
 def lqr_gain(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Continuous-time LQR gain with python-control (u = -K x)."""
+    import control  # imported here: it pulls in matplotlib and scipy.signal (~0.7 s cold)
+
     gain, _, _ = control.lqr(a, b, q, r)
     return np.asarray(gain)
 
