@@ -9,7 +9,7 @@ defaults:
   - scenario: nominal
   - sim: default
   - logging: default
-  - override hydra/launcher: joblib
+  - override hydra/launcher: local_parallel
   - _self_
 
 hydra:
