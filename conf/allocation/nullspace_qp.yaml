@@ -9,7 +9,7 @@ initial_splay_deg: 15.0
 initial_starts: 4        # first solve: splayed guess + seeded perturbations, best kept
 seed: 0
 trust_region_N: 1.0
-iterations_per_period: 3
+iterations_per_period: 10   # SQP iterations per T_opt (stops early once converged, like fmincon)
 initial_iterations: 100
 step_tolerance_N: 1.0e-7
 elastic: true             # infeasible linearisation: take the least-violating step (RELAXED)

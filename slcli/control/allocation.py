@@ -11,6 +11,8 @@ and N an orthonormal basis of null(G), so ||F||^2 = ||F_LN||^2 + ||c||^2 and eq.
 * taut cables: |F_i| >= T_min;
 * force limit: |F_i| <= F_max;
 * cone: F_i within alpha_max of the load z axis (a polygon inscribed in the cone: exactly linear).
+* optional extra block (``AllocationGeometry.extra_rows``, :class:`ExtraRows`), absent unless a
+  run has terrain: quadrotor clearance above the terrain (:class:`slcli.terrain.ClearanceRows`).
 
 The predicted position of quadrotor i relative to the load c.g. is
 P_i = rho_i + (l_i + |F_i| / K_s) F_i / |F_i| - o_i, with o_i its cable offset R_q,i rotated into
@@ -47,6 +49,7 @@ class AllocationResult:
     status: SolveStatus = SolveStatus.SOLVED
     iterations: int = 0
     solve_time_us: float = 0.0
+    extra_active: int = 0  # binding rows of the optional extra block (terrain clearance)
 
     @property
     def failed(self) -> bool:
@@ -70,6 +73,7 @@ class AllocationGeometry:
     load_attachment_m: np.ndarray  # (n, 3)
     cable_length_m: np.ndarray  # (n,)
     cable_stiffness_Npm: float
+    extra_rows: int = 0  # size of an optional extra row block (ExtraRows), 0: none
 
     def __post_init__(self) -> None:
         self.n = self.load_attachment_m.shape[0]
@@ -215,13 +219,39 @@ def constraint_rows(
             row += 1
 
 
+class ExtraRows(Protocol):
+    """An optional block of ``geometry.extra_rows`` more rows h(F) <= 0, appended after the
+    rows of :func:`constraint_rows` (terrain clearance: :class:`slcli.terrain.ClearanceRows`)."""
+
+    def evaluate(
+        self,
+        forces: np.ndarray,
+        offsets: np.ndarray,
+        geometry: AllocationGeometry,
+        values: np.ndarray,
+        jacobian: np.ndarray,
+    ) -> None:
+        """Write the block's h(F) into ``values`` and dh/dF into ``jacobian`` (its rows only)."""
+        ...
+
+    def active(self, values: np.ndarray) -> int:
+        """How many of the block's rows bind at ``values``."""
+        ...
+
+
 class Allocator(Protocol):
     """Allocation plugin interface."""
 
     def reset(self, geometry: AllocationGeometry) -> None: ...
 
-    def allocate(self, wrench_body: np.ndarray, quad_offsets_body: np.ndarray) -> AllocationResult:
-        """Cable forces (n, 3, load body frame) for a load wrench (F, M) in the load body frame."""
+    def allocate(
+        self,
+        wrench_body: np.ndarray,
+        quad_offsets_body: np.ndarray,
+        extra: ExtraRows | None = None,
+    ) -> AllocationResult:
+        """Cable forces (n, 3, load body frame) for a load wrench (F, M) in the load body frame;
+        ``extra``: rows for the optional block of ``geometry.extra_rows`` (absent: inactive)."""
         ...
 
 
@@ -232,7 +262,12 @@ class LeastNormAllocator:
     def reset(self, geometry: AllocationGeometry) -> None:
         self._geometry = geometry
 
-    def allocate(self, wrench_body: np.ndarray, quad_offsets_body: np.ndarray) -> AllocationResult:
+    def allocate(
+        self,
+        wrench_body: np.ndarray,
+        quad_offsets_body: np.ndarray,
+        extra: ExtraRows | None = None,
+    ) -> AllocationResult:
         start = time.perf_counter()
         forces = self._geometry.least_norm(wrench_body).reshape(-1, 3)
         return AllocationResult(forces, solve_time_us=(time.perf_counter() - start) * 1e6)
@@ -264,14 +299,18 @@ class _ConstrainedAllocatorBase:
     def _setup_common(self, geometry: AllocationGeometry) -> None:
         self._geometry = geometry
         self._limits_cache = self._limits()
-        rows = constraint_count(geometry.n, self.cone_faces)
+        self._base_rows = constraint_count(geometry.n, self.cone_faces)
+        rows = self._base_rows + geometry.extra_rows
         self._values = np.zeros(rows)
         self._jacobian = np.zeros((rows, 3 * geometry.n))
         self._c = np.zeros(geometry.null_basis.shape[1])
         self._started = False
+        self._extra: ExtraRows | None = None
 
     def _evaluate(self, forces: np.ndarray, offsets: np.ndarray) -> None:
         geo, lim = self._geometry, self._limits_cache
+        if geo.extra_rows:
+            self._evaluate_extra(forces, offsets)
         constraint_rows(
             forces,
             geo.load_attachment_m,
@@ -284,9 +323,25 @@ class _ConstrainedAllocatorBase:
             lim.min_tension_N,
             lim.max_force_N,
             lim.cone_normals,
-            self._values,
-            self._jacobian,
+            self._values[: self._base_rows] if geo.extra_rows else self._values,
+            self._jacobian[: self._base_rows] if geo.extra_rows else self._jacobian,
         )
+
+    def _evaluate_extra(self, forces: np.ndarray, offsets: np.ndarray) -> None:
+        """The optional extra block (inactive rows when this allocation has no ``extra``)."""
+        values, jacobian = self._values[self._base_rows :], self._jacobian[self._base_rows :]
+        if self._extra is None:
+            values[:] = -1.0
+            jacobian[:, :] = 0.0
+        else:
+            self._extra.evaluate(forces, offsets, self._geometry, values, jacobian)
+
+    def _extra_active(self, forces: np.ndarray, offsets: np.ndarray) -> int:
+        """Binding rows of the extra block at ``forces`` (0 without one)."""
+        if self._extra is None or not self._geometry.extra_rows:
+            return 0
+        self._evaluate_extra(forces, offsets)
+        return self._extra.active(self._values[self._base_rows :])
 
     def initial_guesses(self, f_ln: np.ndarray) -> list[np.ndarray]:
         """Starts of the first solve: the outward-splayed guess, then seeded perturbations of it
@@ -363,7 +418,7 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
     """
 
     trust_region_N: float = 1.0
-    iterations_per_period: int = 3
+    iterations_per_period: int = 10
     initial_iterations: int = 100
     step_tolerance_N: float = 1e-7
     max_qp_iterations: int = 100
@@ -453,8 +508,14 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
             return SolveStatus.INFEASIBLE, self._c, total_iterations
         return SolveStatus.SOLVED, best[1], total_iterations
 
-    def allocate(self, wrench_body: np.ndarray, quad_offsets_body: np.ndarray) -> AllocationResult:
+    def allocate(
+        self,
+        wrench_body: np.ndarray,
+        quad_offsets_body: np.ndarray,
+        extra: ExtraRows | None = None,
+    ) -> AllocationResult:
         start = time.perf_counter()
+        self._extra = extra
         f_ln = self._geometry.least_norm(wrench_body)
         if not np.all(np.isfinite(f_ln)):
             forces = self.forces_from(np.zeros_like(f_ln), self._c).reshape(-1, 3) * np.nan
@@ -471,9 +532,10 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
             self._started = True
         elif not self._started:
             self._c = np.zeros_like(self._c)  # no feasible allocation yet: least-norm fallback
-        forces = self.forces_from(f_ln, self._c).reshape(-1, 3)
+        flat = self.forces_from(f_ln, self._c)
+        active = self._extra_active(flat, quad_offsets_body)
         elapsed = (time.perf_counter() - start) * 1e6
-        return AllocationResult(forces, status, total_iterations, elapsed)
+        return AllocationResult(flat.reshape(-1, 3), status, total_iterations, elapsed, active)
 
 
 @dataclass
@@ -486,8 +548,14 @@ class SlsqpAllocator(_ConstrainedAllocatorBase):
     def reset(self, geometry: AllocationGeometry) -> None:
         self._setup_common(geometry)
 
-    def allocate(self, wrench_body: np.ndarray, quad_offsets_body: np.ndarray) -> AllocationResult:
+    def allocate(
+        self,
+        wrench_body: np.ndarray,
+        quad_offsets_body: np.ndarray,
+        extra: ExtraRows | None = None,
+    ) -> AllocationResult:
         start = time.perf_counter()
+        self._extra = extra
         f_ln = self._geometry.least_norm(wrench_body)
         starts = [self._c] if self._started else self.initial_guesses(f_ln)
         basis = self._geometry.null_basis
@@ -525,6 +593,7 @@ class SlsqpAllocator(_ConstrainedAllocatorBase):
         if best is not None:
             self._c = best
             self._started = True
-        forces = (f_ln + basis @ self._c).reshape(-1, 3)
+        flat = f_ln + basis @ self._c
+        active = self._extra_active(flat, quad_offsets_body)
         elapsed = (time.perf_counter() - start) * 1e6
-        return AllocationResult(forces, status, iterations, elapsed)
+        return AllocationResult(flat.reshape(-1, 3), status, iterations, elapsed, active)
