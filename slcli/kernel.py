@@ -12,13 +12,13 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from slcli.control.geometric import GeometricGains, geometric_control
 from slcli.model.params import PlantParams
 from slcli.model.quadrotor import rotor_wrench
-from slcli.model.state import POS, QUAT, ROTORS, VEL, quad_base
-from slcli.model.system import cable_state, rk4_step, system_rhs
+from slcli.model.rotation import kernel_jit, quat_to_matrix
+from slcli.model.state import POS, QUAT, VEL, quad_base, quat, rotor_speeds
+from slcli.model.system import cable_state_oriented, cable_stretch_oriented, rk4_step, system_rhs
 
 OK = 0
 NONFINITE = 1
@@ -57,7 +57,7 @@ class Scratch(NamedTuple):
     rotor_command: np.ndarray  # (n, 4)
 
 
-@njit(cache=True)
+@kernel_jit
 def record_sample(
     x: np.ndarray,
     p: PlantParams,
@@ -67,32 +67,39 @@ def record_sample(
     scratch: Scratch,
 ) -> None:
     """Store state, cable forces, rotor thrusts and load acceleration in log row ``row``."""
-    log.state[row, :] = x
+    for j in range(x.size):
+        log.state[row, j] = x[j]
     system_rhs(x, p, scratch.rotor_command, disturbance, scratch.dx)
     for k in range(3):
         log.load_accel[row, k] = scratch.dx[VEL + k]
+    load_rot = quat_to_matrix(quat(x, QUAT))
     for i in range(p.load_attachment_m.shape[0]):
-        force, tension, stretch = cable_state(x, p, i)
+        b = quad_base(i)
+        quad_rot = quat_to_matrix(quat(x, b + QUAT))
+        force, tension, stretch = cable_state_oriented(x, p, i, load_rot, quad_rot)
         log.cable[row, i, 0] = force[0]
         log.cable[row, i, 1] = force[1]
         log.cable[row, i, 2] = force[2]
         log.cable[row, i, 3] = tension
         log.cable[row, i, 4] = stretch
-        b = quad_base(i) + ROTORS
-        log.thrust_N[row, i] = rotor_wrench(p.mixer, x[b], x[b + 1], x[b + 2], x[b + 3])[3]
+        w = rotor_speeds(x, b)
+        log.thrust_N[row, i] = rotor_wrench(p.mixer, w[0], w[1], w[2], w[3])[3]
 
 
-@njit(cache=True)
+@kernel_jit
 def check_divergence(x: np.ndarray, p: PlantParams, limits: DivergenceLimits) -> tuple[int, int]:
     """(reason code, body index; -1 for the load) of the first violated limit, or (OK, -1)."""
+    finite = True
     for j in range(x.size):
-        if not math.isfinite(x[j]):
-            return NONFINITE, -1
+        finite &= math.isfinite(x[j])  # no early exit: this loop vectorises
+    if not finite:
+        return NONFINITE, -1
     if x[POS + 2] < limits.ground_height_m:
         return BELOW_GROUND, -1
     _qw, qx, qy, _qz = x[QUAT], x[QUAT + 1], x[QUAT + 2], x[QUAT + 3]
     if 1.0 - 2.0 * (qx * qx + qy * qy) < limits.max_load_tilt_cos:
         return LOAD_TILT, -1
+    load_rot = quat_to_matrix(quat(x, QUAT))
     for i in range(p.load_attachment_m.shape[0]):
         b = quad_base(i)
         if x[b + POS + 2] < limits.ground_height_m:
@@ -100,12 +107,13 @@ def check_divergence(x: np.ndarray, p: PlantParams, limits: DivergenceLimits) ->
         qx, qy = x[b + QUAT + 1], x[b + QUAT + 2]
         if 1.0 - 2.0 * (qx * qx + qy * qy) < limits.max_quad_tilt_cos:
             return QUAD_TILT, i
-        if cable_state(x, p, i)[2] > limits.max_cable_stretch_m:
+        quad_rot = quat_to_matrix(quat(x, b + QUAT))
+        if cable_stretch_oriented(x, p, i, load_rot, quad_rot) > limits.max_cable_stretch_m:
             return CABLE_OVERSTRETCH, i
     return OK, -1
 
 
-@njit(cache=True)
+@kernel_jit
 def advance(
     x: np.ndarray,
     p: PlantParams,

@@ -9,7 +9,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from slcli.model.params import PlantParams
 from slcli.model.quadrotor import rotor_speed_command
@@ -21,6 +20,7 @@ from slcli.model.rotation import (
     dot,
     from_columns,
     inline_jit,
+    kernel_jit,
     matTmat,
     mul,
     norm,
@@ -102,7 +102,7 @@ def attitude_error(attitude: Mat3, attitude_des: Mat3) -> Vec3:
     return scale(0.5, vee_skew_part(matTmat(attitude_des, attitude)))
 
 
-@njit(cache=True)
+@kernel_jit
 def geometric_control(
     x: np.ndarray,
     p: PlantParams,

@@ -59,7 +59,13 @@ def cable_force_on_load(
     chord = sub(quad_point, load_point)
     length = norm(chord)
     direction = scale(1.0 / length, chord) if length > 0.0 else (0.0, 0.0, 1.0)
-    stretch = length - rest_length_m
+    stretch = length - rest_length_m  # as cable_stretch
     stretch_rate = dot(direction, sub(quad_point_velocity, load_point_velocity))
     tension = cable_tension(model, stiffness, damping, stretch, stretch_rate)
     return scale(tension, direction), tension, stretch
+
+
+@inline_jit
+def cable_stretch(rest_length_m: float, load_point: Vec3, quad_point: Vec3) -> float:
+    """Delta l of eq. 10 from the attachment points alone (negative while slack)."""
+    return norm(sub(quad_point, load_point)) - rest_length_m

@@ -20,7 +20,16 @@ Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
 
+#: Small helpers: inlined into the caller at numba-IR level, so they cost no call.
 inline_jit = njit(inline="always", cache=True)
+
+#: The compiled functions of the step loop (RK4 step, controller, divergence check, logging).
+#: ``error_model="numpy"`` makes a float division by zero give inf/nan (which the divergence check
+#: reports) instead of raising ZeroDivisionError; all other results are bit-identical. A compiled
+#: function with no raising path and no call to another compiled function lets numba drop the
+#: reference counting of its array arguments: PlantParams holds nine arrays, and the atomic
+#: incref/decref pairs of every call otherwise cost about as much as a physics step's arithmetic.
+kernel_jit = njit(cache=True, error_model="numpy")
 
 
 @inline_jit

@@ -37,6 +37,12 @@ def quat(x, start: int) -> Quat:
 
 
 @inline_jit
+def rotor_speeds(x, base: int) -> tuple[float, float, float, float]:
+    """The four rotor speeds of the quadrotor whose state starts at ``base`` (rad/s)."""
+    return (x[base + ROTORS], x[base + ROTORS + 1], x[base + ROTORS + 2], x[base + ROTORS + 3])
+
+
+@inline_jit
 def put3(out, start: int, v: Vec3) -> None:
     out[start] = v[0]
     out[start + 1] = v[1]

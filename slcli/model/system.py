@@ -9,9 +9,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from slcli.model.cable import cable_force_on_load
+from slcli.model.cable import cable_force_on_load, cable_stretch
 from slcli.model.load import load_accelerations
 from slcli.model.params import PlantParams
 from slcli.model.quadrotor import (
@@ -21,10 +20,12 @@ from slcli.model.quadrotor import (
     rotor_wrench,
 )
 from slcli.model.rotation import (
+    Mat3,
     Vec3,
     add,
     cross,
     inline_jit,
+    kernel_jit,
     matTvec,
     quat_derivative,
     quat_to_matrix,
@@ -40,18 +41,30 @@ from slcli.model.state import (
     put4,
     quad_base,
     quat,
+    rotor_speeds,
     vec3,
 )
 
 
 @inline_jit
 def cable_state(x: np.ndarray, p: PlantParams, i: int) -> tuple[Vec3, float, float]:
-    """Force on the load (world), tension and stretch of cable i in state x."""
+    """Force on the load (world), tension and stretch of cable i in state x (eq. 10, 11)."""
     load_rot = quat_to_matrix(quat(x, QUAT))
+    quad_rot = quat_to_matrix(quat(x, quad_base(i) + QUAT))
+    return cable_state_oriented(x, p, i, load_rot, quad_rot)
+
+
+@inline_jit
+def cable_state_oriented(
+    x: np.ndarray, p: PlantParams, i: int, load_rot: Mat3, quad_rot: Mat3
+) -> tuple[Vec3, float, float]:
+    """:func:`cable_state` given the rotation matrices D of the load and of quadrotor i.
+
+    The callers in the step loop compute each body's matrix once and pass it to every use.
+    """
     rho = (p.load_attachment_m[i, 0], p.load_attachment_m[i, 1], p.load_attachment_m[i, 2])
-    b = quad_base(i)
-    quad_rot = quat_to_matrix(quat(x, b + QUAT))
     offset = (p.quad_attachment_m[i, 0], p.quad_attachment_m[i, 1], p.quad_attachment_m[i, 2])
+    b = quad_base(i)
     load_pos, load_vel, load_omega = vec3(x, POS), vec3(x, VEL), vec3(x, OMEGA)
     quad_pos, quad_vel, quad_omega = vec3(x, b + POS), vec3(x, b + VEL), vec3(x, b + OMEGA)
     return cable_force_on_load(
@@ -66,7 +79,21 @@ def cable_state(x: np.ndarray, p: PlantParams, i: int) -> tuple[Vec3, float, flo
     )
 
 
-@njit(cache=True)
+@inline_jit
+def cable_stretch_oriented(
+    x: np.ndarray, p: PlantParams, i: int, load_rot: Mat3, quad_rot: Mat3
+) -> float:
+    """The stretch of :func:`cable_state_oriented` from the positions alone (eq. 10)."""
+    rho = (p.load_attachment_m[i, 0], p.load_attachment_m[i, 1], p.load_attachment_m[i, 2])
+    offset = (p.quad_attachment_m[i, 0], p.quad_attachment_m[i, 1], p.quad_attachment_m[i, 2])
+    return cable_stretch(
+        p.cable_length_m[i],
+        attachment_point(vec3(x, POS), load_rot, rho),
+        attachment_point(vec3(x, quad_base(i) + POS), quad_rot, offset),
+    )
+
+
+@inline_jit
 def system_rhs(
     x: np.ndarray,
     p: PlantParams,
@@ -74,7 +101,11 @@ def system_rhs(
     disturbance: np.ndarray,
     dx: np.ndarray,
 ) -> None:
-    """dx/dt of the full system (eq. 1-11). ``disturbance`` = (F world, M world) on the load."""
+    """dx/dt of the full system (eq. 1-11). ``disturbance`` = (F world, M world) on the load.
+
+    Compiled inline into its callers (:func:`rk4_step`, the logger), which then stay free of
+    calls to other compiled functions (see ``kernel_jit``); it can still be called from Python.
+    """
     n = p.load_attachment_m.shape[0]
     load_rot = quat_to_matrix(quat(x, QUAT))
     total_force = (disturbance[0], disturbance[1], disturbance[2])
@@ -83,14 +114,15 @@ def system_rhs(
     inertia_q = (p.quad_inertia_kgm2[0], p.quad_inertia_kgm2[1], p.quad_inertia_kgm2[2])
     drag_q = (p.quad_drag_Nspm[0], p.quad_drag_Nspm[1], p.quad_drag_Nspm[2])
     for i in range(n):
-        force, _, _ = cable_state(x, p, i)
+        b = quad_base(i)
+        q = quat(x, b + QUAT)
+        quad_rot = quat_to_matrix(q)
+        force, _, _ = cable_state_oriented(x, p, i, load_rot, quad_rot)
         rho = (p.load_attachment_m[i, 0], p.load_attachment_m[i, 1], p.load_attachment_m[i, 2])
         total_force = add(total_force, force)
         total_moment = add(total_moment, cross(rho, matTvec(load_rot, force)))
-        b = quad_base(i)
-        q = quat(x, b + QUAT)
         omega = vec3(x, b + OMEGA)
-        w = x[b + ROTORS : b + ROTORS + 4]
+        w = rotor_speeds(x, b)
         tau_phi, tau_theta, tau_psi, thrust = rotor_wrench(p.mixer, w[0], w[1], w[2], w[3])
         offset = (p.quad_attachment_m[i, 0], p.quad_attachment_m[i, 1], p.quad_attachment_m[i, 2])
         accel, alpha = quad_accelerations(
@@ -98,7 +130,7 @@ def system_rhs(
             p.quad_mass_kg,
             inertia_q,
             drag_q,
-            quat_to_matrix(q),
+            quad_rot,
             vec3(x, b + VEL),
             omega,
             thrust,
@@ -131,7 +163,7 @@ def _normalize_quaternion(x: np.ndarray, start: int) -> None:
         x[start + k] *= s
 
 
-@njit(cache=True)
+@kernel_jit
 def rk4_step(
     x: np.ndarray,
     p: PlantParams,
@@ -140,24 +172,35 @@ def rk4_step(
     dt_s: float,
     work: np.ndarray,
 ) -> None:
-    """One classical Runge-Kutta step in place; ``work`` is a (6, len(x)) scratch array."""
-    k1, k2, k3, k4, tmp, x0 = work[0], work[1], work[2], work[3], work[4], work[5]
-    x0[:] = x
-    system_rhs(x0, p, rotor_command, disturbance, k1)
+    """One classical Runge-Kutta step in place; ``work`` is a (6, len(x)) scratch array.
+
+    Rows 0-3 of ``work`` take the slopes k1..k4 and row 4 the state each one is evaluated at:
+    k1 at x, k2 at x + dt/2 k1, k3 at x + dt/2 k2, k4 at x + dt k3. Looping over the four stages
+    keeps a single inlined copy of system_rhs (four copies would double the compile time).
+    """
+    stage = work[4]
     for j in range(x.size):
-        tmp[j] = x0[j] + 0.5 * dt_s * k1[j]
-    system_rhs(tmp, p, rotor_command, disturbance, k2)
+        stage[j] = x[j]
+    for s in range(4):
+        slope = work[s]
+        system_rhs(stage, p, rotor_command, disturbance, slope)
+        if s < 3:
+            h = (0.5 * dt_s, 0.5 * dt_s, dt_s)[s]
+            for j in range(x.size):
+                stage[j] = x[j] + h * slope[j]
+    k1, k2, k3, k4 = work[0], work[1], work[2], work[3]
     for j in range(x.size):
-        tmp[j] = x0[j] + 0.5 * dt_s * k2[j]
-    system_rhs(tmp, p, rotor_command, disturbance, k3)
-    for j in range(x.size):
-        tmp[j] = x0[j] + dt_s * k3[j]
-    system_rhs(tmp, p, rotor_command, disturbance, k4)
-    for j in range(x.size):
-        x[j] = x0[j] + dt_s / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        x[j] = x[j] + dt_s / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
     _normalize_quaternion(x, QUAT)
     for i in range(p.load_attachment_m.shape[0]):
         _normalize_quaternion(x, quad_base(i) + QUAT)
 
 
-__all__ = ["LOAD_SIZE", "cable_state", "rk4_step", "system_rhs"]
+__all__ = [
+    "LOAD_SIZE",
+    "cable_state",
+    "cable_state_oriented",
+    "cable_stretch_oriented",
+    "rk4_step",
+    "system_rhs",
+]
