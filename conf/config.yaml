@@ -6,6 +6,7 @@ defaults:
   - load_controller: lqr
   - allocation: nullspace_qp
   - quad_controller: geometric
+  - terrain: none
   - scenario: nominal
   - sim: default
   - logging: default

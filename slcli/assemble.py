@@ -19,6 +19,7 @@ from slcli.kernel import DivergenceLimits
 from slcli.model.params import PlantParams
 from slcli.model.quadrotor import mixer_matrices
 from slcli.model.rotation import euler_to_matrix, matrix_to_quaternion
+from slcli.terrain import TerrainSetup, build_terrain, check_start
 from slcli.trajectory import Trajectory
 
 
@@ -51,6 +52,7 @@ class System:
     rotor_arm_m: float
     scenario: str
     settling_tolerance_m: float
+    terrain: TerrainSetup | None = None  # issue 7: None = no terrain (flat z = 0 for metrics)
 
 
 def _plugin(cfg: DictConfig, key: str) -> Any:
@@ -111,7 +113,8 @@ def assemble(cfg: DictConfig) -> System:
         infeasible_after_s=float(sim.infeasible_after_s),
         progress=bool(sim.progress),
     )
-    return System(
+    terrain = build_terrain(cfg)
+    system = System(
         plant=plant,
         load_controller=_plugin(cfg, "load_controller"),
         allocator=_plugin(cfg, "allocation"),
@@ -125,4 +128,7 @@ def assemble(cfg: DictConfig) -> System:
         rotor_arm_m=float(cfg.plant.quadrotor.arm_length_m),
         scenario=str(cfg.scenario.name),
         settling_tolerance_m=float(cfg.scenario.settling_tolerance_m),
+        terrain=terrain,
     )
+    check_start(system.initial_position_m, system.trajectory)
+    return system

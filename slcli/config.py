@@ -115,6 +115,20 @@ class ScenarioConfig:
 
 
 @dataclass
+class TerrainConfig:
+    """Issue 7: the ground under the team and the clearance margins (see slcli.terrain).
+
+    ``surface`` is a terrain plugin (``_target_``) or null: no terrain (metrics use flat ground
+    at z = 0, the allocation has no clearance rows).
+    """
+
+    surface: Any = None
+    quad_margin_m: float = 1.0  # allocation row: quadrotor c.g. above the terrain
+    load_margin_m: float = 0.3  # load's lowest point above the terrain (bounds height_agl_m)
+    binding_tolerance_m: float = 0.01  # a clearance row within this of its margin "binds"
+
+
+@dataclass
 class Config:
     plant: PlantConfig = field(default_factory=PlantConfig)
     load_controller: Any = MISSING
@@ -123,6 +137,7 @@ class Config:
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     logging: LoggingConfig = field(default_factory=LoggingConfig)
+    terrain: TerrainConfig = field(default_factory=TerrainConfig)
     params: dict[str, Any] = field(default_factory=dict)  # free values for sweeps to interpolate
     sweep_plots: list[Any] = field(default_factory=list)
     resume: bool = False

@@ -11,6 +11,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from slcli.control.allocation import SolveStatus
 from slcli.runlog import RunLog
+from slcli.terrain import terrain_metrics
 
 #: Keys that do not change the result and so stay out of the config hash.
 NON_PHYSICAL_KEYS = ("resume", "sim.progress", "logging.figures", "logging.table")
@@ -98,6 +99,7 @@ def summarize(
         "qp_failures": int(log.qp_failed.sum()),
         "qp_relaxed": int(np.sum(log.qp_status == SolveStatus.RELAXED)),
         "qp_solve_time_median_us": float(np.median(solve_times)) if solve_times.size else 0.0,
+        **terrain_metrics(log),  # issue 7: agl_err_*, clearance_min_*, clearance_binding_periods
         "cable_force_final_N": log.cable_force_on_load_N[-1].tolist(),
         "lqr_gain": np.asarray(lqr_gain).tolist(),
         "config_hash": cfg_hash,

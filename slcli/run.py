@@ -93,8 +93,10 @@ def write_outputs(
         )
     if cfg.logging.figures:
         from slcli.plots import plot_run
+        from slcli.plots_terrain import plot_terrain_figures
 
         plot_run(outcome.log, out_dir / "figures")
+        plot_terrain_figures(outcome.log, out_dir / "figures")  # terrain runs only
     write_json_atomic(out_dir / "summary.json", summary)
 
 

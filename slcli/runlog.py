@@ -11,9 +11,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from itertools import combinations
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from slcli.terrain import TerrainTrack
 
 FloatArray = NDArray[np.float64]
 
@@ -63,6 +67,7 @@ class RunLog:
     safety_distance_m: float
     scenario: str = ""
     extra: dict[str, FloatArray] = field(default_factory=dict)  # plugin-specific series (N, ...)
+    terrain: TerrainTrack | None = None  # issue 7: ground and clearances (slcli.terrain)
 
     @property
     def n_quadrotors(self) -> int:

@@ -25,6 +25,7 @@ from slcli.model.rotation import matrices_to_euler, quaternions_to_matrices, rot
 from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, VEL, state_size
 from slcli.model.trim import hover_trim
 from slcli.runlog import RunLog, quadrotor_pairs
+from slcli.terrain import terrain_track
 from slcli.trajectory import ReferencePoint
 
 
@@ -76,7 +77,11 @@ def allocate_world(
         frame if frame is not None else load_frame(x, system.plant.quad_attachment_m)
     )
     wrench_body = np.concatenate([load_rot.T @ wrench[:3], wrench[3:]])
-    result = system.allocator.allocate(wrench_body, offsets)
+    if system.terrain is None:
+        result = system.allocator.allocate(wrench_body, offsets)
+    else:  # issue 7: quadrotor clearance rows over the terrain (slcli.terrain.ClearanceRows)
+        rows = system.terrain.clearance_rows(x[POS : POS + 3], load_rot, system.plant.n_quadrotors)
+        result = system.allocator.allocate(wrench_body, offsets, rows)
     return result, result.forces_body_N @ load_rot.T
 
 
@@ -98,8 +103,9 @@ def simulate(
     disturbance = np.ascontiguousarray(system.disturbance.sample(step_times))
 
     system.load_controller.reset(p)
+    extra_rows = 0 if system.terrain is None else n  # terrain clearance, one row per quadrotor
     system.allocator.reset(
-        AllocationGeometry(p.load_attachment_m, p.cable_length_m, p.cable_stiffness_Npm)
+        AllocationGeometry(p.load_attachment_m, p.cable_length_m, p.cable_stiffness_Npm, extra_rows)
     )
     gains = system.quad_controller.gains()
 
@@ -188,6 +194,10 @@ def simulate(
             status = "diverged"
             reason = f"{DIVERGENCE_REASONS[code]} ({who}) at t={end_step * s.dt_s:.3f} s"
             break
+        below = "" if system.terrain is None else system.terrain.violation(x, n)
+        if below:  # issue 7: a body under the terrain, checked once per allocation period
+            status, reason, end_step = "diverged", f"{below} at t={last * s.dt_s:.3f} s", last
+            break
     bar.close()
     # Final sample: the state at end_step closes the log (rows before it are on the log grid).
     final_row = -(-end_step // s.log_every_steps)
@@ -242,7 +252,7 @@ def build_runlog(
     n_events = len(alloc_results)
     alloc_times: np.ndarray = np.arange(n_events) * (steps_per_period * dt)
     period_of_sample = np.minimum(sample_steps // steps_per_period, max(n_events - 1, 0))
-    return RunLog(
+    runlog = RunLog(
         t_s=t,
         load_position_m=state[:, POS : POS + 3].copy(),
         load_velocity_mps=state[:, VEL : VEL + 3].copy(),
@@ -281,3 +291,10 @@ def build_runlog(
         safety_distance_m=float(getattr(system.allocator, "safety_distance_m", 0.0)),
         scenario=system.scenario,
     )
+    runlog.terrain = terrain_track(
+        runlog,
+        system.terrain,
+        getattr(system.trajectory, "height_agl_m", None),
+        [r.extra_active for r in alloc_results],
+    )
+    return runlog

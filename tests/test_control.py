@@ -256,15 +256,13 @@ def _follow_ramp(
     target: np.ndarray,
     hold: int = 30,
 ) -> AllocationResult:
-    """Fresh allocator: warm start at hover, ramp to ``target`` in 10 calls, then hold it
-    (at most ``hold`` more calls) until the sequential QP reports convergence."""
+    """Fresh allocator: warm start at hover, ramp to ``target`` in 10 calls, then hold it for
+    ``hold`` calls (each period continues the sequential QP from the last one, as in a run)."""
     allocator.reset(geometry)
     result = allocator.allocate(HOVER_WRENCH, NO_OFFSETS)
     for k in range(1, 11):
         result = allocator.allocate(HOVER_WRENCH + (target - HOVER_WRENCH) * k / 10, NO_OFFSETS)
     for _ in range(hold):
-        if result.status == SolveStatus.SOLVED:
-            break
         result = allocator.allocate(target, NO_OFFSETS)
     return result
 

@@ -14,3 +14,5 @@ initial_iterations: 100
 step_tolerance_N: 1.0e-7
 elastic: true             # infeasible linearisation: take the least-violating step (RELAXED)
 elastic_penalty: 100.0
+accept_feasible_step: true  # a small step that lands feasible ends the period's iterations
+accept_step_N: 0.01

@@ -424,6 +424,10 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
     max_qp_iterations: int = 100
     elastic: bool = True
     elastic_penalty: float = 100.0
+    # A small step that lands feasible ends the period's iterations (the next period continues
+    # from it): saves the QP that would only confirm convergence.
+    accept_feasible_step: bool = True
+    accept_step_N: float = 0.01
 
     def reset(self, geometry: AllocationGeometry) -> None:
         self._setup_common(geometry)
@@ -478,7 +482,15 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
             relaxed |= used_elastic
             if not ok:
                 return SolveStatus.INFEASIBLE, total_iterations
-            if np.max(np.abs(candidate - before)) < self.step_tolerance_N:
+            step = float(np.max(np.abs(candidate - before)))
+            if step < self.step_tolerance_N or (
+                self.accept_feasible_step
+                and not used_elastic
+                and step < self.trust_region_N
+                and step < self.accept_step_N
+                and self.max_violation(self.forces_from(f_ln, candidate), offsets)
+                <= self.feasibility_tolerance
+            ):
                 status = SolveStatus.SOLVED
                 break
         if relaxed and (
