@@ -336,6 +336,35 @@ class _ConstrainedAllocatorBase:
         else:
             self._extra.evaluate(forces, offsets, self._geometry, values, jacobian)
 
+    def _solve(self, f_ln: np.ndarray, offsets: np.ndarray) -> tuple[SolveStatus, np.ndarray, int]:
+        """(status, null-space coordinates c, iterations) for the least-norm split ``f_ln``."""
+        raise NotImplementedError
+
+    def allocate(
+        self,
+        wrench_body: np.ndarray,
+        quad_offsets_body: np.ndarray,
+        extra: ExtraRows | None = None,
+    ) -> AllocationResult:
+        """Eq. 21-22 for a load wrench in the body frame; on failure the last feasible null-space
+        term is kept (the least-norm split before any feasible solve)."""
+        start = time.perf_counter()
+        self._extra = extra
+        f_ln = self._geometry.least_norm(wrench_body)
+        if not np.all(np.isfinite(f_ln)):
+            forces = np.full((self._geometry.n, 3), np.nan)
+            return AllocationResult(forces, SolveStatus.NUMERICAL_ERROR, 0, 0.0)
+        status, candidate, iterations = self._solve(f_ln, quad_offsets_body)
+        if status != SolveStatus.INFEASIBLE:
+            self._c = candidate
+            self._started = True
+        elif not self._started:
+            self._c = np.zeros_like(self._c)
+        flat = self.forces_from(f_ln, self._c)
+        active = self._extra_active(flat, quad_offsets_body)
+        elapsed = (time.perf_counter() - start) * 1e6
+        return AllocationResult(flat.reshape(-1, 3), status, iterations, elapsed, active)
+
     def _extra_active(self, forces: np.ndarray, offsets: np.ndarray) -> int:
         """Binding rows of the extra block at ``forces`` (0 without one)."""
         if self._extra is None or not self._geometry.extra_rows:
@@ -520,34 +549,12 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
             return SolveStatus.INFEASIBLE, self._c, total_iterations
         return SolveStatus.SOLVED, best[1], total_iterations
 
-    def allocate(
-        self,
-        wrench_body: np.ndarray,
-        quad_offsets_body: np.ndarray,
-        extra: ExtraRows | None = None,
-    ) -> AllocationResult:
-        start = time.perf_counter()
-        self._extra = extra
-        f_ln = self._geometry.least_norm(wrench_body)
-        if not np.all(np.isfinite(f_ln)):
-            forces = self.forces_from(np.zeros_like(f_ln), self._c).reshape(-1, 3) * np.nan
-            return AllocationResult(forces, SolveStatus.NUMERICAL_ERROR, 0, 0.0)
+    def _solve(self, f_ln: np.ndarray, offsets: np.ndarray) -> tuple[SolveStatus, np.ndarray, int]:
         if self._started:
             candidate = self._c.copy()
-            status, total_iterations = self._sqp(
-                f_ln, candidate, quad_offsets_body, self.iterations_per_period
-            )
-        else:
-            status, candidate, total_iterations = self._first_solve(f_ln, quad_offsets_body)
-        if status != SolveStatus.INFEASIBLE:
-            self._c = candidate
-            self._started = True
-        elif not self._started:
-            self._c = np.zeros_like(self._c)  # no feasible allocation yet: least-norm fallback
-        flat = self.forces_from(f_ln, self._c)
-        active = self._extra_active(flat, quad_offsets_body)
-        elapsed = (time.perf_counter() - start) * 1e6
-        return AllocationResult(flat.reshape(-1, 3), status, total_iterations, elapsed, active)
+            status, iterations = self._sqp(f_ln, candidate, offsets, self.iterations_per_period)
+            return status, candidate, iterations
+        return self._first_solve(f_ln, offsets)
 
 
 @dataclass
@@ -560,24 +567,16 @@ class SlsqpAllocator(_ConstrainedAllocatorBase):
     def reset(self, geometry: AllocationGeometry) -> None:
         self._setup_common(geometry)
 
-    def allocate(
-        self,
-        wrench_body: np.ndarray,
-        quad_offsets_body: np.ndarray,
-        extra: ExtraRows | None = None,
-    ) -> AllocationResult:
-        start = time.perf_counter()
-        self._extra = extra
-        f_ln = self._geometry.least_norm(wrench_body)
+    def _solve(self, f_ln: np.ndarray, offsets: np.ndarray) -> tuple[SolveStatus, np.ndarray, int]:
         starts = [self._c] if self._started else self.initial_guesses(f_ln)
         basis = self._geometry.null_basis
 
         def constraint_values(c: np.ndarray) -> np.ndarray:
-            self._evaluate(f_ln + basis @ c, quad_offsets_body)
+            self._evaluate(f_ln + basis @ c, offsets)
             return -self._values.copy()
 
         def constraint_jacobian(c: np.ndarray) -> np.ndarray:
-            self._evaluate(f_ln + basis @ c, quad_offsets_body)
+            self._evaluate(f_ln + basis @ c, offsets)
             return -(self._jacobian @ basis)
 
         import scipy.optimize  # only this reference allocator needs it
@@ -596,16 +595,11 @@ class SlsqpAllocator(_ConstrainedAllocatorBase):
                 options={"maxiter": self.max_iterations, "ftol": self.tolerance},
             )
             iterations += int(result.nit)
-            feasible = self.max_violation(f_ln + basis @ result.x, quad_offsets_body) <= max(
+            feasible = self.max_violation(f_ln + basis @ result.x, offsets) <= max(
                 self.feasibility_tolerance, 1e-6
             )
             if feasible and (best is None or result.x @ result.x < best @ best - 1e-9):
                 best = np.asarray(result.x)
-        status = SolveStatus.SOLVED if best is not None else SolveStatus.INFEASIBLE
-        if best is not None:
-            self._c = best
-            self._started = True
-        flat = f_ln + basis @ self._c
-        active = self._extra_active(flat, quad_offsets_body)
-        elapsed = (time.perf_counter() - start) * 1e6
-        return AllocationResult(flat.reshape(-1, 3), status, iterations, elapsed, active)
+        if best is None:
+            return SolveStatus.INFEASIBLE, self._c, iterations
+        return SolveStatus.SOLVED, best, iterations
