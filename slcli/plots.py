@@ -30,6 +30,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # noq
 from numpy.typing import ArrayLike, NDArray  # noqa: E402
 
 from slcli.io.atomic import atomic_path  # noqa: E402
+from slcli.model.rotation import quaternions_to_matrices  # noqa: E402
 from slcli.runlog import RunLog  # noqa: E402
 
 FloatArray = NDArray[np.float64]
@@ -69,19 +70,7 @@ def quat_to_rotmat(q_wxyz: ArrayLike) -> FloatArray:
     Quaternions are normalised first, so slightly drifted logged values are fine.
     """
     q = np.asarray(q_wxyz, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    r = np.empty(q.shape[:-1] + (3, 3))
-    r[..., 0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    r[..., 0, 1] = 2.0 * (x * y - w * z)
-    r[..., 0, 2] = 2.0 * (x * z + w * y)
-    r[..., 1, 0] = 2.0 * (x * y + w * z)
-    r[..., 1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    r[..., 1, 2] = 2.0 * (y * z - w * x)
-    r[..., 2, 0] = 2.0 * (x * z - w * y)
-    r[..., 2, 1] = 2.0 * (y * z + w * x)
-    r[..., 2, 2] = 1.0 - 2.0 * (x * x + y * y)
-    return r
+    return quaternions_to_matrices(q / np.linalg.norm(q, axis=-1, keepdims=True))
 
 
 def box_corners(position_m: ArrayLike, q_wxyz: ArrayLike, size_m: ArrayLike) -> FloatArray:
