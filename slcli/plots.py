@@ -254,11 +254,13 @@ def _figure_errors(log: RunLog) -> Figure:
 
 
 def separation_violation(log: RunLog) -> tuple[FloatArray, FloatArray]:
-    """Per pair: percentage of samples closer than ``safety_distance_m``, and minimum distance."""
+    """Per pair: the largest violation 100 max(0, d_s - d) / d_s (the summary's
+    separation_violation_max_pct, per pair) and the minimum distance."""
     sep = np.asarray(log.separation_m, dtype=float).reshape(len(log.t_s), len(log.pairs))
     if sep.shape[0] == 0:
         return np.zeros(sep.shape[1]), np.full(sep.shape[1], np.nan)
-    pct = 100.0 * np.mean(sep < log.safety_distance_m, axis=0)
+    d_s = log.safety_distance_m
+    pct = 100.0 * np.maximum(0.0, d_s - np.min(sep, axis=0)) / max(d_s, 1e-12)
     return pct, np.min(sep, axis=0)
 
 
@@ -321,11 +323,11 @@ def _figure_forces_separation(log: RunLog) -> Figure:
         label=f"$d_s$ = {log.safety_distance_m:.3g} m",
     )
     if pairs:
-        worst = int(np.lexsort((dmin, -pct))[0])  # most violation, then closest approach
+        worst = int(np.argmin(dmin))
         wi, wj = pairs[worst]
         ax_d.set_title(
-            f"quadrotor separation: worst pair {wi}-{wj} below $d_s$ {pct[worst]:.1f}% of the "
-            f"time, min {dmin[worst]:.3g} m"
+            f"quadrotor separation: closest pair {wi}-{wj}, min {dmin[worst]:.3g} m "
+            f"({pct[worst]:.1f} % below $d_s$)"
         )
     else:
         ax_d.set_title("quadrotor separation (single quadrotor: no pairs)")
