@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -171,19 +172,41 @@ def test_multirun_writes_sweep_summary_with_swept_columns(tmp_path: Path) -> Non
     assert (sweep_dir / "sweep_summary.md").read_text().startswith("| job |")
 
 
+#: A long run, slowed by a fine step so that it is still in its loop when signalled.
+LONG_RUN = ("scenario=nominal", "scenario.duration_s=600", "sim.dt_s=0.0005")
+
+
+def start_long_run(out: Path, *extra: str) -> tuple[subprocess.Popen[str], list[str]]:
+    """Start a long run; returns the process and a list collecting its stderr as it comes."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "slcli.cli", "run", *LONG_RUN, *extra, f"hydra.run.dir={out}"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    chunks: list[str] = []
+    assert process.stderr is not None
+    stream = process.stderr
+    threading.Thread(
+        target=lambda: chunks.extend(iter(lambda: stream.read(1), "")), daemon=True
+    ).start()
+    return process, chunks
+
+
+def wait_until_looping(process: subprocess.Popen[str], chunks: list[str]) -> None:
+    """The progress bar appears once the loop has run for 2 s: then the run is mid-loop."""
+    deadline = time.time() + 180
+    while "period" not in "".join(chunks) and time.time() < deadline:
+        assert process.poll() is None, "".join(chunks)
+        time.sleep(0.1)
+    assert "period" in "".join(chunks), "no progress bar within 180 s"
+
+
 def test_sigint_finishes_log_and_summary(tmp_path: Path) -> None:
     out = tmp_path / "interrupted"
-    process = subprocess.Popen(
-        [sys.executable, "-m", "slcli.cli", "run", "scenario=nominal", "scenario.duration_s=600",
-         "logging.figures=false", f"hydra.run.dir={out}"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    deadline = time.time() + 120
-    while not (out / ".hydra").exists() and time.time() < deadline:
-        time.sleep(0.1)
-    time.sleep(2.0)
+    process, chunks = start_long_run(out, "logging.figures=false")
+    wait_until_looping(process, chunks)
     process.send_signal(signal.SIGINT)
-    _, stderr = process.communicate(timeout=120)
+    process.wait(timeout=120)
+    stderr = "".join(chunks)
     assert process.returncode == 130, stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "interrupted"
@@ -194,15 +217,8 @@ def test_sigint_finishes_log_and_summary(tmp_path: Path) -> None:
 
 def test_sigkill_leaves_no_incomplete_file_under_a_final_name(tmp_path: Path) -> None:
     out = tmp_path / "killed"
-    process = subprocess.Popen(
-        [sys.executable, "-m", "slcli.cli", "run", "scenario=nominal", "scenario.duration_s=600",
-         f"hydra.run.dir={out}"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )  # fmt: skip
-    deadline = time.time() + 120
-    while not (out / ".hydra").exists() and time.time() < deadline:
-        time.sleep(0.1)
-    time.sleep(1.0)
+    process, chunks = start_long_run(out)
+    wait_until_looping(process, chunks)
     os.kill(process.pid, signal.SIGKILL)
     process.wait(timeout=30)
     for name in ("summary.json", "log.mcap"):

@@ -7,16 +7,26 @@ check the vectorised hand encoder against an independent decoder.
 
 from __future__ import annotations
 
+import io
+import struct
+import zlib
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+import lz4.frame
 import numpy as np
 import pytest
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
+from mcap.records import Chunk, Message, MessageIndex
+from mcap.stream_reader import breakup_chunk
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 from mcap_protobuf.decoder import DecoderFactory
 from scipy.spatial.transform import Rotation
 
+from slcli import __version__
 from slcli.io import mcap_log
 from slcli.io.mcap_log import read_topic_messages, scene_sample_indices, write_run_mcap
 from slcli.runlog import RunLog
@@ -71,6 +81,23 @@ def written(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFac
     log = _tilted_runlog(request.param)
     path = tmp_path_factory.mktemp("mcap") / "run.mcap"
     write_run_mcap(path, log, config_yaml=CONFIG_YAML, run_metadata=RUN_METADATA)
+    return _read_back(log, path)
+
+
+@pytest.fixture(scope="module", params=[3, 6], ids=["n3", "n6"])
+def chunked(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Written:
+    """As ``written``, in chunks of 128 KiB: several chunks (and chunk boundaries) however
+    small the log."""
+    log = _tilted_runlog(request.param)
+    path = tmp_path_factory.mktemp("mcap") / "run.mcap"
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(mcap_log, "CHUNK_SIZE", 128 * 1024)
+        write_run_mcap(path, log, config_yaml=CONFIG_YAML, run_metadata=RUN_METADATA)
+    return _read_back(log, path)
+
+
+def _read_back(log: RunLog, path: Path) -> Written:
+    """Every message (decoded), schema, count and metadata record of the file written for log."""
     messages: dict[str, list[tuple[int, Any]]] = {topic: [] for topic in TOPIC_SCHEMAS}
     with open(path, "rb") as stream:
         reader = make_reader(stream, validate_crcs=True, decoder_factories=[DecoderFactory()])
@@ -340,26 +367,34 @@ def test_read_topic_messages(written: Written) -> None:
         read_topic_messages(written.path, "/nope")
 
 
-class _FailingWriter(mcap_log.Writer):
-    """An MCAP writer that dies after some messages, like a run killed while writing."""
+def _fail_after_first_chunk(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make the writer die while compressing its second chunk, like a run killed while writing
+    (the header, metadata and first chunk are already in the file by then)."""
+    compress = mcap_log._compress
+    calls = 0
 
-    def add_message(self, *args: Any, **kwargs: Any) -> None:
-        self.calls = getattr(self, "calls", 0) + 1
-        if self.calls > 100:
+    def failing(data: memoryview) -> tuple[str, bytes]:
+        nonlocal calls
+        calls += 1
+        if calls > 1:
             raise RuntimeError("disk on fire")
-        super().add_message(*args, **kwargs)
+        return compress(data)
+
+    monkeypatch.setattr(mcap_log, "_compress", failing)
 
 
 def test_failed_write_leaves_no_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(mcap_log, "Writer", _FailingWriter)
+    log = make_runlog(n=3, duration_s=10.0)  # three chunks
     path = tmp_path / "out" / "run.mcap"
+    _fail_after_first_chunk(monkeypatch)
     with pytest.raises(RuntimeError, match="disk on fire"):
-        write_run_mcap(path, make_runlog(n=3), config_yaml="", run_metadata={})
+        write_run_mcap(path, log, config_yaml="", run_metadata={})
     assert list(path.parent.iterdir()) == []
     # an earlier file under the final name survives a failed rewrite untouched
     path.write_bytes(b"earlier run")
+    _fail_after_first_chunk(monkeypatch)
     with pytest.raises(RuntimeError):
-        write_run_mcap(path, make_runlog(n=3), config_yaml="", run_metadata={})
+        write_run_mcap(path, log, config_yaml="", run_metadata={})
     assert list(path.parent.iterdir()) == [path]
     assert path.read_bytes() == b"earlier run"
 
@@ -398,3 +433,281 @@ def test_single_quadrotor_has_no_pairs(tmp_path: Path) -> None:
         "trail_load",
         "trail_quad_0",
     }
+
+
+# --- file structure: summary, statistics, chunk and message indexes, time-window reads ---
+#
+# The chunks' message records are assembled in bulk (not by mcap.writer.Writer.add_message),
+# so the indexes a reader seeks with (Foxglove among them) are checked here record by record.
+
+
+def _message_record(data: bytes, offset: int) -> tuple[int, int, int]:
+    """(channel id, sequence, log time) of the Message record at ``offset`` of a chunk's data."""
+    opcode, _length, channel_id, sequence, log_time = struct.unpack_from("<BQHIQ", data, offset)
+    assert opcode == Opcode.MESSAGE
+    return channel_id, sequence, log_time
+
+
+def test_summary_statistics(chunked: Written) -> None:
+    log = chunked.log
+    with open(chunked.path, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None and summary.statistics is not None
+    statistics = summary.statistics
+    sample_ns = mcap_log._log_times_ns(log.t_s)
+    assert statistics.message_count == sum(chunked.counts.values())
+    assert statistics.message_start_time == sample_ns[0] == 0
+    assert statistics.message_end_time == max(
+        sample_ns[-1], mcap_log._log_times_ns(log.alloc_t_s)[-1]
+    )
+    assert (statistics.schema_count, statistics.channel_count) == (7, 7)
+    assert (statistics.metadata_count, statistics.attachment_count) == (2, 0)
+    assert statistics.chunk_count == len(summary.chunk_indexes) >= 2
+    channel_ids = {topic: k for k, topic in enumerate(TOPIC_SCHEMAS, start=1)}
+    assert {c.topic: c.id for c in summary.channels.values()} == channel_ids
+    assert {
+        summary.channels[k].topic: n for k, n in statistics.channel_message_counts.items()
+    } == chunked.counts
+    assert [c.schema_id for c in summary.channels.values()] == list(channel_ids.values())
+    assert len(summary.metadata_indexes) == 2 and summary.attachment_indexes == []
+
+
+def test_chunk_and_message_indexes(chunked: Written) -> None:
+    data = chunked.path.read_bytes()
+    with open(chunked.path, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None
+    seen: dict[int, list[tuple[int, int]]] = {k: [] for k in summary.channels}  # (seq, time)
+    previous_end = None
+    for index in summary.chunk_indexes:
+        assert index.compression == "lz4"
+        if previous_end is not None:  # each chunk and its message indexes, back to back
+            assert index.chunk_start_offset == previous_end
+        start = index.chunk_start_offset
+        opcode, length = struct.unpack_from("<BQ", data, start)
+        assert opcode == Opcode.CHUNK and index.chunk_length == 9 + length
+        chunk = Chunk.read(ReadDataStream(io.BytesIO(data[start + 9 : start + index.chunk_length])))
+        assert (chunk.message_start_time, chunk.message_end_time) == (
+            index.message_start_time,
+            index.message_end_time,
+        )
+        assert len(chunk.data) == index.compressed_size
+        uncompressed = lz4.frame.decompress(chunk.data)
+        assert len(uncompressed) == chunk.uncompressed_size == index.uncompressed_size
+        assert zlib.crc32(uncompressed) == chunk.uncompressed_crc
+
+        messages = [r for r in breakup_chunk(chunk, validate_crc=True) if isinstance(r, Message)]
+        times = [m.log_time for m in messages]
+        assert (min(times), max(times)) == (index.message_start_time, index.message_end_time)
+        # the message indexes follow the chunk, one per channel present, where the index says
+        indexes_start = start + index.chunk_length
+        region = data[indexes_start : indexes_start + index.message_index_length]
+        records = []
+        for offset, opcode, body in _records_in(region):
+            assert opcode == Opcode.MESSAGE_INDEX
+            record = MessageIndex.read(ReadDataStream(io.BytesIO(body)))
+            assert index.message_index_offsets[record.channel_id] == indexes_start + offset
+            records.append(record)
+        assert len(records) == len(index.message_index_offsets)
+        channels_present = list(dict.fromkeys(m.channel_id for m in messages))
+        assert [r.channel_id for r in records] == channels_present  # first-appearance order
+        for record in records:
+            mine = [m for m in messages if m.channel_id == record.channel_id]
+            assert [t for t, _ in record.records] == [m.log_time for m in mine]
+            for (log_time, offset), message in zip(record.records, mine, strict=True):
+                channel_id, sequence, time = _message_record(uncompressed, offset)
+                assert (channel_id, sequence, time) == (
+                    record.channel_id,
+                    message.sequence,
+                    log_time,
+                )
+        for m in messages:
+            seen[m.channel_id].append((m.sequence, m.log_time))
+        previous_end = indexes_start + index.message_index_length
+    # every message is in exactly one chunk, each channel's in order
+    for channel_id, entries in seen.items():
+        topic = summary.channels[channel_id].topic
+        assert [s for s, _ in entries] == list(range(chunked.counts[topic])), topic
+        assert [t for _, t in entries] == [t for t, _ in chunked.messages[topic]], topic
+
+
+def _records_in(region: bytes) -> list[tuple[int, int, bytes]]:
+    """(offset, opcode, body) of the records packed back to back in ``region``."""
+    records, offset = [], 0
+    while offset < len(region):
+        opcode, length = struct.unpack_from("<BQ", region, offset)
+        records.append((offset, opcode, region[offset + 9 : offset + 9 + length]))
+        offset += 9 + length
+    assert offset == len(region)
+    return records
+
+
+def test_time_window_reads(chunked: Written) -> None:
+    with open(chunked.path, "rb") as stream:
+        reader = make_reader(stream, validate_crcs=True)
+        summary = reader.get_summary()
+        assert summary is not None
+        # a window across the first chunk boundary, through the chunk and message indexes
+        first, second = summary.chunk_indexes[:2]
+        start, end = first.message_end_time - 150_000_000, second.message_start_time + 150_000_000
+        topics = ["/quadrotors", "/allocation", "/scene"]
+        got = [
+            (channel.topic, message.log_time)
+            for _, channel, message in reader.iter_messages(
+                topics=topics, starting_at=start, ending_before=end, log_time_order=True
+            )
+        ]
+        expected = sorted(
+            (
+                (topic, t)
+                for topic in topics
+                for t, _ in chunked.messages[topic]
+                if start <= t < end
+            ),
+            key=lambda item: (item[1], topics.index(item[0])),  # ties in channel order
+        )
+        assert got == expected and {topic for topic, _ in got} == set(topics)
+        reverse = [
+            (channel.topic, message.log_time)
+            for _, channel, message in reader.iter_messages(
+                topics=topics, starting_at=start, ending_before=end, reverse=True
+            )
+        ]
+        assert reverse == got[::-1]
+        # the whole file in log-time order and in file order
+        in_time = [m.log_time for _, _, m in reader.iter_messages(log_time_order=True)]
+        in_file = [m.log_time for _, _, m in reader.iter_messages(log_time_order=False)]
+        assert in_time == sorted(in_time) == in_file
+        assert len(in_time) == sum(chunked.counts.values())
+
+
+# --- same file as mcap.writer.Writer, same messages as before the bulk chunk builder ---
+
+
+def _write_with_mcap_writer(path: Path, log: RunLog, scene_rate_hz: float = 10.0) -> None:
+    """The file as mcap.writer.Writer writes it from the same encoded channels, one
+    add_message per message (how write_run_mcap wrote it before building chunks in bulk)."""
+    channels = mcap_log._channels(log, scene_rate_hz)
+    times = np.concatenate([c.times_ns for c in channels])
+    order = np.argsort(times, kind="stable")  # ties keep the channel order
+    messages = []  # (channel id, sequence, payload) by message
+    for channel_id, channel in enumerate(channels, start=1):
+        payloads = [b""] * channel.times_ns.size
+        for block in channel.blocks:
+            for j, row in zip(block.index.tolist(), block.rows, strict=True):
+                payloads[j] = row.tobytes()
+        messages += [(channel_id, sequence, p) for sequence, p in enumerate(payloads)]
+    with open(path, "wb") as stream:
+        writer = Writer(stream, chunk_size=mcap_log.CHUNK_SIZE, compression=mcap_log.COMPRESSION)
+        writer.start(library=f"slcli {__version__}; {LIBRARY_IDENTIFIER}")
+        for channel in channels:
+            schema_id = writer.register_schema(channel.schema_name, "protobuf", channel.schema_data)
+            writer.register_channel(channel.topic, "protobuf", schema_id)
+        writer.add_metadata("config", {"yaml": CONFIG_YAML})
+        writer.add_metadata("run", RUN_METADATA)
+        for index in order.tolist():
+            channel_id, sequence, payload = messages[index]
+            ns = int(times[index])
+            writer.add_message(channel_id, ns, payload, ns, sequence)
+        writer.finish()
+
+
+def _without_allocations(log: RunLog) -> RunLog:
+    """The log with no allocation events: an empty /allocation channel."""
+    empty, none = np.zeros(0), np.zeros(0, dtype=np.int64)
+    return replace(
+        log,
+        alloc_t_s=empty,
+        qp_status=none,
+        qp_iterations=none,
+        qp_solve_time_us=empty,
+        qp_failed=np.zeros(0, dtype=bool),
+    )
+
+
+@pytest.mark.parametrize(
+    ("case", "chunk_size", "compression", "n_chunks"),
+    [
+        ("n3_10s", mcap_log.CHUNK_SIZE, CompressionType.LZ4, 3),
+        ("n3_10s", 64 * 1024, CompressionType.NONE, 34),  # uncompressed
+        ("tilted_n6", 256 * 1024, CompressionType.LZ4, 5),
+        ("no_allocations", mcap_log.CHUNK_SIZE, CompressionType.LZ4, 1),
+        ("one_quadrotor", mcap_log.CHUNK_SIZE, CompressionType.LZ4, 1),
+    ],
+)
+def test_file_equals_mcap_writer_output(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    case: str,
+    chunk_size: int,
+    compression: CompressionType,
+    n_chunks: int,
+) -> None:
+    """Byte for byte: the same records, chunk boundaries, indexes and summary as the Writer."""
+    monkeypatch.setattr(mcap_log, "CHUNK_SIZE", chunk_size)
+    monkeypatch.setattr(mcap_log, "COMPRESSION", compression)
+    log, scene_rate_hz = {
+        "n3_10s": lambda: (make_runlog(n=3, duration_s=10.0), 10.0),
+        "tilted_n6": lambda: (_tilted_runlog(6), 10.0),
+        "no_allocations": lambda: (_without_allocations(make_runlog(n=3)), 10.0),
+        "one_quadrotor": lambda: (_first_quadrotor_only(make_runlog(n=2, duration_s=0.5)), 25.0),
+    }[case]()
+    ours, reference = tmp_path / "ours.mcap", tmp_path / "writer.mcap"
+    write_run_mcap(
+        ours,
+        log,
+        config_yaml=CONFIG_YAML,
+        run_metadata=RUN_METADATA,
+        scene_rate_hz=scene_rate_hz,
+    )
+    _write_with_mcap_writer(reference, log, scene_rate_hz)
+    with open(ours, "rb") as stream:
+        summary = make_reader(stream, validate_crcs=True).get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert summary.statistics.chunk_count == n_chunks
+    if case == "no_allocations":
+        assert 5 not in summary.statistics.channel_message_counts  # /allocation: no messages
+    assert ours.read_bytes() == reference.read_bytes()
+
+
+#: Digest of the arrays of make_runlog(3, 10.0), and of the messages written for it before the
+#: bulk chunk builder (by mcap.writer.Writer.add_message): topic -> (channel id, message count,
+#: sha256 of each message's log time, publish time, sequence, payload length and payload).
+
+
+# --- the fixed-layout encoder against a one-value-at-a-time encoder ---
+
+
+def test_fixed_layout_matches_scalar_encoding() -> None:
+    """Runs of slots (equally spaced bytes reading equally spaced columns) in odd orders,
+    repeated keys, scalars, gaps and encoded blocks."""
+    rng = np.random.default_rng(3)
+    values: dict[str, np.ndarray] = {
+        "a": rng.normal(size=(7, 3, 5)),
+        "s": rng.normal(size=7),
+        "i": rng.integers(0, 9, size=(7, 4)),  # cast to double
+        "blob": rng.integers(0, 256, size=(7, 2, 6), dtype=np.uint8),
+    }
+    pieces: list[mcap_log.Piece] = [b"\x01", mcap_log.Slot("s")]
+    pieces += [mcap_log.Slot("a", (1, k)) for k in (0, 1, 2, 4)]  # a run, then a gap
+    pieces += [b"\x02\x03", mcap_log.Slot("a", (1, 3)), mcap_log.Slot("a", (0, 3))]
+    pieces += [mcap_log.Slot("a", (2, k)) for k in (4, 2, 0)]  # decreasing: one run each
+    pieces += [mcap_log.Slot("i", (k,)) for k in (0, 2)] + [b"\x04" * 9, mcap_log.Slot("i", (3,))]
+    pieces += [mcap_log.Encoded("blob", 6, (1,)), mcap_log.Slot("s"), b"\x05"]
+    layout = mcap_log.FixedLayout(pieces)
+
+    def scalar(row: int) -> bytes:
+        out = b""
+        for piece in pieces:
+            if isinstance(piece, mcap_log.Slot):
+                out += struct.pack("<d", float(values[piece.key][(row, *piece.index)]))
+            elif isinstance(piece, mcap_log.Encoded):
+                out += values[piece.key][(row, *piece.index)].tobytes()
+            else:
+                out += piece
+        return out
+
+    rows = layout.encode(values, 7)
+    assert rows.shape == (7, layout.size)
+    assert [row.tobytes() for row in rows] == [scalar(r) for r in range(7)]
+    assert layout.encode(values, 0).shape == (0, layout.size)

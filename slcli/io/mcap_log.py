@@ -27,16 +27,21 @@ Writing is vectorised: a message made only of doubles (and of nested or packed r
 of a fixed count) has the same byte layout in every sample, so each channel is encoded for all
 samples at once by a :class:`FixedLayout` (constant bytes plus 8-byte double slots) instead of
 building protobuf objects. The scene uses the same layouts for its moving parts (cables, trails,
-transforms) and foxglove protobuf objects, serialized once, for its constant parts.
+transforms) and foxglove protobuf objects, serialized once, for its constant parts. The MCAP
+records around the messages are built in bulk too (see "MCAP file" below): the file is byte for
+byte what ``mcap.writer.Writer`` would write, without its per-message cost.
 """
 
 from __future__ import annotations
 
+import struct
+import zlib
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
+import lz4.frame
 import numpy as np
 from foxglove_schemas_protobuf.Color_pb2 import Color
 from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
@@ -58,21 +63,45 @@ from google.protobuf.descriptor_pb2 import (
 )
 from google.protobuf.message import Message as ProtoMessage
 from google.protobuf.timestamp_pb2 import Timestamp
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+from mcap.records import (
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    McapRecord,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+from mcap.writer import LIBRARY_IDENTIFIER, MCAP0_MAGIC, CompressionType
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.schema import build_file_descriptor_set
+from numpy.lib.stride_tricks import as_strided
 from numpy.typing import ArrayLike, NDArray
 
 from slcli import __version__
 from slcli.io.atomic import atomic_path
 from slcli.runlog import RunLog
 
-__all__ = ["FixedLayout", "Slot", "read_topic_messages", "scene_sample_indices", "write_run_mcap"]
+__all__ = [
+    "Encoded",
+    "FixedLayout",
+    "Slot",
+    "read_topic_messages",
+    "scene_sample_indices",
+    "write_run_mcap",
+]
 
-#: Chunk compression, chosen by measurement on a 60 s, 100 Hz, 3-quadrotor run (26 407 messages):
-#: NONE 15.1 MB, LZ4 4.25 MB for about +3 ms, ZSTD 2.5 MB for about +10 ms over NONE. The total
-#: write time (~0.14 s) is dominated by the mcap writer's per-message cost (~4 us a message).
+#: Chunk compression (LZ4 or NONE), chosen by measurement on a 60 s, 100 Hz, 3-quadrotor run
+#: (26 407 messages): NONE 15.1 MB, LZ4 4.25 MB (ZSTD 2.5 MB, slower still, is not supported
+#: here). LZ4 is now the largest part of that run's write time: about 13 ms of some 40 ms.
 COMPRESSION = CompressionType.LZ4
 #: Uncompressed bytes per chunk; 1 MiB (the mcap default) measured faster than 4 or 16 MiB.
 CHUNK_SIZE = 1024 * 1024
@@ -109,12 +138,26 @@ class Slot:
     index: tuple[int, ...] = ()
 
 
-Piece = bytes | Slot
-"""A layout is a sequence of pieces: constant bytes, or an 8-byte little-endian double slot."""
+@dataclass(frozen=True)
+class Encoded:
+    """``size`` bytes filled, for each row, from the uint8 ``values[key][row, *index]``: for
+    instance fields encoded beforehand by another layout."""
+
+    key: str
+    size: int
+    index: tuple[int, ...] = ()
+
+
+Piece = bytes | Slot | Encoded
+"""A layout is a sequence of pieces: constant bytes, an 8-byte little-endian double slot, or a
+block of bytes encoded beforehand."""
 
 
 def _size(pieces: Iterable[Piece]) -> int:
-    return sum(8 if isinstance(piece, Slot) else len(piece) for piece in pieces)
+    return sum(
+        8 if isinstance(piece, Slot) else piece.size if isinstance(piece, Encoded) else len(piece)
+        for piece in pieces
+    )
 
 
 def _double(number: int, slot: Slot) -> list[Piece]:
@@ -132,36 +175,80 @@ def _nested(number: int, body: Sequence[Piece]) -> list[Piece]:
     return [_tag(number, _LEN) + _varint(_size(body)), *body]
 
 
+@dataclass(frozen=True)
+class _Run:
+    """Consecutive slots of a layout filled by one strided assignment: slot k < ``count`` of the
+    run is at byte ``offset + k * step`` of a row and reads ``values[key][:, *prefix, first + k *
+    stride]`` (or ``values[key][:]`` for a run of one scalar slot, ``prefix`` None)."""
+
+    key: str
+    prefix: tuple[int, ...] | None
+    first: int
+    offset: int
+    count: int = 1
+    stride: int = 1
+    step: int = 8
+
+    def extended(self, slot: Slot, offset: int) -> _Run | None:
+        """This run with ``slot`` (at byte ``offset``) appended, or None if it does not fit."""
+        if slot.key != self.key or self.prefix is None or slot.index[:-1] != self.prefix:
+            return None
+        stride = self.stride if self.count > 1 else slot.index[-1] - self.first
+        step = self.step if self.count > 1 else offset - self.offset
+        if stride <= 0 or slot.index[-1] != self.first + self.count * stride:
+            return None
+        if offset != self.offset + self.count * step:
+            return None
+        return replace(self, count=self.count + 1, stride=stride, step=step)
+
+    def source(self, values: Mapping[str, NDArray[Any]]) -> NDArray[Any]:
+        """The ``(rows, count)`` values of the run."""
+        array = values[self.key]
+        if self.prefix is None:
+            return array[:, None]
+        last = slice(self.first, self.first + (self.count - 1) * self.stride + 1, self.stride)
+        index: tuple[slice | int, ...] = (slice(None), *self.prefix, last)
+        return array[index]
+
+
 class FixedLayout:
     """Encoder of a protobuf message whose bytes are the same in every row except its doubles.
 
-    The pieces give the constant bytes (tags, lengths, constant fields) and the slots; a proto3
-    parser accepts explicitly encoded default values, so every slot is always written.
-    :meth:`encode` fills the slots of all rows at once and returns the ``(rows, size)`` bytes.
+    The pieces give the constant bytes (tags, lengths, constant fields), the slots and any
+    blocks encoded beforehand; a proto3 parser accepts explicitly encoded default values, so
+    every slot is always written.
+    :meth:`encode` fills the slots of all rows at once and returns the ``(rows, size)`` bytes:
+    the template in every row, then each run of slots that are equally spaced in the row and
+    read equally spaced columns of one array (``position_{x,y,z}_m``, a point's x, y, z) as one
+    strided assignment.
     """
 
     def __init__(self, pieces: Iterable[Piece]) -> None:
         template = bytearray()
-        offsets: list[int] = []
         slots: list[Slot] = []
+        runs: list[_Run] = []
+        encoded: list[tuple[int, Encoded]] = []
         for piece in pieces:
-            if isinstance(piece, Slot):
-                offsets.append(len(template))
+            if isinstance(piece, Encoded):
+                encoded.append((len(template), piece))
+                template += bytes(piece.size)
+            elif isinstance(piece, Slot):
+                offset = len(template)
                 slots.append(piece)
                 template += bytes(8)
+                run = runs[-1].extended(piece, offset) if runs else None
+                if run is not None:
+                    runs[-1] = run
+                elif piece.index:
+                    runs.append(_Run(piece.key, piece.index[:-1], piece.index[-1], offset))
+                else:
+                    runs.append(_Run(piece.key, None, 0, offset))
             else:
                 template += piece
         self.template = np.frombuffer(bytes(template), dtype=np.uint8)
         self.slots = tuple(slots)
-        # a structured view of one encoded row: field "s{j}" is slot j, at its byte offset
-        self._row_dtype = np.dtype(
-            {
-                "names": [f"s{j}" for j in range(len(slots))],
-                "formats": ["<f8"] * len(slots),
-                "offsets": offsets,
-                "itemsize": len(template),
-            }
-        )
+        self._runs = tuple(runs)
+        self._encoded = tuple(encoded)
 
     @property
     def size(self) -> int:
@@ -172,19 +259,30 @@ class FixedLayout:
         """Encode ``n_rows`` messages; row r of the result is message r."""
         rows = np.empty((n_rows, self.size), dtype=np.uint8)
         rows[:] = self.template
-        if self.slots and n_rows:
-            fields = rows.view(self._row_dtype).reshape(n_rows)
-            for j, slot in enumerate(self.slots):
-                index: tuple[slice | int, ...] = (slice(None), *slot.index)
-                fields[f"s{j}"] = values[slot.key][index]
+        if n_rows:
+            for run in self._runs:
+                # the run's doubles in every row: an unaligned strided view into the bytes
+                doubles = np.ndarray(
+                    (n_rows, run.count),
+                    dtype="<f8",
+                    buffer=rows,
+                    offset=run.offset,
+                    strides=(self.size, run.step),
+                )
+                doubles[...] = run.source(values)
+            for offset, block in self._encoded:
+                index: tuple[slice | int, ...] = (slice(None), *block.index)
+                rows[:, offset : offset + block.size] = values[block.key][index]
         return rows
 
 
-def _split_rows(rows: NDArray[np.uint8]) -> list[bytes]:
-    """One ``bytes`` per row of an encoded ``(rows, size)`` array."""
-    data = rows.tobytes()
-    size = rows.shape[1]
-    return [data[start : start + size] for start in range(0, len(data), size)]
+@dataclass(frozen=True)
+class _Block:
+    """Encoded messages of one length: ``rows[j]`` is the payload of the channel's message
+    ``index[j]``. A channel's messages are one block (a fixed layout) or several (the scene)."""
+
+    index: NDArray[np.intp]  # increasing
+    rows: NDArray[np.uint8]  # (len(index), payload size)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -512,59 +610,71 @@ def _cable_colors(tension_N: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.where((tension_N > 0.0)[..., None], taut, _SLACK_RGBA)
 
 
+#: A ``LinePrimitive.points`` element (field tag, length, Point3) from ``values["p"][row]``.
+_TRAIL_POINT = FixedLayout(
+    _nested(_number(LinePrimitive, "points"), _fields_of(Point3, "p", "xyz"))
+)
+
+
+def _trail_points(positions: NDArray[np.float64], trail: NDArray[np.intp]) -> NDArray[np.uint8]:
+    """The encoded ``points`` of the trails of ``positions`` (frames, ..., 3): each position is
+    encoded once, then each frame's trail gathers its points (``trail`` from _trail_indices)."""
+    n_frames, *middle = positions.shape[:-1]
+    points = _TRAIL_POINT.encode({"p": positions.reshape(-1, 3)}, positions[..., 0].size)
+    points = np.moveaxis(points.reshape(n_frames, *middle, -1), 0, -2)  # (..., F, size)
+    trails = np.take(points, trail, axis=-2).reshape(*middle, n_frames, -1)  # (..., F, K * size)
+    return np.moveaxis(trails, -2, 0)  # (F, ..., K * size), each trail contiguous
+
+
 def _trail_indices(n_frames: int, length: int) -> NDArray[np.intp]:
     """For each frame, the ``length`` most recent frames, oldest first, clamped at frame 0."""
     back = np.arange(length - 1, -1, -1)
     return np.clip(np.arange(n_frames)[:, None] - back[None, :], 0, None).astype(np.intp)
 
 
-_SECONDS_TAG = _tag(_number(Timestamp, "seconds"), _VARINT)
-_NANOS_TAG = _tag(_number(Timestamp, "nanos"), _VARINT)
-
-
 def _timestamp_field(number: int, ns: int) -> bytes:
-    """A ``google.protobuf.Timestamp`` field (default zeros omitted, as protobuf does)."""
+    """A ``google.protobuf.Timestamp`` field (its body serialized by protobuf, which omits the
+    default zeros)."""
     seconds, nanos = divmod(ns, 1_000_000_000)
-    body = b""
-    if seconds:
-        body += _SECONDS_TAG + _varint(seconds)
-    if nanos:
-        body += _NANOS_TAG + _varint(nanos)
+    body = Timestamp(seconds=seconds, nanos=nanos).SerializeToString()
     return _tag(number, _LEN) + _varint(len(body)) + body
 
 
 def _timestamped_items(
     stamps: Sequence[bytes], item_number: int, bodies: Sequence[NDArray[np.uint8]]
-) -> list[bytes]:
+) -> list[_Block]:
     """Messages made of repeated items (entities, transforms) that all carry the frame time.
 
     Item k of frame f is ``bodies[k][f]`` (a ``(frames, size)`` array, or ``(1, size)`` for a
     constant item) preceded by the frame's encoded timestamp field ``stamps[f]``. A stamp's
     length varies with its value, so frames are encoded in groups of equal stamp length, each
-    group being a fixed layout of [item tag + length, stamp, body] blocks.
+    group being a fixed layout of [item tag + length, stamp, body] parts: one block per group.
     """
     item_tag = _tag(item_number, _LEN)
     stamp_lengths = np.array([len(stamp) for stamp in stamps], dtype=np.intp)
-    messages: list[bytes] = [b""] * len(stamps)
+    blocks: list[_Block] = []
     for stamp_length in np.unique(stamp_lengths).tolist():
         group = np.flatnonzero(stamp_lengths == stamp_length)
         stamp_bytes = b"".join(stamps[f] for f in group.tolist())
-        stamp_block = np.frombuffer(stamp_bytes, dtype=np.uint8).reshape(group.size, -1)
-        blocks: list[NDArray[np.uint8]] = []
+        stamp_part = np.frombuffer(stamp_bytes, dtype=np.uint8).reshape(group.size, -1)
+        parts: list[NDArray[np.uint8]] = []
         for body in bodies:
             header = item_tag + _varint(stamp_length + body.shape[1])
-            header_block = np.frombuffer(header, dtype=np.uint8)[None, :]
-            body_block = body[group] if body.shape[0] > 1 else body
-            blocks += [header_block, stamp_block, body_block]
-        rows = np.concatenate([np.broadcast_to(b, (group.size, b.shape[1])) for b in blocks], 1)
-        for f, message in zip(group.tolist(), _split_rows(rows), strict=True):
-            messages[f] = message
-    return messages
+            header_part = np.frombuffer(header, dtype=np.uint8)[None, :]
+            body_part = body[group] if body.shape[0] > 1 else body
+            parts += [header_part, stamp_part, body_part]
+        rows = np.empty((group.size, sum(part.shape[1] for part in parts)), dtype=np.uint8)
+        column = 0
+        for part in parts:  # (1, size) parts are broadcast to every row
+            rows[:, column : column + part.shape[1]] = part
+            column += part.shape[1]
+        blocks.append(_Block(group, rows))
+    return blocks
 
 
 def _scene_messages(
     log: RunLog, frames: NDArray[np.intp], times_ns: Sequence[int]
-) -> tuple[list[bytes], list[bytes]]:
+) -> tuple[list[_Block], list[_Block]]:
     """The ``/scene`` and ``/tf`` messages at the sample indices ``frames``."""
     n, n_frames = log.n_quadrotors, frames.size
     load_p = log.load_position_m[frames]
@@ -574,6 +684,7 @@ def _scene_messages(
     load_attach = load_p[:, None, :] + _rotate(load_q[:, None, :], log.load_attachment_m[None])
     quad_attach = quad_p + _rotate(quad_q, np.asarray(log.quad_attachment_m)[None])
     trail = _trail_indices(n_frames, max(2, int(round(TRAIL_S * _frame_rate(log, frames))) + 1))
+    trail_bytes = trail.shape[1] * _TRAIL_POINT.size
     values: dict[str, NDArray[Any]] = {
         "load_p": load_p,
         "load_q": load_q[..., _XYZW],  # foxglove order
@@ -581,10 +692,9 @@ def _scene_messages(
         "quad_q": quad_q[..., _XYZW],
         "cable": np.stack([load_attach, quad_attach], axis=2),  # (F, n, 2 ends, 3)
         "cable_rgba": _cable_colors(log.cable_tension_N[frames]),  # (F, n, 4)
-        "load_trail": load_p[trail],  # (F, K, 3)
-        "quad_trail": np.moveaxis(quad_p[trail], 2, 1),  # (F, n, K, 3)
+        "load_trail": _trail_points(load_p, trail),  # (F, trail_bytes)
+        "quad_trail": _trail_points(quad_p, trail),  # (F, n, trail_bytes)
     }
-    length = trail.shape[1]
 
     def rows(pieces: list[Piece]) -> NDArray[np.uint8]:
         return FixedLayout(pieces).encode(values, n_frames)
@@ -602,11 +712,12 @@ def _scene_messages(
         )
         entities.append(rows(_line_entity(f"cable_{i}", cable_line, dynamic)))
     load_line = LinePrimitive(pose=_IDENTITY, thickness=0.01, color=_LOAD_TRAIL_COLOR)
-    entities.append(rows(_line_entity("trail_load", load_line, _point_list("load_trail", length))))
+    load_trail = [Encoded("load_trail", trail_bytes)]
+    entities.append(rows(_line_entity("trail_load", load_line, load_trail)))
     quad_line = LinePrimitive(pose=_IDENTITY, thickness=0.01, color=_QUAD_TRAIL_COLOR)
     for i in range(n):
-        pieces = _line_entity(f"trail_quad_{i}", quad_line, _point_list("quad_trail", length, i))
-        entities.append(rows(pieces))
+        quad_trail = [Encoded("quad_trail", trail_bytes, (i,))]
+        entities.append(rows(_line_entity(f"trail_quad_{i}", quad_line, quad_trail)))
 
     translation, rotation = (
         _number(FrameTransform, "translation"),
@@ -667,7 +778,15 @@ class _Channel:
     schema_name: str
     schema_data: bytes  # serialized FileDescriptorSet
     times_ns: NDArray[np.int64]
-    payloads: list[bytes]
+    blocks: list[_Block]  # the payloads, covering every message once
+
+    def payload_sizes(self) -> NDArray[np.int64]:
+        """Length of each message's payload, in bytes."""
+        sizes = np.full(self.times_ns.size, -1, dtype=np.int64)
+        for block in self.blocks:
+            sizes[block.index] = block.rows.shape[1]
+        assert np.all(sizes >= 0), f"{self.topic}: messages without a payload"
+        return sizes
 
 
 def _channels(log: RunLog, scene_rate_hz: float) -> list[_Channel]:
@@ -684,19 +803,316 @@ def _channels(log: RunLog, scene_rate_hz: float) -> list[_Channel]:
         ("/allocation", ALLOCATION_STATUS, _log_times_ns(log.alloc_t_s)),
     ]:
         rows = FixedLayout(spec.pieces(counts)).encode(values, times_ns.size)
+        block = _Block(np.arange(times_ns.size, dtype=np.intp), rows)
         schema = spec.file_descriptor_set()
-        channels.append(_Channel(topic, spec.full_name, schema, times_ns, _split_rows(rows)))
+        channels.append(_Channel(topic, spec.full_name, schema, times_ns, [block]))
 
     frames = scene_sample_indices(log.t_s, scene_rate_hz)
     frame_ns = sample_ns[frames]
     scene, tf = _scene_messages(log, frames, frame_ns.tolist())
-    for topic, name, message_class, payloads in [
+    for topic, name, message_class, blocks in [
         ("/scene", SceneUpdate.DESCRIPTOR.full_name, SceneUpdate, scene),
         ("/tf", FrameTransforms.DESCRIPTOR.full_name, FrameTransforms, tf),
     ]:
         schema = build_file_descriptor_set(message_class).SerializeToString()
-        channels.append(_Channel(topic, name, schema, frame_ns, payloads))
+        channels.append(_Channel(topic, name, schema, frame_ns, blocks))
+    from slcli.terrain_scene import TOPIC, terrain_scene_messages  # issue 7: terrain mesh
+
+    terrain = terrain_scene_messages(log, frame_ns)
+    if terrain is not None:
+        times, rows = terrain
+        schema = build_file_descriptor_set(SceneUpdate).SerializeToString()
+        block = _Block(np.arange(times.size, dtype=np.intp), rows)
+        channels.append(_Channel(TOPIC, SceneUpdate.DESCRIPTOR.full_name, schema, times, [block]))
     return channels
+
+
+# ----------------------------------------------------------------------------------------------
+# MCAP file: mcap.records for its structure, the chunks' message records built in bulk
+# ----------------------------------------------------------------------------------------------
+#
+# The file is laid out exactly as mcap.writer.Writer(chunk_size=CHUNK_SIZE,
+# compression=COMPRESSION) lays it out when it is given the schemas and channels, the metadata,
+# then the messages in log-time order: tests/test_mcap_log.py compares the bytes with the
+# Writer's. Only the Writer's per-message work (~4 us a message, most of the old write time) is
+# replaced: the record offsets of all messages follow from their payload sizes and log-time
+# order (a cumulative sum), so a chunk's Message records are laid out with numpy, a whole
+# header array or payload block at a time, and its message indexes come from the same offsets.
+
+#: The fixed leading fields of a Message record (as mcap.records.Message.write writes them),
+#: packed: opcode and body length (as every record), channel id, sequence, log and publish time.
+#: The payload follows.
+_MESSAGE_HEADER = np.dtype(
+    [
+        ("opcode", "u1"),
+        ("length", "<u8"),
+        ("channel_id", "<u2"),
+        ("sequence", "<u4"),
+        ("log_time", "<u8"),
+        ("publish_time", "<u8"),
+    ]
+)
+_RECORD_PREFIX = 1 + 8  # the opcode and body length that start every record
+
+
+class _ChunkBuilder:
+    """The Message records of every channel in file order (log time, ties in channel order),
+    after a prefix, assembled chunk by chunk: :meth:`chunk` lays the records of a chunk out in
+    a scratch buffer, in one row scatter per header array and payload block (so the data is
+    still in cache for the CRC and the compression).
+
+    Channel k has id k + 1, a message's sequence number is its index in its channel, and its
+    publish time is its log time. The arrays have one entry per record, in file order.
+    """
+
+    def __init__(self, channels: Sequence[_Channel], prefix: bytes) -> None:
+        counts = [c.times_ns.size for c in channels]
+        times = np.concatenate([c.times_ns for c in channels]).astype(np.int64)
+        order = np.argsort(times, kind="stable")  # file position -> message (all channels)
+        position = np.empty_like(order)  # message -> file position
+        position[order] = np.arange(order.size)
+        payload_sizes = np.concatenate([c.payload_sizes() for c in channels])[order]
+        record_sizes = _MESSAGE_HEADER.itemsize + payload_sizes
+        self.ends = len(prefix) + np.cumsum(record_sizes)  # offset just past each record
+        self.starts = self.ends - record_sizes  # offset of each record (the prefix at 0)
+        self.log_times = times[order]
+        #: by channel, the file position of each of its messages
+        self.positions = np.split(position, np.cumsum(counts)[:-1])
+        self.prefix = np.frombuffer(prefix, dtype=np.uint8)
+
+        headers = np.empty(order.size, dtype=_MESSAGE_HEADER)
+        headers["opcode"] = Opcode.MESSAGE
+        headers["length"] = record_sizes - _RECORD_PREFIX
+        headers["channel_id"] = np.repeat(np.arange(1, len(channels) + 1), counts)[order]
+        headers["sequence"] = np.concatenate([np.arange(n) for n in counts])[order]
+        headers["log_time"] = headers["publish_time"] = times[order]
+        # what chunk() lays out: (file positions of the rows, offset of each row, rows)
+        header_rows = headers.view(np.uint8).reshape(order.size, headers.itemsize)
+        self._parts = [(np.arange(order.size), self.starts, header_rows)]
+        for channel, positions in zip(channels, self.positions, strict=True):
+            for block in channel.blocks:
+                block_positions = positions[block.index]
+                assert np.all(np.diff(block_positions) > 0), "block indices must increase"
+                payload_starts = self.starts[block_positions] + _MESSAGE_HEADER.itemsize
+                self._parts.append((block_positions, payload_starts, block.rows))
+        self._scratch = np.empty(0, dtype=np.uint8)
+        self._windows: dict[int, NDArray[np.uint8]] = {}
+
+    def chunk_ranges(self, chunk_size: int) -> list[tuple[int, int]]:
+        """Records ``[first, stop)`` of each chunk, split as mcap.writer.Writer splits: a chunk
+        is closed after the record that takes it past ``chunk_size`` bytes (prefix included)."""
+        ranges = []
+        first, begin = 0, 0
+        while first < self.ends.size:
+            past = int(np.searchsorted(self.ends, begin + chunk_size, side="right"))
+            stop = min(past + 1, self.ends.size)
+            ranges.append((first, stop))
+            first, begin = stop, int(self.ends[stop - 1])
+        return ranges
+
+    def begin(self, first: int) -> int:
+        """Offset in the record stream of the chunk starting at record ``first`` (the first
+        chunk holds the prefix)."""
+        return int(self.ends[first - 1]) if first else 0
+
+    def chunk(self, first: int, stop: int) -> memoryview:
+        """The uncompressed data of the chunk of records ``[first, stop)``; valid until the
+        next call."""
+        begin, end = self.begin(first), int(self.ends[stop - 1])
+        if self._scratch.size < end - begin:
+            self._scratch = np.empty(end - begin, dtype=np.uint8)
+            self._windows.clear()
+        if first == 0:
+            self._scratch[: self.prefix.size] = self.prefix
+        for positions, offsets, rows in self._parts:
+            lo, hi = np.searchsorted(positions, [first, stop]).tolist()
+            if hi > lo:
+                self._scatter(offsets[lo:hi] - begin, rows[lo:hi])
+        return self._scratch.data[: end - begin]
+
+    def _scatter(self, offsets: NDArray[np.int64], rows: NDArray[np.uint8]) -> None:
+        """``scratch[offsets[j] : offsets[j] + width] = rows[j]`` for every row j, in one
+        assignment: through a view of the scratch buffer whose row o is the ``width`` bytes
+        from offset o (rows that overlap, hence ``as_strided``). The ranges written must not
+        overlap one another; offsets must be non-negative (indexing checks the upper bound)."""
+        width = rows.shape[1]
+        windows = self._windows.get(width)
+        if windows is None:
+            shape = (self._scratch.size - width + 1, width)
+            windows = self._windows[width] = as_strided(self._scratch, shape, strides=(1, 1))
+        windows[offsets] = rows
+
+    def channel_message_counts(self) -> dict[int, int]:
+        """Message count by channel id, in order of first appearance (as the Writer counts)."""
+        present = [(p[0], k, p.size) for k, p in enumerate(self.positions, start=1) if p.size]
+        return {channel_id: count for _, channel_id, count in sorted(present)}
+
+    def message_indexes(self, first: int, stop: int) -> tuple[bytes, dict[int, int]]:
+        """The MessageIndex records of the chunk of records ``[first, stop)``, and the offset of
+        each channel's record in the returned bytes.
+
+        As mcap.writer.Writer: one record per channel present, in order of first appearance,
+        listing (log time, offset in the chunk's uncompressed data) of its messages in chunk
+        order (the layout of mcap.records.MessageIndex.write).
+        """
+        begin = self.begin(first)
+        present = []
+        for channel_id, positions in enumerate(self.positions, start=1):
+            lo, hi = np.searchsorted(positions, [first, stop]).tolist()
+            if hi > lo:
+                present.append((int(positions[lo]), channel_id, positions[lo:hi]))
+        parts: list[bytes] = []
+        where: dict[int, int] = {}
+        offset = 0
+        for _, channel_id, positions in sorted(present, key=lambda item: item[0]):
+            pairs = np.empty((positions.size, 2), dtype="<u8")  # (log time, offset) entries
+            pairs[:, 0] = self.log_times[positions]
+            pairs[:, 1] = self.starts[positions] - begin
+            entries = pairs.tobytes()
+            head = struct.pack(
+                "<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + len(entries), channel_id, len(entries)
+            )
+            where[channel_id] = offset
+            parts += [head, entries]
+            offset += len(head) + len(entries)
+        return b"".join(parts), where
+
+
+def _records(*records: McapRecord) -> bytes:
+    """The serialized records, back to back."""
+    builder = RecordBuilder()
+    for record in records:
+        record.write(builder)
+    return bytes(builder.end())
+
+
+def _compress(data: memoryview) -> tuple[str, bytes]:
+    """A chunk's compression name (as recorded in the Chunk record) and compressed data."""
+    if COMPRESSION == CompressionType.LZ4:
+        return "lz4", bytes(lz4.frame.compress(data))
+    if COMPRESSION == CompressionType.NONE:
+        return "", bytes(data)
+    raise ValueError(f"unsupported chunk compression {COMPRESSION}")
+
+
+def _write_chunk(stream: BinaryIO, records: _ChunkBuilder, first: int, stop: int) -> ChunkIndex:
+    """Write the Chunk of records ``[first, stop)`` and its MessageIndex records; return the
+    ChunkIndex of the summary."""
+    uncompressed = records.chunk(first, stop)
+    compression, compressed = _compress(uncompressed)
+    chunk = Chunk(
+        compression=compression,
+        data=compressed,
+        message_start_time=int(records.log_times[first]),  # log times are in file order
+        message_end_time=int(records.log_times[stop - 1]),
+        uncompressed_crc=zlib.crc32(uncompressed),
+        uncompressed_size=len(uncompressed),
+    )
+    chunk_start = stream.tell()
+    chunk_record = _records(chunk)
+    stream.write(chunk_record)
+    indexes, where = records.message_indexes(first, stop)
+    indexes_start = stream.tell()
+    stream.write(indexes)
+    return ChunkIndex(
+        message_start_time=chunk.message_start_time,
+        message_end_time=chunk.message_end_time,
+        chunk_start_offset=chunk_start,
+        chunk_length=len(chunk_record),
+        message_index_offsets={k: indexes_start + offset for k, offset in where.items()},
+        message_index_length=len(indexes),
+        compression=compression,
+        compressed_size=len(compressed),
+        uncompressed_size=chunk.uncompressed_size,
+    )
+
+
+def _statistics(records: _ChunkBuilder, **counts: int) -> Statistics:
+    """Statistics of the messages and the given record counts."""
+    times = records.log_times
+    return Statistics(
+        message_count=int(times.size),
+        channel_message_counts=records.channel_message_counts(),
+        message_start_time=int(times[0]) if times.size else 0,
+        message_end_time=int(times[-1]) if times.size else 0,
+        **counts,
+    )
+
+
+def _write_summary(stream: BinaryIO, groups: Sequence[tuple[Opcode, Sequence[McapRecord]]]) -> None:
+    """Write the summary section (the groups, then a SummaryOffset per group), the footer and the
+    closing magic."""
+    summary_start = stream.tell()
+    builder = RecordBuilder()
+    offsets = []
+    for opcode, group in groups:
+        group_start = builder.count
+        for record in group:
+            record.write(builder)
+        offsets.append(
+            SummaryOffset(opcode, summary_start + group_start, builder.count - group_start)
+        )
+    summary_offset_start = summary_start + builder.count
+    for offset in offsets:
+        offset.write(builder)
+    summary = builder.end()
+    # the footer's CRC covers the summary section and the footer's fields before the CRC
+    footer_fields = struct.pack(
+        "<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, summary_offset_start
+    )
+    crc = zlib.crc32(footer_fields, zlib.crc32(summary))
+    stream.write(summary)
+    stream.write(_records(Footer(summary_start, summary_offset_start, crc)))
+    stream.write(MCAP0_MAGIC)
+
+
+def _write_mcap(
+    stream: BinaryIO, channels: Sequence[_Channel], metadata: Mapping[str, dict[str, str]]
+) -> None:
+    """Write the MCAP file of ``channels`` and ``metadata`` records (see the section comment)."""
+    schemas = [
+        Schema(id=k, name=c.schema_name, encoding="protobuf", data=c.schema_data)
+        for k, c in enumerate(channels, start=1)
+    ]
+    channel_records = [
+        Channel(id=k, topic=c.topic, message_encoding="protobuf", schema_id=k, metadata={})
+        for k, c in enumerate(channels, start=1)
+    ]
+    # the Writer puts the schemas and channels, as registered, at the head of the first chunk
+    prefix = _records(*(r for pair in zip(schemas, channel_records, strict=True) for r in pair))
+    records = _ChunkBuilder(channels, prefix)
+
+    stream.write(MCAP0_MAGIC)
+    stream.write(_records(Header(profile="", library=f"slcli {__version__}; {LIBRARY_IDENTIFIER}")))
+    metadata_indexes = []
+    for name, data in metadata.items():
+        metadata_record = _records(Metadata(name=name, metadata=data))
+        metadata_indexes.append(MetadataIndex(stream.tell(), len(metadata_record), name))
+        stream.write(metadata_record)
+    chunk_indexes = [
+        _write_chunk(stream, records, first, stop)
+        for first, stop in records.chunk_ranges(CHUNK_SIZE)
+    ]
+    stream.write(_records(DataEnd(data_section_crc=0)))  # as the Writer: no data section CRC
+    statistics = _statistics(
+        records,
+        schema_count=len(schemas),
+        channel_count=len(channel_records),
+        attachment_count=0,
+        metadata_count=len(metadata_indexes),
+        chunk_count=len(chunk_indexes),
+    )
+    _write_summary(
+        stream,
+        [
+            (Opcode.SCHEMA, schemas),
+            (Opcode.CHANNEL, channel_records),
+            (Opcode.STATISTICS, [statistics]),
+            (Opcode.CHUNK_INDEX, chunk_indexes),
+            (Opcode.ATTACHMENT_INDEX, []),
+            (Opcode.METADATA_INDEX, metadata_indexes),
+        ],
+    )
 
 
 def write_run_mcap(
@@ -713,31 +1129,9 @@ def write_run_mcap(
     Messages of all channels are interleaved in log-time order, in chunks of ``CHUNK_SIZE``.
     """
     channels = _channels(log, scene_rate_hz)
-    times = np.concatenate([c.times_ns for c in channels])
-    channel_ids = np.concatenate([np.full(c.times_ns.size, k + 1) for k, c in enumerate(channels)])
-    sequences = np.concatenate([np.arange(c.times_ns.size) for c in channels])
-    payloads = [payload for c in channels for payload in c.payloads]
-    order = np.argsort(times, kind="stable")  # ties keep the channel order
-
+    metadata = {"config": {"yaml": config_yaml}, "run": dict(run_metadata)}
     with atomic_path(path) as tmp, open(tmp, "wb") as stream:
-        writer = Writer(stream, chunk_size=CHUNK_SIZE, compression=COMPRESSION)
-        writer.start(library=f"slcli {__version__}; {LIBRARY_IDENTIFIER}")
-        for k, channel in enumerate(channels):
-            schema_id = writer.register_schema(channel.schema_name, "protobuf", channel.schema_data)
-            channel_id = writer.register_channel(channel.topic, "protobuf", schema_id)
-            assert channel_id == k + 1
-        writer.add_metadata("config", {"yaml": config_yaml})
-        writer.add_metadata("run", dict(run_metadata))
-        add_message = writer.add_message
-        for channel_id, ns, sequence, index in zip(
-            channel_ids[order].tolist(),
-            times[order].tolist(),
-            sequences[order].tolist(),
-            order.tolist(),
-            strict=True,
-        ):
-            add_message(channel_id, ns, payloads[index], ns, sequence)
-        writer.finish()
+        _write_mcap(stream, channels, metadata)
 
 
 def read_topic_messages(path: Path, topic: str) -> list[tuple[int, Any]]:
