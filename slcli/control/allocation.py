@@ -351,7 +351,7 @@ class _ConstrainedAllocatorBase:
         start = time.perf_counter()
         self._extra = extra
         f_ln = self._geometry.least_norm(wrench_body)
-        if not np.all(np.isfinite(f_ln)):
+        if not math.isfinite(float(f_ln.sum())):  # a sum is finite only if every entry is
             forces = np.full((self._geometry.n, 3), np.nan)
             return AllocationResult(forces, SolveStatus.NUMERICAL_ERROR, 0, 0.0)
         status, candidate, iterations = self._solve(f_ln, quad_offsets_body)
@@ -483,7 +483,7 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
         self._evaluate(self.forces_from(f_ln, c), offsets)
         g_qp = self._jacobian @ self._geometry.null_basis
         h_u = -self._values
-        if not (np.all(np.isfinite(g_qp)) and np.all(np.isfinite(h_u))):
+        if not math.isfinite(float(g_qp.sum() + h_u.sum())):
             return False, 0, False
         step, iterations = self._strict.solve(2.0 * c, g_qp, h_u)
         if step is not None:
