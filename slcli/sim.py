@@ -21,7 +21,7 @@ from slcli.control.allocation import AllocationGeometry, AllocationResult, Solve
 from slcli.control.lqr import LoadState
 from slcli.frames import load_frame
 from slcli.kernel import DIVERGENCE_REASONS, OK, LogBuffers, Scratch, advance, record_sample
-from slcli.model.rotation import matrices_to_euler, quaternions_to_matrices, rotation_vector
+from slcli.model.rotation import matrices_to_euler, quaternions_to_matrices, rotation_angle
 from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, VEL, state_size
 from slcli.model.trim import hover_trim
 from slcli.runlog import RunLog, quadrotor_pairs
@@ -240,10 +240,7 @@ def build_runlog(
     load_q = state[:, QUAT : QUAT + 4]
     load_rot = quaternions_to_matrices(load_q)
     ref = system.trajectory.sample(t)
-    desired_rot = ref.rotation
-    attitude_error = np.linalg.norm(
-        rotation_vector(np.einsum("nji,njk->nik", load_rot, desired_rot)), axis=1
-    )
+    attitude_error = rotation_angle(np.einsum("nji,njk->nik", load_rot, ref.rotation))
     quad_pos = quads[:, :, POS : POS + 3]
     pairs = quadrotor_pairs(n)
     separation = np.stack(

@@ -195,18 +195,18 @@ def matrices_to_euler(m: np.ndarray) -> np.ndarray:
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
-def rotation_vector(m: np.ndarray) -> np.ndarray:
-    """Log map of SO(3): the axis-angle vector of rotation matrices (..., 3, 3)."""
-    cos_angle = np.clip((np.trace(m, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.arccos(cos_angle)
+def rotation_angle(m: np.ndarray) -> np.ndarray:
+    """Angle [rad] of rotation matrices (..., 3, 3): the attitude error between two frames.
+
+    atan2(sin, cos) from the skew and trace parts stays accurate near 0 and pi (arccos does not).
+    """
     skew = np.stack(
         [m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]],
         axis=-1,
     )
-    sin_angle = np.sin(angle)
-    small = sin_angle < 1e-9
-    factor = np.where(small, 0.5, angle / (2.0 * np.where(small, 1.0, sin_angle)))
-    return skew * factor[..., None]
+    sin_angle = 0.5 * np.linalg.norm(skew, axis=-1)
+    cos_angle = 0.5 * (np.trace(m, axis1=-2, axis2=-1) - 1.0)
+    return np.arctan2(sin_angle, cos_angle)
 
 
 def euler_rates_to_body_rates(euler_rad: np.ndarray, euler_rate: np.ndarray) -> np.ndarray:
