@@ -113,15 +113,11 @@ def simulate(
     x = np.zeros(state_size(n))
     x[POS : POS + 3] = system.initial_position_m
     x[QUAT : QUAT + 4] = system.initial_quaternion_wxyz
-    _, wrench, result, forces_world = control_period(system, x, reference.at(0), 0.0)
-    for _ in range(2):  # the cable offsets depend on the trimmed attitudes: trim, allocate again
+    for _ in range(3):  # the cable offsets depend on the trimmed attitudes: allocate, trim, again
+        _, wrench, result, forces_world = control_period(system, x, reference.at(0), 0.0)
         x, attitude_integral = hover_trim(
             p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world
         )
-        _, wrench, result, forces_world = control_period(system, x, reference.at(0), 0.0)
-    x, attitude_integral = hover_trim(
-        p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world
-    )
 
     n_samples = n_steps // s.log_every_steps + 1
     log = LogBuffers(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
@@ -16,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from slcli.io.mcap_log import read_topic_messages
+from tests.cli_support import read_sweep_rows, slcli
 
 SUMMARY_KEYS = [
     "status",
@@ -47,15 +47,6 @@ SUMMARY_KEYS = [
     "config_hash",
 ]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
-
-def slcli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "slcli.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
 
 
 def _finite_tree(value: object) -> bool:
@@ -160,8 +151,7 @@ def test_multirun_writes_sweep_summary_with_swept_columns(tmp_path: Path) -> Non
         "allocation.safety_distance_m=1.3,1.45,1.6", f"hydra.sweep.dir={sweep_dir}",
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
-    with open(sweep_dir / "sweep_summary.csv", newline="") as handle:
-        rows = list(csv.DictReader(handle))
+    rows = read_sweep_rows(sweep_dir)
     assert len(rows) == 3
     assert sorted(float(r["allocation.safety_distance_m"]) for r in rows) == [1.3, 1.45, 1.6]
     assert all(r["status"] == "ok" for r in rows)
@@ -252,7 +242,6 @@ def test_submitit_local_launcher_runs_a_sweep(tmp_path: Path) -> None:
         f"hydra.sweep.dir={sweep_dir}",
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
-    with open(sweep_dir / "sweep_summary.csv", newline="") as handle:
-        rows = list(csv.DictReader(handle))
+    rows = read_sweep_rows(sweep_dir)
     assert [r["status"] for r in rows] == ["ok", "ok"]
     assert sorted(float(r["separation_min_m"]) for r in rows) == pytest.approx([1.4, 1.5], abs=2e-3)

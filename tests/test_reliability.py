@@ -6,12 +6,9 @@ starts); the remaining checks drive real subprocesses and read their files back.
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -23,17 +20,9 @@ from slcli.hydra_app import compose_config, prevalidate
 from slcli.io.mcap_log import read_topic_messages
 from slcli.metrics import config_hash
 from slcli.run import run_config
+from tests.cli_support import read_sweep_rows, slcli
 
 QUIET = ["logging.figures=false", "logging.table=false", "sim.progress=false"]
-
-
-def slcli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "slcli.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -252,11 +241,6 @@ def test_config_hash_tracks_physics_not_presentation() -> None:
 # ---------------------------------------------------------------------------------------------
 
 
-def read_rows(sweep_dir: Path) -> list[dict[str, str]]:
-    with open(sweep_dir / "sweep_summary.csv", newline="") as handle:
-        return list(csv.DictReader(handle))
-
-
 def test_sweep_with_one_invalid_job_reports_it_in_its_row(tmp_path: Path) -> None:
     sweep_dir = tmp_path / "sweep"
     result = slcli(
@@ -264,7 +248,7 @@ def test_sweep_with_one_invalid_job_reports_it_in_its_row(tmp_path: Path) -> Non
         "plant.load.mass_kg=0.4,-1,0.5", f"hydra.sweep.dir={sweep_dir}",
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
-    rows = read_rows(sweep_dir)
+    rows = read_sweep_rows(sweep_dir)
     assert len(rows) == 3
     by_mass = {float(r["plant.load.mass_kg"]): r for r in rows}
     assert set(by_mass) == {0.4, -1.0, 0.5}
@@ -306,7 +290,7 @@ def test_resume_skips_finished_jobs_and_reruns_missing_ones(tmp_path: Path) -> N
     assert "outputs in" not in again.stdout  # nothing was simulated
     assert [p.stat().st_mtime_ns for p in summaries] == mtimes
     assert [p.read_text() for p in summaries] == contents
-    assert [r["status"] for r in read_rows(sweep_dir)] == ["ok", "ok"]
+    assert [r["status"] for r in read_sweep_rows(sweep_dir)] == ["ok", "ok"]
 
     summaries[1].unlink()
     partial = slcli(*args, "resume=true")
@@ -320,4 +304,4 @@ def test_resume_skips_finished_jobs_and_reruns_missing_ones(tmp_path: Path) -> N
     rerun = json.loads(summaries[1].read_text())
     assert rerun["status"] == "ok"
     assert rerun["config_hash"] == json.loads(contents[1])["config_hash"]
-    assert [r["status"] for r in read_rows(sweep_dir)] == ["ok", "ok"]
+    assert [r["status"] for r in read_sweep_rows(sweep_dir)] == ["ok", "ok"]

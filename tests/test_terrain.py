@@ -248,29 +248,39 @@ def _reference(**kwargs: Any) -> TerrainFollowingTrajectory:
     return TerrainFollowingTrajectory(**base)
 
 
+def _vertical_finite_differences(trajectory: Any, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Central differences of the reference's z and z-velocity (to check z_dot, z_ddot)."""
+    h = 1e-4
+    above, below = trajectory.sample(t + h), trajectory.sample(t - h)
+    fd_v = (above.position_m[:, 2] - below.position_m[:, 2]) / (2 * h)
+    fd_a = (above.velocity_mps[:, 2] - below.velocity_mps[:, 2]) / (2 * h)
+    return fd_v, fd_a
+
+
+def _horizontal_pose(z_m: float, extra_moves: list[Move] | None = None) -> PoseTrajectory:
+    """The horizontal motion of ``_reference()`` as a plain eq. 35 PoseTrajectory at height z."""
+    heading = math.radians(20)
+    speed_up = Move(
+        "velocity", 0.5, 4.0, [2.5 * math.cos(heading), 2.5 * math.sin(heading), None, 0, 0, 0]
+    )
+    return PoseTrajectory(
+        start=(-8.0, 1.0, z_m, 0.0, 0.0, 15.0), moves=[*(extra_moves or []), speed_up]
+    )
+
+
 def test_reference_height_follows_terrain_with_consistent_derivatives() -> None:
     trajectory = _reference()
     t = np.linspace(0.0, 14.0, 701)
     ref = trajectory.sample(t)
     x, y = ref.position_m[:, 0], ref.position_m[:, 1]
     np.testing.assert_allclose(ref.position_m[:, 2], HILLS.height(x, y) + 2.5, atol=1e-12)
-    h = 1e-4
-    above, below = trajectory.sample(t + h), trajectory.sample(t - h)
-    fd_v = (above.position_m[:, 2] - below.position_m[:, 2]) / (2 * h)
-    fd_a = (above.velocity_mps[:, 2] - below.velocity_mps[:, 2]) / (2 * h)
+    fd_v, fd_a = _vertical_finite_differences(trajectory, t)
     np.testing.assert_allclose(ref.velocity_mps[:, 2], fd_v, atol=1e-6)
     np.testing.assert_allclose(ref.acceleration_mps2[:, 2], fd_a, atol=1e-5)
     assert np.ptp(ref.position_m[:, 2]) > 1.0  # the check above is not trivial
     # The horizontal channels are the eq. 35 PoseTrajectory's.
-    pose = PoseTrajectory(
-        start=(-8.0, 1.0, 0.0, 0.0, 0.0, 15.0),
-        moves=[
-            Move("position", 6.0, 5.0, [None, 6.0, None, 0.0, 0.0, None]),
-            Move("velocity", 0.5, 4.0, [2.5 * math.cos(math.radians(20)),
-                                       2.5 * math.sin(math.radians(20)), None, 0, 0, 0]),
-        ],
-    )  # fmt: skip
-    expected = pose.sample(t)
+    sideways = Move("position", 6.0, 5.0, [None, 6.0, None, 0.0, 0.0, None])
+    expected = _horizontal_pose(0.0, [sideways]).sample(t)
     np.testing.assert_allclose(ref.position_m[:, :2], expected.position_m[:, :2], atol=1e-12)
     np.testing.assert_allclose(ref.euler_rad, expected.euler_rad, atol=1e-12)
 
@@ -279,11 +289,7 @@ def test_reference_on_flat_ground_is_a_constant_altitude_pose_trajectory() -> No
     t = np.linspace(0.0, 30.0, 301)
     for terrain in (None, FlatTerrain(0.0)):
         ref = _reference(terrain=terrain, moves=[]).sample(t)
-        pose = PoseTrajectory(
-            start=(-8.0, 1.0, 2.5, 0.0, 0.0, 15.0),
-            moves=[Move("velocity", 0.5, 4.0, [2.5 * math.cos(math.radians(20)),
-                                                2.5 * math.sin(math.radians(20)), None, 0, 0, 0])],
-        ).sample(t)  # fmt: skip
+        pose = _horizontal_pose(2.5).sample(t)
         for field in ("position_m", "velocity_mps", "acceleration_mps2", "euler_rad"):
             np.testing.assert_array_equal(getattr(ref, field), getattr(pose, field))
 
@@ -297,10 +303,7 @@ def test_lookahead_envelope_stays_above_the_terrain_and_is_smooth() -> None:
     agl = ref.position_m[:, 2] - ground
     assert agl.min() >= 2.5 - 1e-3  # S(t) >= g(t): never below terrain + h_AGL
     assert agl.max() > 2.5 + 0.2  # and it does lift the load before the hills
-    h = 1e-4
-    above, below = trajectory.sample(t + h), trajectory.sample(t - h)
-    fd_v = (above.position_m[:, 2] - below.position_m[:, 2]) / (2 * h)
-    fd_a = (above.velocity_mps[:, 2] - below.velocity_mps[:, 2]) / (2 * h)
+    fd_v, fd_a = _vertical_finite_differences(trajectory, t)
     np.testing.assert_allclose(ref.velocity_mps[:, 2], fd_v, atol=1e-5)
     np.testing.assert_allclose(ref.acceleration_mps2[:, 2], fd_a, atol=1e-3)
     # sampling a sub-range gives the same values (deterministic grid alignment)
