@@ -15,11 +15,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
+from omegaconf import OmegaConf
 
 from slcli.hydra_app import compose_config, prevalidate
 from slcli.io.mcap_log import read_topic_messages
 from slcli.metrics import config_hash
-from slcli.run import run_config
+from slcli.run import resolved_yaml, run_config
 from tests.cli_support import read_sweep_rows, slcli
 
 QUIET = ["logging.figures=false", "logging.table=false", "sim.progress=false"]
@@ -234,6 +235,13 @@ def test_config_hash_tracks_physics_not_presentation() -> None:
     assert config_hash(compose_config([*base, *QUIET])) == reference
     assert config_hash(compose_config([*base, "plant.load.mass_kg=0.41"])) != reference
     assert config_hash(compose_config([*base, "scenario.duration_s=3.05"])) != reference
+
+
+@pytest.mark.parametrize("scenario", ["nominal", "terrain_following"])
+def test_logged_config_is_omegaconf_yaml(scenario: str) -> None:
+    """The log's config text (libyaml) is OmegaConf's own YAML of the resolved config."""
+    cfg = compose_config([f"scenario={scenario}"])
+    assert resolved_yaml(cfg) == OmegaConf.to_yaml(cfg, resolve=True)
 
 
 # ---------------------------------------------------------------------------------------------
