@@ -426,6 +426,9 @@ class DenseQp:
             self._solver = piqp.DenseSolver()
             self._solver.settings.verbose = False
             self._solver.settings.max_iter = self._max_iter
+            # the rows change little from one update to the next: keep the setup's Ruiz scaling
+            # (one QP of the nominal run: 39 -> 32 us, 10 -> 9 iterations, same step to 1e-7 N)
+            self._solver.settings.preconditioner_reuse_on_update = True
             self._solver.setup(self._hessian, q, None, None, g, None, h, self._lower, self._upper)
         else:
             self._solver.update(c=q, G=g, h_u=h)

@@ -11,13 +11,15 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+from numba import njit
 
 from slcli.frames import rotation_log
 from slcli.model.params import PlantParams
 from slcli.trajectory import ReferencePoint
 
 DESIGN_MODELS = ("report", "physical")
-INTEGRAL_MODES = ("report", "augmented", "none")
+INTEGRAL_MODES = ("report", "augmented", "none")  # codes 0, 1, 2 of lqr_wrench
+REPORT_INTEGRAL, AUGMENTED_INTEGRAL = 0, 1
 
 
 @dataclass
@@ -119,29 +121,102 @@ class LqrLoadController:
 
     def error_vector(self, state: LoadState, ref: ReferencePoint) -> np.ndarray:
         """Tracking error (desired - actual) in the eq. 13 order (pos, att, vel, rates)."""
-        relative = state.rotation.T @ ref.rotation
-        return np.concatenate(
-            [
-                ref.position_m - state.position_m,
-                rotation_log(relative),
-                ref.velocity_mps - state.velocity_mps,
-                relative @ ref.body_rate_radps - state.angular_velocity_radps,
-            ]
-        )
+        return tracking_error(*_state_arrays(state), *_reference_arrays(ref))
 
     def wrench(self, state: LoadState, ref: ReferencePoint, dt_s: float) -> np.ndarray:
-        error = self.error_vector(state, ref)
-        limit = self.integral_limit_ms
-        self._integral = np.clip(self._integral + error[0:3] * dt_s, -limit, limit)
-        if self.integral == "augmented":
-            feedback = self.gain @ np.concatenate([error, -self._integral])
-        else:
-            feedback = self.gain @ error
-            if self.integral == "report":
-                feedback[0:3] += self.integral_gain * self._integral
-        feedforward = np.zeros(6)
-        feedforward[0:3] = (
-            self._mass * (ref.acceleration_mps2 + np.array([0.0, 0.0, self._gravity]))
-            + self._drag * ref.velocity_mps
+        return lqr_wrench(
+            self.gain,
+            self._integral,
+            INTEGRAL_MODES.index(self.integral),
+            self.integral_gain,
+            self.integral_limit_ms,
+            dt_s,
+            self._mass,
+            self._drag,
+            self._gravity,
+            *_state_arrays(state),
+            *_reference_arrays(ref),
+            ref.acceleration_mps2,
         )
-        return feedforward + feedback
+
+
+def _state_arrays(state: LoadState) -> tuple[np.ndarray, ...]:
+    return state.position_m, state.velocity_mps, state.rotation, state.angular_velocity_radps
+
+
+def _reference_arrays(ref: ReferencePoint) -> tuple[np.ndarray, ...]:
+    return ref.position_m, ref.velocity_mps, ref.rotation, ref.body_rate_radps
+
+
+@njit(cache=True)
+def tracking_error(
+    position: np.ndarray,
+    velocity: np.ndarray,
+    rotation: np.ndarray,
+    angular_velocity: np.ndarray,
+    ref_position: np.ndarray,
+    ref_velocity: np.ndarray,
+    ref_rotation: np.ndarray,
+    ref_body_rate: np.ndarray,
+) -> np.ndarray:
+    """Eq. 13 error (desired - actual): position, attitude log(R^T R_des) (body frame),
+    velocity, body rates (the desired rate carried into the body frame by R^T R_des)."""
+    relative = np.zeros((3, 3))
+    for a in range(3):
+        for b in range(3):
+            for k in range(3):
+                relative[a, b] += rotation[k, a] * ref_rotation[k, b]
+    error = np.empty(12)
+    error[3:6] = rotation_log(relative)
+    for a in range(3):
+        error[a] = ref_position[a] - position[a]
+        error[6 + a] = ref_velocity[a] - velocity[a]
+        rate = 0.0
+        for b in range(3):
+            rate += relative[a, b] * ref_body_rate[b]
+        error[9 + a] = rate - angular_velocity[a]
+    return error
+
+
+@njit(cache=True)
+def lqr_wrench(
+    gain: np.ndarray,
+    integral: np.ndarray,
+    integral_mode: int,
+    integral_gain: float,
+    integral_limit_ms: float,
+    dt_s: float,
+    mass_kg: float,
+    drag_Nspm: np.ndarray,
+    gravity_mps2: float,
+    position: np.ndarray,
+    velocity: np.ndarray,
+    rotation: np.ndarray,
+    angular_velocity: np.ndarray,
+    ref_position: np.ndarray,
+    ref_velocity: np.ndarray,
+    ref_rotation: np.ndarray,
+    ref_body_rate: np.ndarray,
+    ref_acceleration: np.ndarray,
+) -> np.ndarray:
+    """Eq. 15-16 (one compiled call per period): feed-forward plus K e, with the clipped
+    position-error integral (updated in place) as K_pI int e_p, or as LQI states."""
+    error = tracking_error(
+        position, velocity, rotation, angular_velocity,
+        ref_position, ref_velocity, ref_rotation, ref_body_rate,
+    )  # fmt: skip
+    for a in range(3):
+        integral[a] = min(max(integral[a] + error[a] * dt_s, -integral_limit_ms), integral_limit_ms)
+    wrench = np.zeros(6)
+    for row in range(6):
+        for col in range(12):
+            wrench[row] += gain[row, col] * error[col]
+        if integral_mode == AUGMENTED_INTEGRAL:
+            for a in range(3):
+                wrench[row] -= gain[row, 12 + a] * integral[a]
+    for a in range(3):
+        if integral_mode == REPORT_INTEGRAL:
+            wrench[a] += integral_gain * integral[a]
+        wrench[a] += mass_kg * ref_acceleration[a] + drag_Nspm[a] * ref_velocity[a]
+    wrench[2] += mass_kg * gravity_mps2
+    return wrench
