@@ -121,31 +121,19 @@ class LqrLoadController:
 
     def error_vector(self, state: LoadState, ref: ReferencePoint) -> np.ndarray:
         """Tracking error (desired - actual) in the eq. 13 order (pos, att, vel, rates)."""
-        return tracking_error(*_state_arrays(state), *_reference_arrays(ref))
+        return tracking_error(
+            state.position_m, state.velocity_mps, state.rotation, state.angular_velocity_radps,
+            ref.position_m, ref.velocity_mps, ref.rotation, ref.body_rate_radps,
+        )  # fmt: skip
 
     def wrench(self, state: LoadState, ref: ReferencePoint, dt_s: float) -> np.ndarray:
         return lqr_wrench(
-            self.gain,
-            self._integral,
-            INTEGRAL_MODES.index(self.integral),
-            self.integral_gain,
-            self.integral_limit_ms,
-            dt_s,
-            self._mass,
-            self._drag,
-            self._gravity,
-            *_state_arrays(state),
-            *_reference_arrays(ref),
+            self.gain, self._integral, INTEGRAL_MODES.index(self.integral), self.integral_gain,
+            self.integral_limit_ms, dt_s, self._mass, self._drag, self._gravity,
+            state.position_m, state.velocity_mps, state.rotation, state.angular_velocity_radps,
+            ref.position_m, ref.velocity_mps, ref.rotation, ref.body_rate_radps,
             ref.acceleration_mps2,
-        )
-
-
-def _state_arrays(state: LoadState) -> tuple[np.ndarray, ...]:
-    return state.position_m, state.velocity_mps, state.rotation, state.angular_velocity_radps
-
-
-def _reference_arrays(ref: ReferencePoint) -> tuple[np.ndarray, ...]:
-    return ref.position_m, ref.velocity_mps, ref.rotation, ref.body_rate_radps
+        )  # fmt: skip
 
 
 @njit(cache=True)
