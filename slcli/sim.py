@@ -97,9 +97,12 @@ def simulate(
     n_periods = int(np.ceil(round(s.duration_s / s.dt_s) / steps_per_period))
     n_steps = n_periods * steps_per_period
     step_times = np.arange(n_steps) * s.dt_s
-    reference = system.trajectory.sample(step_times)
-    desired_velocity = np.ascontiguousarray(reference.velocity_mps)
-    desired_acceleration = np.ascontiguousarray(reference.acceleration_mps2)
+    # the quadrotor controllers read the load's desired motion every step (eq. 23), the load
+    # controller its full reference at the start of each period
+    step_reference = system.trajectory.sample(step_times)
+    desired_velocity = np.ascontiguousarray(step_reference.velocity_mps)
+    desired_acceleration = np.ascontiguousarray(step_reference.acceleration_mps2)
+    reference = system.trajectory.sample(step_times[::steps_per_period])
     disturbance = np.ascontiguousarray(system.disturbance.sample(step_times))
 
     system.load_controller.reset(p)
@@ -146,11 +149,11 @@ def simulate(
         t_s = first * s.dt_s
         if period > 0:
             state, wrench, result, candidate = control_period(
-                system, x, reference.at(first), s.allocation_period_s
+                system, x, reference.at(period), s.allocation_period_s
             )
             if not result.failed:
                 forces_world = candidate
-            error = float(np.linalg.norm(reference.position_m[first] - state.position_m))
+            error = float(np.linalg.norm(reference.position_m[period] - state.position_m))
             if error > s.max_position_error_m:
                 status, reason, end_step = (
                     "diverged",

@@ -28,10 +28,11 @@ def min_jerk(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     ``tau`` is clipped to [0, 1]; the integral continues linearly past tau = 1.
     """
     u = np.clip(tau, 0.0, 1.0)
-    value = 6 * u**5 - 15 * u**4 + 10 * u**3
-    d1 = 30 * u**4 - 60 * u**3 + 30 * u**2
-    d2 = 120 * u**3 - 180 * u**2 + 60 * u
-    integral = u**6 - 3 * u**5 + 2.5 * u**4 + np.maximum(tau - 1.0, 0.0)
+    u2 = u * u  # Horner forms: products only (u**k is a slow power call per element)
+    value = u2 * u * (10.0 + u * (-15.0 + 6.0 * u))
+    d1 = u2 * (30.0 + u * (-60.0 + 30.0 * u))
+    d2 = u * (60.0 + u * (-180.0 + 120.0 * u))
+    integral = u2 * u2 * (2.5 + u * (-3.0 + u)) + np.maximum(tau - 1.0, 0.0)
     return integral, value, d1, d2
 
 

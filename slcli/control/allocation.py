@@ -128,7 +128,9 @@ def constraint_count(n: int, faces: int) -> int:
 
 @njit(cache=True)
 def constraint_rows(
-    forces: np.ndarray,
+    f_ln: np.ndarray,
+    c: np.ndarray,
+    null_basis: np.ndarray,
     rho: np.ndarray,
     offsets: np.ndarray,
     cable_length: np.ndarray,
@@ -141,12 +143,18 @@ def constraint_rows(
     cone_normals: np.ndarray,
     values: np.ndarray,
     jacobian: np.ndarray,
-) -> None:
-    """h(F) <= 0 and dh/dF for flat forces F (3n,), written into ``values`` and ``jacobian``.
+    nullspace_jacobian: np.ndarray,
+) -> float:
+    """h(F) <= 0 at F = F_LN + N c (eq. 21, flat (3n,)) into ``values``, dh/dF into ``jacobian``
+    and dh/dc = dh/dF N into ``nullspace_jacobian``; returns max h (NaN if anything is not finite).
 
     Row order: separation (pairs), no crossing (pairs), taut (n), force limit (n), cone (n x m).
     """
     n = rho.shape[0]
+    forces = f_ln.copy()
+    for r in range(forces.size):
+        for k in range(c.size):
+            forces[r] += null_basis[r, k] * c[k]
     positions = np.empty((n, 3))
     reach_jac = np.empty((n, 3, 3))  # dP_i/dF_i = l (I - f f^T) / |F| + I / K
     unit = np.empty((n, 3))
@@ -217,6 +225,18 @@ def constraint_rows(
                 jacobian[row, 3 * i + b] = cone_normals[m, b]
             values[row] = s
             row += 1
+    worst = -math.inf
+    finite = True
+    for row in range(values.size):
+        worst = max(worst, values[row])
+        finite &= math.isfinite(values[row])
+        for k in range(c.size):
+            s = 0.0
+            for col in range(forces.size):
+                s += jacobian[row, col] * null_basis[col, k]
+            nullspace_jacobian[row, k] = s
+            finite &= math.isfinite(s)
+    return worst if finite else math.nan
 
 
 class ExtraRows(Protocol):
@@ -299,20 +319,34 @@ class _ConstrainedAllocatorBase:
     def _setup_common(self, geometry: AllocationGeometry) -> None:
         self._geometry = geometry
         self._limits_cache = self._limits()
-        self._base_rows = constraint_count(geometry.n, self.cone_faces)
-        rows = self._base_rows + geometry.extra_rows
+        base = constraint_count(geometry.n, self.cone_faces)
+        rows = base + geometry.extra_rows
+        self._c = np.zeros(geometry.null_basis.shape[1])
         self._values = np.zeros(rows)
         self._jacobian = np.zeros((rows, 3 * geometry.n))
-        self._c = np.zeros(geometry.null_basis.shape[1])
+        # dh/dc, in PIQP's (column-major) layout, so that handing it over copies nothing
+        self._nullspace_jacobian = np.zeros((rows, self._c.size), order="F")
+        self._base_rows = (
+            self._values[:base],
+            self._jacobian[:base],
+            self._nullspace_jacobian[:base],
+        )
+        self._extra_rows = (
+            self._values[base:],
+            self._jacobian[base:],
+            self._nullspace_jacobian[base:],
+        )
         self._started = False
         self._extra: ExtraRows | None = None
 
-    def _evaluate(self, forces: np.ndarray, offsets: np.ndarray) -> None:
+    def _evaluate(self, f_ln: np.ndarray, c: np.ndarray, offsets: np.ndarray) -> float:
+        """The rows h at F = F_LN + N c with dh/dF and dh/dc (into ``_values``, ``_jacobian``,
+        ``_nullspace_jacobian``); returns max h, NaN if anything is not finite."""
         geo, lim = self._geometry, self._limits_cache
-        if geo.extra_rows:
-            self._evaluate_extra(forces, offsets)
-        constraint_rows(
-            forces,
+        worst = constraint_rows(
+            f_ln,
+            c,
+            geo.null_basis,
             geo.load_attachment_m,
             offsets,
             geo.cable_length_m,
@@ -323,18 +357,26 @@ class _ConstrainedAllocatorBase:
             lim.min_tension_N,
             lim.max_force_N,
             lim.cone_normals,
-            self._values[: self._base_rows] if geo.extra_rows else self._values,
-            self._jacobian[: self._base_rows] if geo.extra_rows else self._jacobian,
+            *self._base_rows,
         )
+        if geo.extra_rows and math.isfinite(worst):
+            values, _, nullspace_jacobian = self._extra_rows
+            self._evaluate_extra(self.forces_from(f_ln, c), offsets)
+            extra_worst = float(values.max())
+            if not math.isfinite(extra_worst + float(nullspace_jacobian.sum())):
+                return math.nan
+            worst = max(worst, extra_worst)
+        return worst
 
     def _evaluate_extra(self, forces: np.ndarray, offsets: np.ndarray) -> None:
         """The optional extra block (inactive rows when this allocation has no ``extra``)."""
-        values, jacobian = self._values[self._base_rows :], self._jacobian[self._base_rows :]
+        values, jacobian, nullspace_jacobian = self._extra_rows
         if self._extra is None:
             values[:] = -1.0
             jacobian[:, :] = 0.0
         else:
             self._extra.evaluate(forces, offsets, self._geometry, values, jacobian)
+        np.matmul(jacobian, self._geometry.null_basis, out=nullspace_jacobian)
 
     def _solve(self, f_ln: np.ndarray, offsets: np.ndarray) -> tuple[SolveStatus, np.ndarray, int]:
         """(status, null-space coordinates c, iterations) for the least-norm split ``f_ln``."""
@@ -370,7 +412,7 @@ class _ConstrainedAllocatorBase:
         if self._extra is None or not self._geometry.extra_rows:
             return 0
         self._evaluate_extra(forces, offsets)
-        return self._extra.active(self._values[self._base_rows :])
+        return self._extra.active(self._extra_rows[0])
 
     def initial_guesses(self, f_ln: np.ndarray) -> list[np.ndarray]:
         """Starts of the first solve: the outward-splayed guess, then seeded perturbations of it
@@ -401,9 +443,8 @@ class _ConstrainedAllocatorBase:
         return f_ln + self._geometry.null_basis @ c
 
     def max_violation(self, forces: np.ndarray, offsets: np.ndarray) -> float:
-        """Largest h(F) of the exact (non-linearised) constraints."""
-        self._evaluate(forces, offsets)
-        return float(self._values.max())
+        """Largest h(F) of the exact (non-linearised) constraints at flat forces F."""
+        return self._evaluate(forces, np.zeros_like(self._c), offsets)
 
 
 class DenseQp:
@@ -483,11 +524,9 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
 
         Returns (step taken, QP iterations, whether the elastic QP had to be used).
         """
-        self._evaluate(self.forces_from(f_ln, c), offsets)
-        g_qp = self._jacobian @ self._geometry.null_basis
-        h_u = -self._values
-        if not math.isfinite(float(g_qp.sum() + h_u.sum())):
+        if not math.isfinite(self._evaluate(f_ln, c, offsets)):
             return False, 0, False
+        g_qp, h_u = self._nullspace_jacobian, -self._values
         step, iterations = self._strict.solve(2.0 * c, g_qp, h_u)
         if step is not None:
             c += step
@@ -520,15 +559,11 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
                 and not used_elastic
                 and step < self.trust_region_N
                 and step < self.accept_step_N
-                and self.max_violation(self.forces_from(f_ln, candidate), offsets)
-                <= self.feasibility_tolerance
+                and self._evaluate(f_ln, candidate, offsets) <= self.feasibility_tolerance
             ):
                 status = SolveStatus.SOLVED
                 break
-        if relaxed and (
-            self.max_violation(self.forces_from(f_ln, candidate), offsets)
-            > self.feasibility_tolerance
-        ):
+        if relaxed and self._evaluate(f_ln, candidate, offsets) > self.feasibility_tolerance:
             status = SolveStatus.RELAXED
         return status, total_iterations
 
@@ -542,8 +577,7 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
             status, iterations = self._sqp(f_ln, candidate, offsets, self.initial_iterations)
             total_iterations += iterations
             feasible = status != SolveStatus.INFEASIBLE and (
-                self.max_violation(self.forces_from(f_ln, candidate), offsets)
-                <= self.feasibility_tolerance
+                self._evaluate(f_ln, candidate, offsets) <= self.feasibility_tolerance
             )
             cost = float(candidate @ candidate)
             if feasible and (best is None or cost < best[0] - 1e-9):
@@ -572,15 +606,14 @@ class SlsqpAllocator(_ConstrainedAllocatorBase):
 
     def _solve(self, f_ln: np.ndarray, offsets: np.ndarray) -> tuple[SolveStatus, np.ndarray, int]:
         starts = [self._c] if self._started else self.initial_guesses(f_ln)
-        basis = self._geometry.null_basis
 
         def constraint_values(c: np.ndarray) -> np.ndarray:
-            self._evaluate(f_ln + basis @ c, offsets)
+            self._evaluate(f_ln, c, offsets)
             return -self._values.copy()
 
         def constraint_jacobian(c: np.ndarray) -> np.ndarray:
-            self._evaluate(f_ln + basis @ c, offsets)
-            return -(self._jacobian @ basis)
+            self._evaluate(f_ln, c, offsets)
+            return -self._nullspace_jacobian.copy()
 
         import scipy.optimize  # only this reference allocator needs it
 
@@ -598,7 +631,7 @@ class SlsqpAllocator(_ConstrainedAllocatorBase):
                 options={"maxiter": self.max_iterations, "ftol": self.tolerance},
             )
             iterations += int(result.nit)
-            feasible = self.max_violation(f_ln + basis @ result.x, offsets) <= max(
+            feasible = self._evaluate(f_ln, result.x, offsets) <= max(
                 self.feasibility_tolerance, 1e-6
             )
             if feasible and (best is None or result.x @ result.x < best @ best - 1e-9):

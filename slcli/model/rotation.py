@@ -144,12 +144,19 @@ def euler_to_matrix(roll_rad: Any, pitch_rad: Any, yaw_rad: Any) -> np.ndarray:
     cf, sf = np.cos(roll_rad), np.sin(roll_rad)
     ct, st = np.cos(pitch_rad), np.sin(pitch_rad)
     cp, sp = np.cos(yaw_rad), np.sin(yaw_rad)
-    rows = [
-        [ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
-        [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
-        [-st, sf * ct, cf * ct],
-    ]
-    return np.moveaxis(np.array(rows, dtype=float), (0, 1), (-2, -1))
+    m = np.empty(np.shape(cf) + (3, 3))  # C-contiguous, so m[k] is too
+    m[..., 0, 0], m[..., 0, 1], m[..., 0, 2] = (
+        ct * cp,
+        sf * st * cp - cf * sp,
+        cf * st * cp + sf * sp,
+    )
+    m[..., 1, 0], m[..., 1, 1], m[..., 1, 2] = (
+        ct * sp,
+        sf * st * sp + cf * cp,
+        cf * st * sp - sf * cp,
+    )
+    m[..., 2, 0], m[..., 2, 1], m[..., 2, 2] = -st, sf * ct, cf * ct
+    return m
 
 
 def matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
