@@ -239,7 +239,7 @@ def build_runlog(
     load_q = state[:, QUAT : QUAT + 4]
     load_rot = quaternions_to_matrices(load_q)
     ref = system.trajectory.sample(t)
-    attitude_error = rotation_angle(np.einsum("nji,njk->nik", load_rot, ref.rotation))
+    attitude_error = rotation_angle(np.matmul(load_rot.transpose(0, 2, 1), ref.rotation))
     quad_pos = quads[:, :, POS : POS + 3]
     pairs = quadrotor_pairs(n)
     separation = np.stack(

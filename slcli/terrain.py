@@ -692,9 +692,9 @@ def load_clearance(
     """Per sample (N,): min over the 8 box corners of corner z - h(corner x, y)."""
     rot = quaternions_to_matrices(np.asarray(quaternion_wxyz, dtype=float).reshape(-1, 4))
     half = 0.5 * _BOX_SIGNS * np.asarray(size_m, dtype=float)
-    corners = np.asarray(position_m, dtype=float).reshape(-1, 1, 3) + np.einsum(
-        "nij,kj->nki", rot.reshape(-1, 3, 3), half
-    )
+    corners = np.asarray(position_m, dtype=float).reshape(-1, 1, 3) + np.matmul(
+        rot.reshape(-1, 3, 3), half.T
+    ).transpose(0, 2, 1)
     gap = corners[..., 2] - surface.height(corners[..., 0], corners[..., 1])
     return np.asarray(gap.min(axis=1), dtype=float)
 

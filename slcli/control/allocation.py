@@ -519,26 +519,21 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
 
     def _qp_step(
         self, f_ln: np.ndarray, c: np.ndarray, offsets: np.ndarray
-    ) -> tuple[bool, int, bool]:
-        """One linearised QP from iterate c; on success c is advanced in place.
+    ) -> tuple[np.ndarray | None, int, bool]:
+        """One linearised QP from iterate c.
 
-        Returns (step taken, QP iterations, whether the elastic QP had to be used).
+        Returns (the step in c, None if no QP could be solved; QP iterations; whether the
+        elastic QP had to be used).
         """
         if not math.isfinite(self._evaluate(f_ln, c, offsets)):
-            return False, 0, False
+            return None, 0, False
         g_qp, h_u = self._nullspace_jacobian, -self._values
         step, iterations = self._strict.solve(2.0 * c, g_qp, h_u)
-        if step is not None:
-            c += step
-            return True, iterations, False
-        if not self.elastic:
-            return False, iterations, False
+        if step is not None or not self.elastic:
+            return step, iterations, False
         q = np.concatenate([2.0 * c, self._elastic_cost])
         relaxed, more = self._elastic.solve(q, np.hstack([g_qp, self._elastic_slack]), h_u)
-        if relaxed is None:
-            return False, iterations + more, False
-        c += relaxed[: c.size]
-        return True, iterations + more, True
+        return None if relaxed is None else relaxed[: c.size], iterations + more, True
 
     def _sqp(
         self, f_ln: np.ndarray, candidate: np.ndarray, offsets: np.ndarray, budget: int
@@ -547,18 +542,18 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
         total_iterations, relaxed = 0, False
         status = SolveStatus.MAX_ITERATIONS
         for _ in range(budget):
-            before = candidate.copy()
-            ok, iterations, used_elastic = self._qp_step(f_ln, candidate, offsets)
+            step, iterations, used_elastic = self._qp_step(f_ln, candidate, offsets)
             total_iterations += iterations
-            relaxed |= used_elastic
-            if not ok:
+            if step is None:
                 return SolveStatus.INFEASIBLE, total_iterations
-            step = float(np.max(np.abs(candidate - before)))
-            if step < self.step_tolerance_N or (
+            relaxed |= used_elastic
+            candidate += step
+            step_size = max(map(abs, step.tolist()))  # (plain floats: a tenth of np.max's cost)
+            if step_size < self.step_tolerance_N or (
                 self.accept_feasible_step
                 and not used_elastic
-                and step < self.trust_region_N
-                and step < self.accept_step_N
+                and step_size < self.trust_region_N
+                and step_size < self.accept_step_N
                 and self._evaluate(f_ln, candidate, offsets) <= self.feasibility_tolerance
             ):
                 status = SolveStatus.SOLVED
