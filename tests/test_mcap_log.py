@@ -12,11 +12,13 @@ import struct
 import zlib
 from dataclasses import dataclass, replace
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
-import lz4.frame
+import mcap.writer
 import numpy as np
 import pytest
+import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
@@ -299,7 +301,10 @@ def test_scene_entities_and_geometry(written: Written) -> None:
         "trail_load": "world",
         **{f"trail_quad_{i}": "world" for i in range(n)},
     }
-    for f, (log_time, scene) in zip(frames, written.messages["/scene"], strict=True):
+    trail_length = int(mcap_log.TRAIL_S * 10.0) + 1
+    for k, (f, (log_time, scene)) in enumerate(
+        zip(frames, written.messages["/scene"], strict=True)
+    ):
         entities = {e.id: e for e in scene.entities}
         assert {key: e.frame_id for key, e in entities.items()} == expected_ids
         assert all(e.timestamp.ToNanoseconds() == log_time for e in scene.entities)
@@ -318,15 +323,15 @@ def test_scene_entities_and_geometry(written: Written) -> None:
             np.testing.assert_allclose(points, [load_end[i], quad_end[i]], atol=1e-12)
             slack = log.cable_tension_N[f, i] <= 0.0
             assert (line.color.r == line.color.g) == slack  # slack cables are grey
+        # the trails: the last trail_length frames, oldest first, the first repeated before it
+        past = frames[np.clip(np.arange(k - trail_length + 1, k + 1), 0, None)]
         trail = entities["trail_load"].lines[0].points
-        np.testing.assert_array_equal(
-            [trail[-1].x, trail[-1].y, trail[-1].z], log.load_position_m[f]
-        )
-        assert len(trail) == int(mcap_log.TRAIL_S * 10.0) + 1
-        quad_trail = entities[f"trail_quad_{n - 1}"].lines[0].points
-        np.testing.assert_array_equal(
-            [quad_trail[-1].x, quad_trail[-1].y, quad_trail[-1].z], log.quad_position_m[f, n - 1]
-        )
+        np.testing.assert_array_equal([[p.x, p.y, p.z] for p in trail], log.load_position_m[past])
+        for i in range(n):
+            quad_trail = entities[f"trail_quad_{i}"].lines[0].points
+            np.testing.assert_array_equal(
+                [[p.x, p.y, p.z] for p in quad_trail], log.quad_position_m[past, i]
+            )
 
 
 def test_transforms(written: Written) -> None:
@@ -370,17 +375,22 @@ def test_read_topic_messages(written: Written) -> None:
 def _fail_after_first_chunk(monkeypatch: pytest.MonkeyPatch) -> None:
     """Make the writer die while compressing its second chunk, like a run killed while writing
     (the header, metadata and first chunk are already in the file by then)."""
-    compress = mcap_log._compress
+    compressor = mcap_log._compressor
     calls = 0
 
-    def failing(data: memoryview) -> tuple[str, bytes]:
-        nonlocal calls
-        calls += 1
-        if calls > 1:
-            raise RuntimeError("disk on fire")
-        return compress(data)
+    def failing_compressor() -> mcap_log.Compressor:
+        compress = compressor()
 
-    monkeypatch.setattr(mcap_log, "_compress", failing)
+        def failing(data: memoryview) -> tuple[str, bytes]:
+            nonlocal calls
+            calls += 1
+            if calls > 1:
+                raise RuntimeError("disk on fire")
+            return compress(data)
+
+        return failing
+
+    monkeypatch.setattr(mcap_log, "_compressor", failing_compressor)
 
 
 def test_failed_write_leaves_no_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -480,7 +490,7 @@ def test_chunk_and_message_indexes(chunked: Written) -> None:
     seen: dict[int, list[tuple[int, int]]] = {k: [] for k in summary.channels}  # (seq, time)
     previous_end = None
     for index in summary.chunk_indexes:
-        assert index.compression == "lz4"
+        assert index.compression == "zstd"
         if previous_end is not None:  # each chunk and its message indexes, back to back
             assert index.chunk_start_offset == previous_end
         start = index.chunk_start_offset
@@ -492,7 +502,7 @@ def test_chunk_and_message_indexes(chunked: Written) -> None:
             index.message_end_time,
         )
         assert len(chunk.data) == index.compressed_size
-        uncompressed = lz4.frame.decompress(chunk.data)
+        uncompressed = zstandard.ZstdDecompressor().decompress(chunk.data)  # size in the frame
         assert len(uncompressed) == chunk.uncompressed_size == index.uncompressed_size
         assert zlib.crc32(uncompressed) == chunk.uncompressed_crc
 
@@ -628,11 +638,12 @@ def _without_allocations(log: RunLog) -> RunLog:
 @pytest.mark.parametrize(
     ("case", "chunk_size", "compression", "n_chunks"),
     [
+        ("n3_10s", mcap_log.CHUNK_SIZE, CompressionType.ZSTD, 3),
         ("n3_10s", mcap_log.CHUNK_SIZE, CompressionType.LZ4, 3),
         ("n3_10s", 64 * 1024, CompressionType.NONE, 34),  # uncompressed
-        ("tilted_n6", 256 * 1024, CompressionType.LZ4, 5),
-        ("no_allocations", mcap_log.CHUNK_SIZE, CompressionType.LZ4, 1),
-        ("one_quadrotor", mcap_log.CHUNK_SIZE, CompressionType.LZ4, 1),
+        ("tilted_n6", 256 * 1024, CompressionType.ZSTD, 5),
+        ("no_allocations", mcap_log.CHUNK_SIZE, CompressionType.ZSTD, 1),
+        ("one_quadrotor", mcap_log.CHUNK_SIZE, CompressionType.ZSTD, 1),
     ],
 )
 def test_file_equals_mcap_writer_output(
@@ -643,9 +654,12 @@ def test_file_equals_mcap_writer_output(
     compression: CompressionType,
     n_chunks: int,
 ) -> None:
-    """Byte for byte: the same records, chunk boundaries, indexes and summary as the Writer."""
+    """Byte for byte: the same records, chunk boundaries, indexes and summary as the Writer
+    (whose zstd compresses at its default level 3: it is given ours)."""
     monkeypatch.setattr(mcap_log, "CHUNK_SIZE", chunk_size)
     monkeypatch.setattr(mcap_log, "COMPRESSION", compression)
+    zstd = zstandard.ZstdCompressor(level=mcap_log.ZSTD_LEVEL)
+    monkeypatch.setattr(mcap.writer, "zstandard", SimpleNamespace(compress=zstd.compress))
     log, scene_rate_hz = {
         "n3_10s": lambda: (make_runlog(n=3, duration_s=10.0), 10.0),
         "tilted_n6": lambda: (_tilted_runlog(6), 10.0),
@@ -680,7 +694,7 @@ def test_file_equals_mcap_writer_output(
 
 def test_fixed_layout_matches_scalar_encoding() -> None:
     """Runs of slots (equally spaced bytes reading equally spaced columns) in odd orders,
-    repeated keys, scalars, gaps and encoded blocks."""
+    repeated keys, scalars, gaps, encoded blocks and layouts nested in a layout."""
     rng = np.random.default_rng(3)
     values: dict[str, np.ndarray] = {
         "a": rng.normal(size=(7, 3, 5)),
@@ -694,20 +708,27 @@ def test_fixed_layout_matches_scalar_encoding() -> None:
     pieces += [mcap_log.Slot("a", (2, k)) for k in (4, 2, 0)]  # decreasing: one run each
     pieces += [mcap_log.Slot("i", (k,)) for k in (0, 2)] + [b"\x04" * 9, mcap_log.Slot("i", (3,))]
     pieces += [mcap_log.Encoded("blob", 6, (1,)), mcap_log.Slot("s"), b"\x05"]
+    inner: list[mcap_log.Piece] = [b"\x06", mcap_log.Encoded("blob", 6, (0,))]
+    inner += [mcap_log.Slot("a", (0, 0)), b"\x07", mcap_log.Slot("a", (0, 1)), b"\x07"]
+    # twice, then a slot that continues the inner layout's last run (9-byte steps)
+    pieces += [mcap_log.FixedLayout(inner), mcap_log.FixedLayout(inner), mcap_log.Slot("a", (0, 2))]
     layout = mcap_log.FixedLayout(pieces)
 
-    def scalar(row: int) -> bytes:
+    def scalar(pieces: list[mcap_log.Piece], row: int) -> bytes:
         out = b""
         for piece in pieces:
             if isinstance(piece, mcap_log.Slot):
                 out += struct.pack("<d", float(values[piece.key][(row, *piece.index)]))
             elif isinstance(piece, mcap_log.Encoded):
                 out += values[piece.key][(row, *piece.index)].tobytes()
+            elif isinstance(piece, mcap_log.FixedLayout):
+                out += scalar(inner, row)  # the only nested layout
             else:
                 out += piece
         return out
 
     rows = layout.encode(values, 7)
     assert rows.shape == (7, layout.size)
-    assert [row.tobytes() for row in rows] == [scalar(r) for r in range(7)]
+    assert [row.tobytes() for row in rows] == [scalar(pieces, r) for r in range(7)]
+    assert layout.keys == set(values)
     assert layout.encode(values, 0).shape == (0, layout.size)

@@ -29,20 +29,22 @@ samples at once by a :class:`FixedLayout` (constant bytes plus 8-byte double slo
 building protobuf objects. The scene uses the same layouts for its moving parts (cables, trails,
 transforms) and foxglove protobuf objects, serialized once, for its constant parts. The MCAP
 records around the messages are built in bulk too (see "MCAP file" below): the file is byte for
-byte what ``mcap.writer.Writer`` would write, without its per-message cost.
+byte what ``mcap.writer.Writer`` would write (with its zstd level set to ours), without its
+per-message cost.
 """
 
 from __future__ import annotations
 
 import struct
 import zlib
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any, BinaryIO, Union
 
 import lz4.frame
 import numpy as np
+import zstandard
 from foxglove_schemas_protobuf.Color_pb2 import Color
 from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
 from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
@@ -99,10 +101,13 @@ __all__ = [
     "write_run_mcap",
 ]
 
-#: Chunk compression (LZ4 or NONE), chosen by measurement on a 60 s, 100 Hz, 3-quadrotor run
-#: (26 407 messages): NONE 15.1 MB, LZ4 4.25 MB (ZSTD 2.5 MB, slower still, is not supported
-#: here). LZ4 is now the largest part of that run's write time: about 13 ms of some 40 ms.
-COMPRESSION = CompressionType.LZ4
+#: Chunk compression (ZSTD, LZ4 or NONE) and zstd level, chosen by measurement on the nominal
+#: 60 s, 100 Hz, 3-quadrotor run (26 406 messages, 14.7 MB of records in 14 chunks; time to
+#: compress them, compressed size): LZ4 17.7 ms, 7.64 MB; zstd level 1 25.3 ms, 5.86 MB; -1
+#: 20.4 ms, 6.17 MB; -5 14.2 ms, 6.69 MB; -8 11.6 ms, 7.33 MB (faster and smaller than LZ4, and
+#: faster to decompress: 6.6 ms against 9.8). Compression is still the largest part of the write.
+COMPRESSION = CompressionType.ZSTD
+ZSTD_LEVEL = -8
 #: Uncompressed bytes per chunk; 1 MiB (the mcap default) measured faster than 4 or 16 MiB.
 CHUNK_SIZE = 1024 * 1024
 #: Length of the quadrotor and load path trails in the scene (points at the scene rate; early
@@ -148,14 +153,14 @@ class Encoded:
     index: tuple[int, ...] = ()
 
 
-Piece = bytes | Slot | Encoded
-"""A layout is a sequence of pieces: constant bytes, an 8-byte little-endian double slot, or a
-block of bytes encoded beforehand."""
+Piece = Union[bytes, Slot, Encoded, "FixedLayout"]
+"""A layout is a sequence of pieces: constant bytes, an 8-byte little-endian double slot, a
+block of bytes encoded beforehand, or a layout built beforehand (encoded with this one)."""
 
 
 def _size(pieces: Iterable[Piece]) -> int:
     return sum(
-        8 if isinstance(piece, Slot) else piece.size if isinstance(piece, Encoded) else len(piece)
+        8 if isinstance(piece, Slot) else len(piece) if isinstance(piece, bytes) else piece.size
         for piece in pieces
     )
 
@@ -199,7 +204,13 @@ class _Run:
             return None
         if offset != self.offset + self.count * step:
             return None
-        return replace(self, count=self.count + 1, stride=stride, step=step)
+        return _Run(self.key, self.prefix, self.first, self.offset, self.count + 1, stride, step)
+
+    def shifted(self, by: int) -> _Run:
+        """This run, ``by`` bytes further into the row."""
+        return _Run(
+            self.key, self.prefix, self.first, self.offset + by, self.count, self.stride, self.step
+        )
 
     def source(self, values: Mapping[str, NDArray[Any]]) -> NDArray[Any]:
         """The ``(rows, count)`` values of the run."""
@@ -229,7 +240,13 @@ class FixedLayout:
         runs: list[_Run] = []
         encoded: list[tuple[int, Encoded]] = []
         for piece in pieces:
-            if isinstance(piece, Encoded):
+            if isinstance(piece, FixedLayout):
+                offset = len(template)
+                template += piece.template.tobytes()
+                slots += piece.slots
+                runs += [run.shifted(offset) for run in piece._runs]
+                encoded += [(offset + at, block) for at, block in piece._encoded]
+            elif isinstance(piece, Encoded):
                 encoded.append((len(template), piece))
                 template += bytes(piece.size)
             elif isinstance(piece, Slot):
@@ -245,10 +262,12 @@ class FixedLayout:
                     runs.append(_Run(piece.key, None, 0, offset))
             else:
                 template += piece
-        self.template = np.frombuffer(bytes(template), dtype=np.uint8)
-        self.slots = tuple(slots)
-        self._runs = tuple(runs)
-        self._encoded = tuple(encoded)
+        self.template: NDArray[np.uint8] = np.frombuffer(bytes(template), dtype=np.uint8)
+        self.slots: tuple[Slot, ...] = tuple(slots)
+        #: the keys of ``values`` that :meth:`encode` reads
+        self.keys = frozenset(slot.key for slot in slots) | {block.key for _, block in encoded}
+        self._runs: tuple[_Run, ...] = tuple(runs)
+        self._encoded: tuple[tuple[int, Encoded], ...] = tuple(encoded)
 
     @property
     def size(self) -> int:
@@ -616,20 +635,21 @@ _TRAIL_POINT = FixedLayout(
 )
 
 
-def _trail_points(positions: NDArray[np.float64], trail: NDArray[np.intp]) -> NDArray[np.uint8]:
-    """The encoded ``points`` of the trails of ``positions`` (frames, ..., 3): each position is
-    encoded once, then each frame's trail gathers its points (``trail`` from _trail_indices)."""
+def _trail_points(positions: NDArray[np.float64], length: int) -> NDArray[np.uint8]:
+    """The encoded ``points`` of the trails of ``positions`` (frames, ..., 3), as a read-only
+    ``(frames, ..., length * point size)`` view: for each frame, its ``length`` most recent
+    positions, oldest first, the first repeated before the start. Each position is encoded
+    once, frame after frame (after ``length - 1`` copies of the first), so that a frame's trail
+    is a window of that history."""
     n_frames, *middle = positions.shape[:-1]
     points = _TRAIL_POINT.encode({"p": positions.reshape(-1, 3)}, positions[..., 0].size)
-    points = np.moveaxis(points.reshape(n_frames, *middle, -1), 0, -2)  # (..., F, size)
-    trails = np.take(points, trail, axis=-2).reshape(*middle, n_frames, -1)  # (..., F, K * size)
-    return np.moveaxis(trails, -2, 0)  # (F, ..., K * size), each trail contiguous
-
-
-def _trail_indices(n_frames: int, length: int) -> NDArray[np.intp]:
-    """For each frame, the ``length`` most recent frames, oldest first, clamped at frame 0."""
-    back = np.arange(length - 1, -1, -1)
-    return np.clip(np.arange(n_frames)[:, None] - back[None, :], 0, None).astype(np.intp)
+    points = points.reshape(n_frames, *middle, _TRAIL_POINT.size)
+    points = np.moveaxis(points, 0, -2)  # (..., F, size)
+    before = np.repeat(points[..., :1, :], length - 1, axis=-2)
+    history = np.concatenate([before, points], axis=-2)  # (..., length - 1 + F, size)
+    shape = (n_frames, *middle, length * _TRAIL_POINT.size)
+    strides = (_TRAIL_POINT.size, *history.strides[:-2], 1)
+    return as_strided(history, shape, strides, writeable=False)
 
 
 def _timestamp_field(number: int, ns: int) -> bytes:
@@ -640,35 +660,37 @@ def _timestamp_field(number: int, ns: int) -> bytes:
     return _tag(number, _LEN) + _varint(len(body)) + body
 
 
+_STAMP = "stamp"  # the values key of the timestamp fields in _timestamped_items
+
+
 def _timestamped_items(
-    stamps: Sequence[bytes], item_number: int, bodies: Sequence[NDArray[np.uint8]]
+    stamps: Sequence[bytes],
+    item_number: int,
+    items: Sequence[Sequence[Piece]],
+    values: Mapping[str, NDArray[Any]],
 ) -> list[_Block]:
     """Messages made of repeated items (entities, transforms) that all carry the frame time.
 
-    Item k of frame f is ``bodies[k][f]`` (a ``(frames, size)`` array, or ``(1, size)`` for a
-    constant item) preceded by the frame's encoded timestamp field ``stamps[f]``. A stamp's
-    length varies with its value, so frames are encoded in groups of equal stamp length, each
-    group being a fixed layout of [item tag + length, stamp, body] parts: one block per group.
+    Item k of frame f is the frame's encoded timestamp field ``stamps[f]`` followed by the
+    fixed layout ``items[k]`` of row f of ``values``. A stamp's length varies with its value,
+    so frames are encoded in groups of equal stamp length, each group by one fixed layout of
+    [item tag + length, stamp, item] parts: one block per group.
     """
     item_tag = _tag(item_number, _LEN)
+    item_layouts = [FixedLayout(item) for item in items]
     stamp_lengths = np.array([len(stamp) for stamp in stamps], dtype=np.intp)
     blocks: list[_Block] = []
     for stamp_length in np.unique(stamp_lengths).tolist():
         group = np.flatnonzero(stamp_lengths == stamp_length)
+        pieces: list[Piece] = []
+        for item in item_layouts:
+            header = item_tag + _varint(stamp_length + item.size)
+            pieces += [header, Encoded(_STAMP, stamp_length), item]
+        layout = FixedLayout(pieces)
+        group_values = {key: values[key][group] for key in layout.keys - {_STAMP}}
         stamp_bytes = b"".join(stamps[f] for f in group.tolist())
-        stamp_part = np.frombuffer(stamp_bytes, dtype=np.uint8).reshape(group.size, -1)
-        parts: list[NDArray[np.uint8]] = []
-        for body in bodies:
-            header = item_tag + _varint(stamp_length + body.shape[1])
-            header_part = np.frombuffer(header, dtype=np.uint8)[None, :]
-            body_part = body[group] if body.shape[0] > 1 else body
-            parts += [header_part, stamp_part, body_part]
-        rows = np.empty((group.size, sum(part.shape[1] for part in parts)), dtype=np.uint8)
-        column = 0
-        for part in parts:  # (1, size) parts are broadcast to every row
-            rows[:, column : column + part.shape[1]] = part
-            column += part.shape[1]
-        blocks.append(_Block(group, rows))
+        group_values[_STAMP] = np.frombuffer(stamp_bytes, dtype=np.uint8).reshape(group.size, -1)
+        blocks.append(_Block(group, layout.encode(group_values, group.size)))
     return blocks
 
 
@@ -676,15 +698,15 @@ def _scene_messages(
     log: RunLog, frames: NDArray[np.intp], times_ns: Sequence[int]
 ) -> tuple[list[_Block], list[_Block]]:
     """The ``/scene`` and ``/tf`` messages at the sample indices ``frames``."""
-    n, n_frames = log.n_quadrotors, frames.size
+    n = log.n_quadrotors
     load_p = log.load_position_m[frames]
     load_q = log.load_quaternion_wxyz[frames]
     quad_p = log.quad_position_m[frames]
     quad_q = log.quad_quaternion_wxyz[frames]
     load_attach = load_p[:, None, :] + _rotate(load_q[:, None, :], log.load_attachment_m[None])
     quad_attach = quad_p + _rotate(quad_q, np.asarray(log.quad_attachment_m)[None])
-    trail = _trail_indices(n_frames, max(2, int(round(TRAIL_S * _frame_rate(log, frames))) + 1))
-    trail_bytes = trail.shape[1] * _TRAIL_POINT.size
+    trail = max(2, int(round(TRAIL_S * _frame_rate(log, frames))) + 1)  # points per trail
+    trail_bytes = trail * _TRAIL_POINT.size
     values: dict[str, NDArray[Any]] = {
         "load_p": load_p,
         "load_q": load_q[..., _XYZW],  # foxglove order
@@ -696,28 +718,24 @@ def _scene_messages(
         "quad_trail": _trail_points(quad_p, trail),  # (F, n, trail_bytes)
     }
 
-    def rows(pieces: list[Piece]) -> NDArray[np.uint8]:
-        return FixedLayout(pieces).encode(values, n_frames)
-
-    def constant(entity: SceneEntity) -> NDArray[np.uint8]:
-        return np.frombuffer(entity.SerializeToString(), dtype=np.uint8)[None, :]
-
     cable_line = LinePrimitive(type=LinePrimitive.LINE_STRIP, pose=_IDENTITY, thickness=0.015)
     color_number = _number(LinePrimitive, "color")
-    entities = [constant(_load_entity(log))]
-    entities += [constant(_quadrotor_entity(i, float(log.rotor_arm_m))) for i in range(n)]
+    entities: list[list[Piece]] = [[_load_entity(log).SerializeToString()]]
+    entities += [
+        [_quadrotor_entity(i, float(log.rotor_arm_m)).SerializeToString()] for i in range(n)
+    ]
     for i in range(n):
         dynamic = _point_list("cable", 2, i) + _nested(
             color_number, _fields_of(Color, "cable_rgba", "rgba", i)
         )
-        entities.append(rows(_line_entity(f"cable_{i}", cable_line, dynamic)))
+        entities.append(_line_entity(f"cable_{i}", cable_line, dynamic))
     load_line = LinePrimitive(pose=_IDENTITY, thickness=0.01, color=_LOAD_TRAIL_COLOR)
     load_trail = [Encoded("load_trail", trail_bytes)]
-    entities.append(rows(_line_entity("trail_load", load_line, load_trail)))
+    entities.append(_line_entity("trail_load", load_line, load_trail))
     quad_line = LinePrimitive(pose=_IDENTITY, thickness=0.01, color=_QUAD_TRAIL_COLOR)
     for i in range(n):
         quad_trail = [Encoded("quad_trail", trail_bytes, (i,))]
-        entities.append(rows(_line_entity(f"trail_quad_{i}", quad_line, quad_trail)))
+        entities.append(_line_entity(f"trail_quad_{i}", quad_line, quad_trail))
 
     translation, rotation = (
         _number(FrameTransform, "translation"),
@@ -732,12 +750,12 @@ def _scene_messages(
         transform: list[Piece] = [header]
         transform += _nested(translation, _fields_of(Vector3, position, "xyz", *index))
         transform += _nested(rotation, _fields_of(Quaternion, quaternion, "xyzw", *index))
-        transforms.append(rows(transform))
+        transforms.append(transform)
 
     assert _number(SceneEntity, "timestamp") == _number(FrameTransform, "timestamp")
     stamps = [_timestamp_field(_number(SceneEntity, "timestamp"), ns) for ns in times_ns]
-    scene = _timestamped_items(stamps, _number(SceneUpdate, "entities"), entities)
-    tf = _timestamped_items(stamps, _number(FrameTransforms, "transforms"), transforms)
+    scene = _timestamped_items(stamps, _number(SceneUpdate, "entities"), entities, values)
+    tf = _timestamped_items(stamps, _number(FrameTransforms, "transforms"), transforms, values)
     return scene, tf
 
 
@@ -832,12 +850,13 @@ def _channels(log: RunLog, scene_rate_hz: float) -> list[_Channel]:
 # ----------------------------------------------------------------------------------------------
 #
 # The file is laid out exactly as mcap.writer.Writer(chunk_size=CHUNK_SIZE,
-# compression=COMPRESSION) lays it out when it is given the schemas and channels, the metadata,
-# then the messages in log-time order: tests/test_mcap_log.py compares the bytes with the
-# Writer's. Only the Writer's per-message work (~4 us a message, most of the old write time) is
-# replaced: the record offsets of all messages follow from their payload sizes and log-time
-# order (a cumulative sum), so a chunk's Message records are laid out with numpy, a whole
-# header array or payload block at a time, and its message indexes come from the same offsets.
+# compression=COMPRESSION) lays it out (its zstd at ZSTD_LEVEL rather than its default 3) when
+# it is given the schemas and channels, the metadata, then the messages in log-time order:
+# tests/test_mcap_log.py compares the bytes with the Writer's. Only the Writer's per-message work
+# (~4 us a message, most of the old write time) is replaced: the record offsets of all messages
+# follow from their payload sizes and log-time order (a cumulative sum), so a chunk's Message
+# records are laid out with numpy, a whole header array or payload block at a time, and its
+# message indexes come from the same offsets.
 
 #: The fixed leading fields of a Message record (as mcap.records.Message.write writes them),
 #: packed: opcode and body length (as every record), channel id, sequence, log and publish time.
@@ -986,20 +1005,29 @@ def _records(*records: McapRecord) -> bytes:
     return bytes(builder.end())
 
 
-def _compress(data: memoryview) -> tuple[str, bytes]:
-    """A chunk's compression name (as recorded in the Chunk record) and compressed data."""
+Compressor = Callable[[memoryview], tuple[str, bytes]]
+"""A chunk's data -> its compression name (as recorded in the Chunk record), compressed data."""
+
+
+def _compressor() -> Compressor:
+    """The chunk compression of a file (``COMPRESSION``; one zstd context for all chunks)."""
+    if COMPRESSION == CompressionType.ZSTD:
+        context = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
+        return lambda data: ("zstd", context.compress(data))
     if COMPRESSION == CompressionType.LZ4:
-        return "lz4", bytes(lz4.frame.compress(data))
+        return lambda data: ("lz4", bytes(lz4.frame.compress(data)))
     if COMPRESSION == CompressionType.NONE:
-        return "", bytes(data)
+        return lambda data: ("", bytes(data))
     raise ValueError(f"unsupported chunk compression {COMPRESSION}")
 
 
-def _write_chunk(stream: BinaryIO, records: _ChunkBuilder, first: int, stop: int) -> ChunkIndex:
+def _write_chunk(
+    stream: BinaryIO, records: _ChunkBuilder, first: int, stop: int, compress: Compressor
+) -> ChunkIndex:
     """Write the Chunk of records ``[first, stop)`` and its MessageIndex records; return the
     ChunkIndex of the summary."""
     uncompressed = records.chunk(first, stop)
-    compression, compressed = _compress(uncompressed)
+    compression, compressed = compress(uncompressed)
     chunk = Chunk(
         compression=compression,
         data=compressed,
@@ -1089,8 +1117,9 @@ def _write_mcap(
         metadata_record = _records(Metadata(name=name, metadata=data))
         metadata_indexes.append(MetadataIndex(stream.tell(), len(metadata_record), name))
         stream.write(metadata_record)
+    compress = _compressor()
     chunk_indexes = [
-        _write_chunk(stream, records, first, stop)
+        _write_chunk(stream, records, first, stop, compress)
         for first, stop in records.chunk_ranges(CHUNK_SIZE)
     ]
     stream.write(_records(DataEnd(data_section_crc=0)))  # as the Writer: no data section CRC
