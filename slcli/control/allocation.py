@@ -474,11 +474,11 @@ class DenseQp:
         else:
             self._solver.update(c=q, G=g, h_u=h)
         status = self._solver.solve()
-        iterations = int(self._solver.result.info.iter)
+        result = self._solver.result  # (each attribute read of the solver builds a new wrapper)
         if status != piqp.PIQP_SOLVED:
             self._solver = None
-            return None, iterations
-        return np.array(self._solver.result.x), iterations
+            return None, int(result.info.iter)
+        return np.array(result.x), int(result.info.iter)
 
 
 @dataclass
