@@ -130,22 +130,22 @@ class PoseTrajectory:
             self._deltas.append(np.where(np.isnan(target), 0.0, target - current))
 
     def _evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        value = np.broadcast_to(self._start, (t.size, 6)).copy()
-        rate = np.zeros((t.size, 6))
-        accel = np.zeros((t.size, 6))
-        for move, delta in zip(self._moves, self._deltas, strict=False):
+        """(value, rate, acceleration), each (N, 6): the start plus the superposition of the
+        moves, i.e. the time profiles of the moves (N x M) times their deltas (M x 6). While
+        the deltas are being set up, only the moves that have one so far count."""
+        moves = self._moves[: len(self._deltas)]
+        profiles = np.empty((3, t.size, len(moves)))
+        for m, move in enumerate(moves):
             duration = move.duration_s
-            tau = (t - move.start_time_s) / duration
-            integral, s, ds, dds = min_jerk(tau)
+            integral, s, ds, dds = min_jerk((t - move.start_time_s) / duration)
             if move.kind == "position":
-                value += np.outer(s, delta)
-                rate += np.outer(ds / duration, delta)
-                accel += np.outer(dds / duration**2, delta)
+                profiles[:, :, m] = s, ds / duration, dds / duration**2
             else:
-                value += np.outer(integral * duration, delta)
-                rate += np.outer(s, delta)
-                accel += np.outer(ds / duration, delta)
-        return value, rate, accel
+                profiles[:, :, m] = integral * duration, s, ds / duration
+        deltas = np.array(self._deltas, dtype=float).reshape(-1, 6)
+        value = profiles[0] @ deltas
+        value += self._start
+        return value, profiles[1] @ deltas, profiles[2] @ deltas
 
     def sample(self, t_s: np.ndarray) -> Reference:
         t = np.asarray(t_s, dtype=float)
