@@ -7,6 +7,7 @@ summary.json and this callback reads them back from the sweep directory.
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -101,3 +102,14 @@ class SweepSummaryCallback(Callback):
         table = write_sweep_outputs(sweep_dir, plots if isinstance(plots, list) else [])
         ok = int((table["status"] == "ok").sum()) if "status" in table else 0
         print(f"sweep: {len(table)} jobs, {ok} ok; table in {sweep_dir / 'sweep_summary.csv'}")
+        stop_idle_workers()
+
+
+def stop_idle_workers() -> None:
+    """End the joblib launcher's (now idle) worker processes at once: left to interpreter exit,
+    joblib waits for each to shut down (about 1.2 s on the 2-core machine, a tenth of a
+    16-job sweep). A no-op when no launcher pool was started in this process."""
+    loky = sys.modules.get("joblib.externals.loky.reusable_executor")
+    executor = getattr(loky, "_executor", None)  # loky's reusable pool (module-level singleton)
+    if executor is not None:
+        executor.shutdown(wait=True, kill_workers=True)

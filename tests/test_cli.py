@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from slcli.io.mcap_log import read_topic_messages
+from slcli.sweep import stop_idle_workers
 from tests.cli_support import read_sweep_rows, slcli
 
 SUMMARY_KEYS = [
@@ -160,6 +161,20 @@ def test_multirun_writes_sweep_summary_with_swept_columns(tmp_path: Path) -> Non
             float(row["allocation.safety_distance_m"]), abs=2e-3
         )
     assert (sweep_dir / "sweep_summary.md").read_text().startswith("| job |")
+
+
+def test_sweep_end_stops_the_idle_launcher_workers() -> None:
+    """The sweep callback ends the joblib pool's idle workers at once (instead of leaving them to
+    interpreter exit); without a live pool it does nothing."""
+    from joblib import Parallel, delayed
+
+    stop_idle_workers()  # no pool, or an earlier one already stopped: nothing happens
+    pids = set(Parallel(n_jobs=2, backend="loky")(delayed(os.getpid)() for _ in range(4)))
+    assert os.getpid() not in pids
+    stop_idle_workers()
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)  # gone (killed and reaped), not merely idle
 
 
 #: A long run, slowed by a fine step so that it is still in its loop when signalled.
