@@ -5,6 +5,10 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -32,6 +36,7 @@ from slcli.control.lqr import (
     LoadState,
     LqrLoadController,
     augment_with_position_integral,
+    lqr_gain,
     simplified_model,
 )
 from slcli.hydra_app import compose_config
@@ -131,6 +136,62 @@ def test_augmented_lqi_gain_is_6x15_and_closed_loop_hurwitz(plant: PlantParams) 
     np.testing.assert_allclose(
         controller.gain[0:3, 12:15], -math.sqrt(10.0 / 400.0) * np.eye(3), atol=1e-6
     )
+
+
+def _design(plant: PlantParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    a, b = simplified_model(plant)
+    controller = LqrLoadController()
+    q = np.diag(np.asarray(controller.state_weights, dtype=float))
+    return a, b, q, np.diag(np.asarray(controller.input_weights, dtype=float))
+
+
+def test_lqr_gain_cache_holds_python_controls_gain(
+    plant: PlantParams, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The first design computes with python-control and stores the gain; the second reads it
+    back bit for bit; another weight is another entry."""
+    import control
+
+    monkeypatch.setenv("SLCLI_CACHE_DIR", str(tmp_path))
+    a, b, q, r = _design(plant)
+    computed = lqr_gain(a, b, q, r)
+    stored = list((tmp_path / "lqr").glob("*.npy"))
+    assert len(stored) == 1
+    np.testing.assert_array_equal(computed, np.asarray(control.lqr(a, b, q, r)[0]))
+    np.testing.assert_array_equal(lqr_gain(a, b, q, r), computed)
+    lqr_gain(a, b, 2.0 * q, r)
+    assert len(list((tmp_path / "lqr").glob("*.npy"))) == 2
+
+
+@pytest.mark.parametrize("setting", ["", "unwritable"])
+def test_lqr_gain_without_a_usable_cache_is_still_computed(
+    plant: PlantParams, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, setting: str
+) -> None:
+    """SLCLI_CACHE_DIR="" turns the cache off; a cache path that cannot be created is skipped."""
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("SLCLI_CACHE_DIR", setting and str(blocker / "cache"))
+    a, b, q, r = _design(plant)
+    gain = lqr_gain(a, b, q, r)
+    np.testing.assert_allclose(gain[0:3, 0:3], 0.5 * np.eye(3), atol=1e-9)  # sqrt(q_x / r_F)
+    assert list(tmp_path.iterdir()) == [blocker]
+
+
+def test_a_run_with_a_cached_gain_does_not_import_python_control(tmp_path: Path) -> None:
+    """What the cache is for: a fresh process whose design is known skips the ~1 s import."""
+    snippet = (
+        "import sys; from slcli.experiment import run_experiment; "
+        "run_experiment(['scenario=hover', 'scenario.duration_s=0.05'], None); "
+        "print('control' in sys.modules)"
+    )
+    env = {**os.environ, "SLCLI_CACHE_DIR": str(tmp_path)}
+    imported = [
+        subprocess.run(
+            [sys.executable, "-c", snippet], env=env, capture_output=True, text=True, check=True
+        ).stdout.split()[-1]
+        for _ in range(2)
+    ]
+    assert imported == ["True", "False"]
 
 
 def _state_on_reference(ref: Reference) -> LoadState:
