@@ -172,9 +172,7 @@ class LqrLoadController:
         return lqr_wrench(
             self.gain, self._integral, INTEGRAL_MODES.index(self.integral), self.integral_gain,
             self.integral_limit_ms, dt_s, self._mass, self._drag, self._gravity,
-            state.position_m, state.velocity_mps, state.rotation, state.angular_velocity_radps,
-            ref.position_m, ref.velocity_mps, ref.rotation, ref.body_rate_radps,
-            ref.acceleration_mps2,
+            self.error_vector(state, ref), ref.velocity_mps, ref.acceleration_mps2,
         )  # fmt: skip
 
 
@@ -219,22 +217,12 @@ def lqr_wrench(
     mass_kg: float,
     drag_Nspm: np.ndarray,
     gravity_mps2: float,
-    position: np.ndarray,
-    velocity: np.ndarray,
-    rotation: np.ndarray,
-    angular_velocity: np.ndarray,
-    ref_position: np.ndarray,
+    error: np.ndarray,
     ref_velocity: np.ndarray,
-    ref_rotation: np.ndarray,
-    ref_body_rate: np.ndarray,
     ref_acceleration: np.ndarray,
 ) -> np.ndarray:
-    """Eq. 15-16 (one compiled call per period): feed-forward plus K e, with the clipped
+    """Eq. 15-16 for the eq. 13 ``error``: feed-forward plus K e, with the clipped
     position-error integral (updated in place) as K_pI int e_p, or as LQI states."""
-    error = tracking_error(
-        position, velocity, rotation, angular_velocity,
-        ref_position, ref_velocity, ref_rotation, ref_body_rate,
-    )  # fmt: skip
     for a in range(3):
         integral[a] = min(max(integral[a] + error[a] * dt_s, -integral_limit_ms), integral_limit_ms)
     wrench = np.zeros(6)
