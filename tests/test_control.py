@@ -161,6 +161,9 @@ def test_lqr_gain_cache_holds_python_controls_gain(
     np.testing.assert_array_equal(lqr_gain(a, b, q, r), computed)
     lqr_gain(a, b, 2.0 * q, r)
     assert len(list((tmp_path / "lqr").glob("*.npy"))) == 2
+    np.save(stored[0], np.zeros((2, 2)))  # a damaged entry is recomputed and replaced
+    np.testing.assert_array_equal(lqr_gain(a, b, q, r), computed)
+    np.testing.assert_array_equal(np.load(stored[0]), computed)
 
 
 @pytest.mark.parametrize("setting", ["", "unwritable"])

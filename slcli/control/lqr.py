@@ -80,7 +80,9 @@ def lqr_gain(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.n
     path = _cached_gain_path(a, b, q, r)
     if path is not None:
         with contextlib.suppress(OSError, ValueError, EOFError):  # absent or unreadable
-            return np.load(path)
+            cached = np.load(path)
+            if cached.shape == (b.shape[1], a.shape[0]) and np.isfinite(cached).all():
+                return cached
     import control
 
     gain = np.asarray(control.lqr(a, b, q, r)[0], dtype=float)
