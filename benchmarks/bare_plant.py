@@ -13,8 +13,11 @@ from slcli.assemble import assemble
 from slcli.control.allocation import AllocationGeometry
 from slcli.hydra_app import compose_config
 from slcli.kernel import LogBuffers, Scratch, advance
+from slcli.model.state import POS, QUAT, state_size
 from slcli.model.trim import hover_trim
 from slcli.sim import control_period
+
+LOG_EVERY_STEPS = 10  # the default 100 Hz log at dt = 1 ms
 
 
 def main(duration_s: float = 60.0, dt_s: float = 0.001, repeat: int = 5) -> dict[str, float]:
@@ -25,8 +28,8 @@ def main(duration_s: float = 60.0, dt_s: float = 0.001, repeat: int = 5) -> dict
         AllocationGeometry(p.load_attachment_m, p.cable_length_m, p.cable_stiffness_Npm)
     )
     gains = system.quad_controller.gains()
-    x = np.zeros(13 + 17 * p.n_quadrotors)
-    x[2], x[6] = 1.0, 1.0
+    x = np.zeros(state_size(p.n_quadrotors))
+    x[POS + 2], x[QUAT] = 1.0, 1.0  # the load 1 m up, level
     _, _, _, forces = control_period(system, x, system.trajectory.sample(np.zeros(1)).at(0), 0.0)
     n_steps = round(duration_s / dt_s)
     zeros3 = np.zeros((n_steps, 3))
@@ -35,13 +38,13 @@ def main(duration_s: float = 60.0, dt_s: float = 0.001, repeat: int = 5) -> dict
     for _ in range(repeat + 1):
         x0, integral = hover_trim(p, gains, system.initial_position_m,
                                   system.initial_quaternion_wxyz, forces)  # fmt: skip
-        n_log = n_steps // 10 + 1
+        n_log = n_steps // LOG_EVERY_STEPS + 1
         log = LogBuffers(np.zeros((n_log, x0.size)), np.zeros((n_log, p.n_quadrotors, 5)),
                          np.zeros((n_log, p.n_quadrotors)), np.zeros((n_log, 3)))  # fmt: skip
         scratch = Scratch(np.zeros((6, x0.size)), np.zeros(x0.size), np.zeros((p.n_quadrotors, 4)))
         start = time.perf_counter()
         advance(x0, p, gains, s.limits, forces, integral, zeros3, zeros3, disturbance, dt_s, 0,
-                10, log, scratch)  # fmt: skip
+                LOG_EVERY_STEPS, log, scratch)  # fmt: skip
         times.append(time.perf_counter() - start)
     wall = statistics.median(times[1:])
     return {"sim_time_s": duration_s, "wall_time_s": wall, "us_per_step": wall / n_steps * 1e6}

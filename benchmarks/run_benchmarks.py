@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from slcli.bench import warm_runs
 from slcli.config import ConfigError
-from slcli.experiment import run_experiment
 from slcli.io.atomic import write_text_atomic
 from slcli.sweep import markdown_table
 
@@ -54,16 +54,10 @@ def team_overrides(n: int) -> list[str]:
 def run_case(overrides: list[str], repeat: int, out: Path) -> dict[str, float | str]:
     """Median wall time of warm runs, trying ever smaller steps until the config validates."""
     for dt in STEPS_S:
-        case = [*overrides, f"sim.dt_s={dt}", "logging.figures=false", "logging.table=false"]
         try:
-            run_experiment(case, out / "warmup")
+            experiment, walls, qp = warm_runs([*overrides, f"sim.dt_s={dt}"], repeat, out)
         except ConfigError:
             continue
-        walls, qp = [], []
-        for k in range(repeat):
-            experiment = run_experiment(case, out / f"run{k}")
-            walls.append(experiment.wall_time_s)
-            qp.append(experiment.summary["qp_solve_time_median_us"])
         summary = experiment.summary
         wall = statistics.median(walls)
         return {
@@ -99,7 +93,6 @@ def main() -> None:
     import pandas as pd
 
     table = pd.DataFrame(rows)
-    args.out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(args.out / "scaling.csv", table.to_csv(index=False))
     markdown = markdown_table(table)
     write_text_atomic(args.out / "scaling.md", markdown)

@@ -13,18 +13,19 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from slcli.cli import fail
 
+if TYPE_CHECKING:
+    from slcli.experiment import Experiment
+
 COLD_START_SNIPPET = (
-    "import time; t=time.perf_counter(); "
     "from slcli.experiment import run_experiment; "
     "run_experiment(['scenario=hover','scenario.duration_s=0.1','logging.figures=false',"
-    "'logging.mcap=false','logging.table=false'], None); "
-    "print(time.perf_counter()-t)"
+    "'logging.mcap=false','logging.table=false'], None)"
 )
 
 
@@ -34,18 +35,27 @@ def cold_start_s() -> float:
     return time.perf_counter() - start
 
 
-def bench(overrides: list[str], repeat: int) -> dict[str, Any]:
+def warm_runs(
+    overrides: list[str], repeat: int, out_dir: Path
+) -> tuple[Experiment, list[float], list[float]]:
+    """One warm-up run (JIT and caches), then ``repeat`` timed runs without figures or table:
+    (the last run, the wall times, each run's median QP time [us])."""
     from slcli.experiment import run_experiment
 
     overrides = [*overrides, "logging.figures=false", "logging.table=false"]
-    cold = cold_start_s()
+    run_experiment(overrides, out_dir / "warmup")
     walls, qp_medians = [], []
+    for k in range(repeat):
+        experiment = run_experiment(overrides, out_dir / f"run{k}")
+        walls.append(experiment.wall_time_s)
+        qp_medians.append(experiment.summary["qp_solve_time_median_us"])
+    return experiment, walls, qp_medians
+
+
+def bench(overrides: list[str], repeat: int) -> dict[str, Any]:
+    cold = cold_start_s()
     with tempfile.TemporaryDirectory() as tmp:
-        run_experiment(overrides, Path(tmp) / "warmup")  # JIT / caches warm
-        for k in range(repeat):
-            experiment = run_experiment(overrides, Path(tmp) / f"run{k}")
-            walls.append(experiment.wall_time_s)
-            qp_medians.append(experiment.summary["qp_solve_time_median_us"])
+        experiment, walls, qp_medians = warm_runs(overrides, repeat, Path(tmp))
     summary = experiment.summary
     wall = float(np.median(walls))
     dt = float(experiment.cfg.sim.dt_s)

@@ -27,8 +27,7 @@ examples:
 exit codes: 0 ok, 1 diverged or infeasible, 2 bad configuration, 3 internal error, 130 interrupted
 """
 
-EXIT_CONFIG = 2
-EXIT_INTERNAL = 3
+EXIT_OK, EXIT_FAILED_RUN, EXIT_CONFIG, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
 def conf_dir() -> Path:

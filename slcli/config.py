@@ -17,6 +17,8 @@ import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
+from slcli.model.params import rotor_set_max_thrust_N
+
 
 class ConfigError(ValueError):
     """A configuration value outside its allowed range (exit code 2)."""
@@ -163,13 +165,14 @@ def register_configs() -> None:
 
 def _check(condition: bool, key: str, value: Any, allowed: str) -> None:
     if not condition:
-        raise ConfigError(f"{key}={_show(value)}: {allowed}")
+        raise ConfigError(f"{key}={show_value(value)}: {allowed}")
 
 
-def _show(value: Any) -> str:
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
+def show_value(value: Any) -> str:
+    """A config value as error messages quote it (floats in full, arrays as lists)."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    return repr(value) if isinstance(value, float) else str(value)
 
 
 def _positive(cfg: DictConfig, key: str) -> None:
@@ -178,7 +181,8 @@ def _positive(cfg: DictConfig, key: str) -> None:
     _check(ok, key, value, "must be a finite number > 0")
 
 
-def _non_negative(cfg: DictConfig, key: str) -> None:
+def check_non_negative(cfg: DictConfig, key: str) -> None:
+    """ConfigError naming ``key`` unless its value is a finite number >= 0."""
     value = OmegaConf.select(cfg, key)
     ok = isinstance(value, int | float) and math.isfinite(value) and value >= 0
     _check(ok, key, value, "must be a finite number >= 0")
@@ -192,7 +196,7 @@ def _vector(cfg: DictConfig, key: str, length: int, positive: bool) -> np.ndarra
     try:
         arr = np.asarray(values, dtype=float)
     except (TypeError, ValueError):
-        raise ConfigError(f"{key}={_show(values)}: entries must be numbers") from None
+        raise ConfigError(f"{key}={show_value(values)}: entries must be numbers") from None
     if positive:
         _check(bool(np.all(np.isfinite(arr) & (arr > 0))), key, values, "entries must be > 0")
     else:
@@ -290,7 +294,7 @@ def validate(cfg: DictConfig) -> None:
         "scenario.duration_s",
     ):
         _positive(cfg, key)
-    _non_negative(cfg, "plant.cable.damping_Nspm")
+    check_non_negative(cfg, "plant.cable.damping_Nspm")
     for key in ("plant.quadrotor.inertia_kgm2", "plant.load.inertia_kgm2", "plant.load.size_m"):
         _vector(cfg, key, 3, positive=True)
     for key in ("plant.quadrotor.drag_Nspm", "plant.load.drag_Nspm"):
@@ -306,7 +310,7 @@ def validate(cfg: DictConfig) -> None:
             value,
             "must be in (0, 180] degrees",
         )
-    rho, offsets, lengths = team_geometry(cfg)
+    rho, _, lengths = team_geometry(cfg)
     n = rho.shape[0]
     quad = cfg.plant.quadrotor
     sim = cfg.sim
@@ -338,7 +342,7 @@ def validate(cfg: DictConfig) -> None:
         f"must be >= sim.allocation_period_s={sim.allocation_period_s}",
     )
     # Hover feasibility: each rotor set must lift its airframe plus a fair share of the load.
-    max_thrust = 4 * quad.lift_constant * quad.rotor_speed_max_radps**2
+    max_thrust = rotor_set_max_thrust_N(quad.lift_constant, quad.rotor_speed_max_radps)
     needed = (quad.mass_kg + cfg.plant.load.mass_kg / n) * cfg.plant.gravity_mps2
     _check(
         max_thrust > 1.2 * needed,
@@ -366,7 +370,7 @@ def validate(cfg: DictConfig) -> None:
         )
         for key in ("max_force_N", "cone_half_angle_deg"):
             _positive(cfg, f"allocation.{key}")
-        _non_negative(cfg, "allocation.min_tension_N")
+        check_non_negative(cfg, "allocation.min_tension_N")
         _check(
             allocation.cone_half_angle_deg < 90,
             "allocation.cone_half_angle_deg",

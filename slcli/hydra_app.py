@@ -16,24 +16,6 @@ from slcli.cli import EXIT_CONFIG, EXIT_INTERNAL, conf_dir, fail
 from slcli.config import ConfigError, register_configs
 from slcli.io.atomic import write_json_atomic
 
-HYDRA_FLAGS = (
-    "-m",
-    "--multirun",
-    "--help",
-    "-h",
-    "--hydra-help",
-    "--info",
-    "--cfg",
-    "-c",
-    "--resolve",
-    "--package",
-    "-p",
-    "--config-dir",
-    "-cd",
-    "--config-name",
-    "-cn",
-)
-
 
 class _LastRun:
     code = 0

@@ -8,6 +8,7 @@ import math
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from omegaconf import DictConfig, OmegaConf
 
 from slcli.control.allocation import SolveStatus
@@ -32,6 +33,13 @@ def config_hash(cfg: DictConfig) -> str:
             node.pop(leaf, None)
     text = json.dumps(data, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def separation_violation_pct(separation_m: ArrayLike, safety_distance_m: float) -> np.ndarray:
+    """100 max(0, d_s - d) / d_s for each distance d: how far a pair is inside the safety
+    distance, in percent of it (``separation_violation_max_pct`` is the largest)."""
+    shortfall = np.maximum(0.0, safety_distance_m - np.asarray(separation_m, dtype=float))
+    return 100.0 * shortfall / max(safety_distance_m, 1e-12)
 
 
 def settling_time(t_s: np.ndarray, error_m: np.ndarray, tolerance_m: float) -> float:
@@ -66,11 +74,7 @@ def summarize(
     slack = np.any(log.cable_tension_N <= 0.0, axis=1)
     separation = log.separation_m
     if separation.size:
-        violation = (
-            100.0
-            * np.maximum(0.0, log.safety_distance_m - separation)
-            / max(log.safety_distance_m, 1e-12)
-        )
+        violation = separation_violation_pct(separation, log.safety_distance_m)
         separation_min, violation_max = float(separation.min()), float(violation.max())
     else:
         separation_min, violation_max = 0.0, 0.0

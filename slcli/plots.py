@@ -30,6 +30,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # noq
 from numpy.typing import ArrayLike, NDArray  # noqa: E402
 
 from slcli.io.atomic import atomic_path  # noqa: E402
+from slcli.metrics import separation_violation_pct  # noqa: E402
 from slcli.model.rotation import quaternions_to_matrices  # noqa: E402
 from slcli.runlog import RunLog  # noqa: E402
 
@@ -174,11 +175,11 @@ def _distinct_colors(count: int) -> list[Any]:
     return [matplotlib.colormaps["turbo"](v) for v in np.linspace(0.05, 0.95, count)]
 
 
-def _new_figure(height_in: float, width_in: float = 10.0) -> Figure:
+def new_figure(height_in: float, width_in: float = 10.0) -> Figure:
     return Figure(figsize=(width_in, height_in), layout="constrained")
 
 
-def _save(fig: Figure, out_path: Path, dpi: int) -> Path:
+def save_figure(fig: Figure, out_path: Path, dpi: int) -> Path:
     """Write ``fig`` as a PNG through a temporary ``.part`` file, then release it."""
     out_path = Path(out_path)
     with atomic_path(out_path) as tmp:
@@ -200,7 +201,7 @@ def _run_title(log: RunLog, what: str) -> str:
 def _figure_states(log: RunLog) -> Figure:
     """Report Fig. 2: load position, attitude and velocity, actual vs desired."""
     t = log.t_s
-    fig = _new_figure(8.5)
+    fig = new_figure(8.5)
     ax_p, ax_a, ax_v = fig.subplots(3, 1, sharex=True)
     _plot_components(ax_p, t, log.load_position_m, log.desired_position_m, ylabel="position [m]")
     _plot_components(
@@ -230,7 +231,7 @@ def _figure_states(log: RunLog) -> Figure:
 def _figure_errors(log: RunLog) -> Figure:
     """Report Fig. 3: position, attitude and velocity tracking errors (desired - actual)."""
     t = log.t_s
-    fig = _new_figure(8.5)
+    fig = new_figure(8.5)
     ax_p, ax_a, ax_v = fig.subplots(3, 1, sharex=True)
     _plot_components(
         ax_p, t, log.position_error_m, names=("e_x", "e_y", "e_z"), ylabel="position error [m]"
@@ -259,16 +260,15 @@ def separation_violation(log: RunLog) -> tuple[FloatArray, FloatArray]:
     sep = np.asarray(log.separation_m, dtype=float).reshape(len(log.t_s), len(log.pairs))
     if sep.shape[0] == 0:
         return np.zeros(sep.shape[1]), np.full(sep.shape[1], np.nan)
-    d_s = log.safety_distance_m
-    pct = 100.0 * np.maximum(0.0, d_s - np.min(sep, axis=0)) / max(d_s, 1e-12)
-    return pct, np.min(sep, axis=0)
+    closest = np.min(sep, axis=0)
+    return separation_violation_pct(closest, log.safety_distance_m), closest
 
 
 def _figure_forces_separation(log: RunLog) -> Figure:
     """Report Fig. 4: load acceleration, cable forces (allocated vs actual), pair separations."""
     t = log.t_s
     n = log.n_quadrotors
-    fig = _new_figure(9.5)
+    fig = new_figure(9.5)
     ax_acc, ax_f, ax_d = fig.subplots(3, 1, sharex=True)
 
     _plot_components(
@@ -361,7 +361,7 @@ def _snapshot_indices(n_samples: int, count: int = _N_SNAPSHOTS) -> NDArray[np.i
 def _figure_trajectory_3d(log: RunLog) -> Figure:
     """Report Fig. 5: 3D paths with the load box, cables and quadrotors at snapshot times."""
     n = log.n_quadrotors
-    fig = _new_figure(8.0, 9.0)
+    fig = new_figure(8.0, 9.0)
     ax: Any = fig.add_subplot(projection="3d")
     p_load = log.load_position_m
     ax.plot(*p_load.T, color="k", lw=1.6, label="load c.g.")
@@ -419,7 +419,8 @@ def plot_run(log: RunLog, out_dir: Path, *, dpi: int = 110) -> dict[str, Path]:
     """Write ``out_dir/<name>.png`` for each name in :data:`RUN_FIGURES` (report Figs. 2-5)."""
     out_dir = Path(out_dir)
     return {
-        name: _save(_RUN_BUILDERS[name](log), out_dir / f"{name}.png", dpi) for name in RUN_FIGURES
+        name: save_figure(_RUN_BUILDERS[name](log), out_dir / f"{name}.png", dpi)
+        for name in RUN_FIGURES
     }
 
 
@@ -475,7 +476,7 @@ def plot_sweep_line(
     joined into the line); rows with a NaN metric (failed jobs) appear as red triangles on the
     bottom edge, labelled with their status. Non-numeric ``x`` is treated as categories.
     """
-    fig = _new_figure(5.0, 8.0)
+    fig = new_figure(5.0, 8.0)
     ax = fig.subplots()
     status = _status_series(df, "status")
     xs, cats = _axis_positions(df[x]) if len(df) else (np.zeros(0), None)
@@ -544,7 +545,7 @@ def plot_sweep_line(
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="best", fontsize="small")
     ax.set_title(title or f"{metric} vs {x}")
-    return _save(fig, Path(out_path), 110)
+    return save_figure(fig, Path(out_path), 110)
 
 
 def plot_sweep_heatmap(
@@ -578,7 +579,7 @@ def plot_sweep_heatmap(
         if rows["_bad"].any():
             bad_status[(yv, xv)] = str(rows.loc[rows["_bad"], "_status"].iloc[0])
 
-    fig = _new_figure(max(3.5, 0.55 * len(ys) + 2.0), max(5.0, 0.9 * len(xs) + 2.5))
+    fig = new_figure(max(3.5, 0.55 * len(ys) + 2.0), max(5.0, 0.9 * len(xs) + 2.5))
     ax = fig.subplots()
     ax.set_facecolor("0.85")
     finite = grid[np.isfinite(grid)]
@@ -636,4 +637,4 @@ def plot_sweep_heatmap(
     if not finite.size:
         note += "  - no finite values"
     ax.set_title((title or f"{metric} over {x} × {y}") + note)
-    return _save(fig, Path(out_path), 110)
+    return save_figure(fig, Path(out_path), 110)

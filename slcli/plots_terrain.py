@@ -19,18 +19,13 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
-from slcli.io.atomic import atomic_path  # noqa: E402
+from slcli.plots import new_figure, save_figure  # noqa: E402
 from slcli.runlog import RunLog  # noqa: E402
-from slcli.terrain import TerrainTrack, terrain_grid, terrain_track  # noqa: E402
+from slcli.terrain import run_track, terrain_grid  # noqa: E402
 
 FloatArray = NDArray[np.float64]
-TERRAIN_FIGURES = ("terrain_profile", "terrain_3d")
 _GROUND = "#a0785a"
 _GROUND_FILL = "#d9c3a5"
-
-
-def _track(log: RunLog) -> TerrainTrack:
-    return log.terrain if log.terrain is not None else terrain_track(log, None)
 
 
 def path_distance(log: RunLog) -> FloatArray:
@@ -45,20 +40,13 @@ def _colors(n: int) -> list[tuple[float, ...]]:
     return [tuple(cmap(1 + k % 9)) for k in range(n)]
 
 
-def _save(fig: Figure, out_path: Path, dpi: int) -> Path:
-    with atomic_path(out_path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png")
-    fig.clear()
-    return out_path
-
-
 def figure_terrain_profile(log: RunLog) -> Figure:
     """Heights, AGL and clearances over the distance along the path."""
-    track = _track(log)
+    track = run_track(log)
     s = path_distance(log)
     n = log.n_quadrotors
     colors = _colors(n)
-    fig = Figure(figsize=(10.0, 9.0), layout="constrained")
+    fig = new_figure(9.0)
     ax_h, ax_agl, ax_c = fig.subplots(3, 1, sharex=True, height_ratios=(2.2, 1.0, 1.0))
     floor = float(min(track.ground_load_m.min(), track.ground_quads_m.min())) - 1.0
     ax_h.fill_between(s, floor, track.ground_load_m, color=_GROUND_FILL, lw=0, label="terrain")
@@ -108,10 +96,10 @@ def figure_terrain_profile(log: RunLog) -> Figure:
 
 def figure_terrain_3d(log: RunLog) -> Figure:
     """Terrain surface with the load path (actual and desired) and the quadrotor paths."""
-    track = _track(log)
-    fig = Figure(figsize=(11.0, 6.0), layout="constrained")
+    track = run_track(log)
+    fig = new_figure(6.0, 11.0)
     ax = fig.add_subplot(projection="3d")
-    points = np.concatenate([log.load_position_m, *log.quad_position_m])
+    points = np.concatenate([log.load_position_m, log.quad_position_m.reshape(-1, 3)])
     xs, ys, zs = terrain_grid(track.surface, points)
     ax.plot_surface(xs, ys, zs, cmap="terrain", alpha=0.55, linewidth=0, antialiased=True)
     ax.plot(*log.desired_position_m.T, "k--", lw=1.0, label="load desired")
@@ -139,4 +127,6 @@ def plot_terrain_figures(log: RunLog, out_dir: Path, *, dpi: int = 110) -> dict[
         return {}
     out_dir = Path(out_dir)
     builders = {"terrain_profile": figure_terrain_profile, "terrain_3d": figure_terrain_3d}
-    return {name: _save(builders[name](log), out_dir / f"{name}.png", dpi) for name in builders}
+    return {
+        name: save_figure(builders[name](log), out_dir / f"{name}.png", dpi) for name in builders
+    }

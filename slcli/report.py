@@ -19,7 +19,7 @@ from tqdm import tqdm
 from slcli.cli import fail
 from slcli.experiment import Experiment, run_experiment
 from slcli.io.atomic import write_text_atomic
-from slcli.metrics import settling_time
+from slcli.metrics import separation_violation_pct, settling_time
 from slcli.plots import RUN_FIGURES
 from slcli.runlog import RunLog
 
@@ -42,8 +42,7 @@ class Claim:
 def _violation_pct(log: RunLog, mask: np.ndarray) -> float:
     if not mask.any():
         return float("nan")
-    sep = log.separation_m[mask]
-    return float(100 * np.max(np.maximum(0.0, log.safety_distance_m - sep)) / log.safety_distance_m)
+    return float(separation_violation_pct(log.separation_m[mask], log.safety_distance_m).max())
 
 
 def _violation_claim(

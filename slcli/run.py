@@ -9,7 +9,6 @@ from __future__ import annotations
 import contextlib
 import json
 import signal
-import sys
 import time
 from pathlib import Path
 from types import FrameType
@@ -19,12 +18,13 @@ import yaml
 from omegaconf import DictConfig, OmegaConf
 
 from slcli.assemble import assemble
+from slcli.cli import EXIT_CONFIG, EXIT_FAILED_RUN, EXIT_INTERRUPTED, EXIT_OK, fail
 from slcli.config import ConfigError
 from slcli.io.atomic import write_json_atomic
 from slcli.metrics import config_hash, summarize
+from slcli.model.params import rotor_set_max_thrust_N
 from slcli.sim import Outcome, simulate
 
-EXIT_OK, EXIT_FAILED_RUN, EXIT_CONFIG, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 EXIT_CODES = {
     "ok": EXIT_OK,
     "diverged": EXIT_FAILED_RUN,
@@ -59,9 +59,8 @@ class StopRequest:
 
 
 def summary_for(outcome: Outcome, cfg: DictConfig, wall_time_s: float) -> dict[str, Any]:
-    plant_max_thrust = (
-        4 * cfg.plant.quadrotor.lift_constant * cfg.plant.quadrotor.rotor_speed_max_radps**2
-    )
+    quad = cfg.plant.quadrotor
+    plant_max_thrust = rotor_set_max_thrust_N(quad.lift_constant, quad.rotor_speed_max_radps)
     return summarize(
         outcome.log,
         status=outcome.status,
@@ -167,11 +166,10 @@ def run_config(cfg: DictConfig, out_dir: Path) -> int:
     try:
         system = assemble(cfg)
     except ConfigError as error:
-        print(f"slcli: error: {error}", file=sys.stderr)
         write_json_atomic(
             out_dir / "summary.json", {"status": "invalid", "status_reason": str(error)}
         )
-        return EXIT_CONFIG
+        return fail(str(error), EXIT_CONFIG)
     with StopRequest() as stop:
         start = time.perf_counter()
         outcome = simulate(system, should_stop=stop)

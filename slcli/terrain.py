@@ -37,7 +37,8 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 from omegaconf import DictConfig, OmegaConf
 
-from slcli.model.rotation import quaternions_to_matrices
+from slcli.config import ConfigError, check_non_negative, show_value
+from slcli.model.rotation import quat_to_matrix, quaternions_to_matrices
 from slcli.model.state import LOAD_SIZE, POS, QUAD_SIZE, QUAT
 
 if TYPE_CHECKING:
@@ -57,13 +58,7 @@ class TerrainValueError(ValueError):
 
     def __init__(self, key: str, value: Any, allowed: str) -> None:
         self.key, self.value, self.allowed = key, value, allowed
-        super().__init__(f"{key}={_show(value)}: {allowed}")
-
-
-def _show(value: Any) -> str:
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    return repr(value) if isinstance(value, float) else str(value)
+        super().__init__(f"{key}={show_value(value)}: {allowed}")
 
 
 class Terrain(Protocol):
@@ -84,8 +79,7 @@ def height_gradient(surface: Terrain, x: ArrayLike, y: ArrayLike) -> tuple[Float
     """(h, grad h) in one call when the terrain offers ``height_gradient``, else two calls."""
     both = getattr(surface, "height_gradient", None)
     if both is not None:
-        h, grad = both(x, y)
-        return h, grad
+        return both(x, y)
     return surface.height(x, y), surface.gradient(x, y)
 
 
@@ -657,28 +651,12 @@ def _body_points(x: np.ndarray, half_box: np.ndarray, n: int, out: np.ndarray) -
     """The load's 8 box corners, then the n quadrotor c.g. positions (world) from state x."""
     w, qx, qy, qz = x[QUAT], x[QUAT + 1], x[QUAT + 2], x[QUAT + 3]
     norm = math.sqrt(w * w + qx * qx + qy * qy + qz * qz)
-    w, qx, qy, qz = w / norm, qx / norm, qy / norm, qz / norm
-    r = np.empty((3, 3))
-    r[0, 0], r[0, 1], r[0, 2] = (
-        1 - 2 * (qy * qy + qz * qz),
-        2 * (qx * qy - w * qz),
-        2 * (qx * qz + w * qy),
-    )
-    r[1, 0], r[1, 1], r[1, 2] = (
-        2 * (qx * qy + w * qz),
-        1 - 2 * (qx * qx + qz * qz),
-        2 * (qy * qz - w * qx),
-    )
-    r[2, 0], r[2, 1], r[2, 2] = (
-        2 * (qx * qz - w * qy),
-        2 * (qy * qz + w * qx),
-        1 - 2 * (qx * qx + qy * qy),
-    )
+    r = quat_to_matrix((w / norm, qx / norm, qy / norm, qz / norm))
     for k in range(8):
         for a in range(3):
             s = x[POS + a]
             for b in range(3):
-                s += r[a, b] * half_box[k, b]
+                s += r[a][b] * half_box[k, b]
             out[k, a] = s
     for i in range(n):
         base = LOAD_SIZE + QUAD_SIZE * i + POS
@@ -706,15 +684,11 @@ def build_terrain(cfg: DictConfig) -> TerrainSetup | None:
     """
     from hydra.utils import instantiate
 
-    from slcli.config import ConfigError
-
     node = OmegaConf.select(cfg, "terrain")
     if node is None:
         return None
     for key in ("quad_margin_m", "load_margin_m", "binding_tolerance_m"):
-        value = node.get(key)
-        if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-            raise ConfigError(f"terrain.{key}={_show(value)}: must be a finite number >= 0")
+        check_non_negative(cfg, f"terrain.{key}")
     size = np.asarray(cfg.plant.load.size_m, dtype=float)
     trajectory = OmegaConf.select(cfg, "scenario.trajectory")
     if isinstance(trajectory, DictConfig) and "height_agl_m" in trajectory:
@@ -722,7 +696,7 @@ def build_terrain(cfg: DictConfig) -> TerrainSetup | None:
         least = float(node.load_margin_m) + 0.5 * float(np.linalg.norm(size))
         if not (isinstance(h_agl, int | float) and h_agl >= least):
             raise ConfigError(
-                f"scenario.trajectory.height_agl_m={_show(h_agl)}: must be >= {least:.3g} m "
+                f"scenario.trajectory.height_agl_m={show_value(h_agl)}: must be >= {least:.3g} m "
                 f"(terrain.load_margin_m + half the load's diagonal)"
             )
     surface_node = node.get("surface")
@@ -756,8 +730,6 @@ START_TOLERANCE_M = 0.01
 def check_start(initial_position_m: FloatArray, trajectory: Any) -> None:
     """A terrain-following run must start where its reference starts (terrain + h_AGL), to
     within ``START_TOLERANCE_M`` (the hover trim starts at ``scenario.initial_position_m``)."""
-    from slcli.config import ConfigError
-
     if getattr(trajectory, "height_agl_m", None) is None:
         return
     start = trajectory.sample(np.zeros(1)).position_m[0]
@@ -817,9 +789,11 @@ def terrain_track(
         target = desired[:, 2] - ground_desired
     else:
         target = np.full(load.shape[0], float(height_agl_m))
-    binding = np.zeros(log.qp_status.size, dtype=np.int64)
-    if clearance_binding is not None:
-        binding = np.asarray(clearance_binding, dtype=np.int64)
+    binding = (
+        np.zeros(log.qp_status.size, dtype=np.int64)
+        if clearance_binding is None
+        else np.asarray(clearance_binding, dtype=np.int64)
+    )
     return TerrainTrack(
         surface=surface,
         active=setup is not None,
@@ -853,11 +827,14 @@ def terrain_grid(
     return xs, ys, surface.height(xs, ys)
 
 
+def run_track(log: RunLog) -> TerrainTrack:
+    """The run's TerrainTrack; flat ground at z = 0 for a log that has none."""
+    return log.terrain if log.terrain is not None else terrain_track(log, None)
+
+
 def terrain_metrics(log: RunLog) -> dict[str, Any]:
     """Summary keys of issue 7 (present for every run; flat ground at z = 0 without terrain)."""
-    track = getattr(log, "terrain", None)
-    if track is None:
-        track = terrain_track(log, None)
+    track = run_track(log)
     agl_error = track.agl_m - track.target_agl_m
     return {
         "agl_err_rms_m": float(np.sqrt(np.mean(agl_error**2))) if agl_error.size else 0.0,

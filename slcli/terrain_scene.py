@@ -42,7 +42,7 @@ def terrain_mesh_entity(log: RunLog, max_nodes: int = MAX_NODES) -> SceneEntity 
     track = log.terrain
     if track is None or not track.active:
         return None
-    points = np.concatenate([log.load_position_m, *log.quad_position_m])
+    points = np.concatenate([log.load_position_m, log.quad_position_m.reshape(-1, 3)])
     finite = points[np.all(np.isfinite(points), axis=1)]
     if finite.size == 0:
         return None

@@ -15,6 +15,14 @@ def slcli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
     )
 
 
+def hover_sweep_args(sweep_dir: Path, *swept: str) -> list[str]:
+    """``slcli`` arguments of a 1-s hover sweep over the ``swept`` overrides into ``sweep_dir``."""
+    return [
+        "run", "-m", "scenario=hover", "scenario.duration_s=1", "logging.figures=false",
+        *swept, f"hydra.sweep.dir={sweep_dir}",
+    ]  # fmt: skip
+
+
 def read_sweep_rows(sweep_dir: Path) -> list[dict[str, str]]:
     """The rows of a sweep's sweep_summary.csv."""
     with open(sweep_dir / "sweep_summary.csv", newline="") as handle:

@@ -16,7 +16,7 @@ import pytest
 
 from slcli.io.mcap_log import read_topic_messages
 from slcli.sweep import stop_idle_workers
-from tests.cli_support import read_sweep_rows, slcli
+from tests.cli_support import hover_sweep_args, read_sweep_rows, slcli
 
 SUMMARY_KEYS = [
     "status",
@@ -147,10 +147,7 @@ def test_unknown_scenario_lists_valid_names() -> None:
 
 def test_multirun_writes_sweep_summary_with_swept_columns(tmp_path: Path) -> None:
     sweep_dir = tmp_path / "sweep"
-    result = slcli(
-        "run", "-m", "scenario=hover", "scenario.duration_s=1", "logging.figures=false",
-        "allocation.safety_distance_m=1.3,1.45,1.6", f"hydra.sweep.dir={sweep_dir}",
-    )  # fmt: skip
+    result = slcli(*hover_sweep_args(sweep_dir, "allocation.safety_distance_m=1.3,1.45,1.6"))
     assert result.returncode == 0, result.stderr
     rows = read_sweep_rows(sweep_dir)
     assert len(rows) == 3

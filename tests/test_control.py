@@ -334,61 +334,59 @@ def _follow_ramp(
     return result
 
 
+def _constraint_rows(
+    geometry: AllocationGeometry, f_ln: np.ndarray, c: np.ndarray, offsets: np.ndarray
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """(max h, h, dh/dF, dh/dc) of eq. 22's rows with the allocator's default limits."""
+    rows = constraint_count(geometry.n, 8)
+    values, jacobian = np.zeros(rows), np.zeros((rows, f_ln.size))
+    nullspace = np.zeros((rows, c.size))
+    worst = constraint_rows(
+        f_ln, c, geometry.null_basis, geometry.load_attachment_m, offsets,
+        geometry.cable_length_m, geometry.cable_stiffness_Npm, geometry.pairs,
+        geometry.order_directions, SAFETY_DISTANCE_M, 0.2, 6.0, cone_polygon(45.0, 8),
+        values, jacobian, nullspace,
+    )  # fmt: skip
+    return worst, values, jacobian, nullspace
+
+
 def test_constraint_rows_derivatives_match_central_differences(
     geometry: AllocationGeometry,
 ) -> None:
     """dh/dF and dh/dc = dh/dF N of eq. 22's rows at a generic point (tilted, stretched cables,
     non-zero quadrotor offsets) agree with central differences of h to 1e-6."""
     rng = np.random.default_rng(7)
-    cone = cone_polygon(45.0, 8)
-    rows = constraint_count(geometry.n, 8)
     f_ln = geometry.least_norm(HOVER_WRENCH + np.array([0.3, -0.2, 0.5, 0.02, -0.01, 0.01]))
     c = rng.normal(0.0, 0.3, geometry.null_basis.shape[1])
     offsets = rng.normal(0.0, 0.05, (geometry.n, 3))
 
-    def rows_at(f: np.ndarray, cc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        values, jacobian = np.zeros(rows), np.zeros((rows, f.size))
-        nullspace = np.zeros((rows, cc.size))
-        worst = constraint_rows(
-            f, cc, geometry.null_basis, geometry.load_attachment_m, offsets,
-            geometry.cable_length_m, geometry.cable_stiffness_Npm, geometry.pairs,
-            geometry.order_directions, SAFETY_DISTANCE_M, 0.2, 6.0, cone,
-            values, jacobian, nullspace,
-        )  # fmt: skip
+    def h(f: np.ndarray, cc: np.ndarray) -> np.ndarray:
+        worst, values, _, _ = _constraint_rows(geometry, f, cc, offsets)
         assert worst == values.max()
-        return values, jacobian, nullspace
+        return values
 
-    _, jacobian, nullspace = rows_at(f_ln, c)
+    worst, values, jacobian, nullspace = _constraint_rows(geometry, f_ln, c, offsets)
+    assert worst == values.max()
     forces, step = f_ln + geometry.null_basis @ c, 1e-6
     no_c = np.zeros_like(c)
     by_force = np.stack(
-        [
-            (rows_at(forces + step * e, no_c)[0] - rows_at(forces - step * e, no_c)[0]) / (2 * step)
-            for e in np.eye(forces.size)
-        ],
-        axis=1,
-    )
-    by_c = np.stack(
-        [(rows_at(f_ln, c + step * e)[0] - rows_at(f_ln, c - step * e)[0]) / (2 * step)
-         for e in np.eye(c.size)],
+        [(h(forces + step * e, no_c) - h(forces - step * e, no_c)) / (2 * step)
+         for e in np.eye(forces.size)],
         axis=1,
     )  # fmt: skip
+    by_c = np.stack(
+        [(h(f_ln, c + step * e) - h(f_ln, c - step * e)) / (2 * step) for e in np.eye(c.size)],
+        axis=1,
+    )
     np.testing.assert_allclose(jacobian, by_force, atol=1e-6)
     np.testing.assert_allclose(nullspace, by_c, atol=1e-6)
     np.testing.assert_allclose(nullspace, jacobian @ geometry.null_basis, atol=1e-12)
 
 
 def test_constraint_rows_report_non_finite_forces_as_nan(geometry: AllocationGeometry) -> None:
-    rows = constraint_count(geometry.n, 8)
     f_ln = geometry.least_norm(HOVER_WRENCH)
     f_ln[4] = np.nan
-    worst = constraint_rows(
-        f_ln, np.zeros(geometry.null_basis.shape[1]), geometry.null_basis,
-        geometry.load_attachment_m, NO_OFFSETS, geometry.cable_length_m,
-        geometry.cable_stiffness_Npm, geometry.pairs, geometry.order_directions,
-        SAFETY_DISTANCE_M, 0.2, 6.0, cone_polygon(45.0, 8),
-        np.zeros(rows), np.zeros((rows, 9)), np.zeros((rows, 3)),
-    )  # fmt: skip
+    worst, *_ = _constraint_rows(geometry, f_ln, np.zeros(geometry.null_basis.shape[1]), NO_OFFSETS)
     assert math.isnan(worst)
 
 

@@ -684,11 +684,6 @@ def test_file_equals_mcap_writer_output(
     assert ours.read_bytes() == reference.read_bytes()
 
 
-#: Digest of the arrays of make_runlog(3, 10.0), and of the messages written for it before the
-#: bulk chunk builder (by mcap.writer.Writer.add_message): topic -> (channel id, message count,
-#: sha256 of each message's log time, publish time, sequence, payload length and payload).
-
-
 # --- the fixed-layout encoder against a one-value-at-a-time encoder ---
 
 

@@ -93,7 +93,7 @@ def test_box_corners_of_yawed_load(yaw_deg: float) -> None:
         edge = corners[b] - corners[a]
         assert np.linalg.norm(edge) == pytest.approx(size[0])
         np.testing.assert_allclose(edge / size[0], rot[:, 0], atol=1e-12)
-        np.testing.assert_allclose(rot[:, 0], [np.cos(yaw), np.sin(yaw), 0.0], atol=1e-12)
+    np.testing.assert_allclose(rot[:, 0], [np.cos(yaw), np.sin(yaw), 0.0], atol=1e-12)
     # yaw keeps the box level: heights are only centre +- half the height
     np.testing.assert_allclose(np.unique(corners[:, 2].round(12)), centre[2] + [-0.1, 0.1])
 

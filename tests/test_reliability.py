@@ -21,7 +21,7 @@ from slcli.hydra_app import compose_config, prevalidate
 from slcli.io.mcap_log import read_topic_messages
 from slcli.metrics import config_hash
 from slcli.run import resolved_yaml, run_config
-from tests.cli_support import read_sweep_rows, slcli
+from tests.cli_support import hover_sweep_args, read_sweep_rows, slcli
 
 QUIET = ["logging.figures=false", "logging.table=false", "sim.progress=false"]
 
@@ -251,10 +251,7 @@ def test_logged_config_is_omegaconf_yaml(scenario: str) -> None:
 
 def test_sweep_with_one_invalid_job_reports_it_in_its_row(tmp_path: Path) -> None:
     sweep_dir = tmp_path / "sweep"
-    result = slcli(
-        "run", "-m", "scenario=hover", "scenario.duration_s=1", "logging.figures=false",
-        "plant.load.mass_kg=0.4,-1,0.5", f"hydra.sweep.dir={sweep_dir}",
-    )  # fmt: skip
+    result = slcli(*hover_sweep_args(sweep_dir, "plant.load.mass_kg=0.4,-1,0.5"))
     assert result.returncode == 0, result.stderr
     rows = read_sweep_rows(sweep_dir)
     assert len(rows) == 3
@@ -278,10 +275,7 @@ def skipped(job_dir: Path) -> str:
 
 def test_resume_skips_finished_jobs_and_reruns_missing_ones(tmp_path: Path) -> None:
     sweep_dir = tmp_path / "sweep"
-    args = [
-        "run", "-m", "scenario=hover", "scenario.duration_s=1", "logging.figures=false",
-        "plant.load.mass_kg=0.4,0.5", f"hydra.sweep.dir={sweep_dir}",
-    ]  # fmt: skip
+    args = hover_sweep_args(sweep_dir, "plant.load.mass_kg=0.4,0.5")
     summaries = [sweep_dir / str(job) / "summary.json" for job in (0, 1)]
 
     first = slcli(*args)

@@ -546,7 +546,6 @@ def test_terrain_sweep_config_and_heat_map(tmp_path: Path) -> None:
     cfg = compose_config(["+sweep=terrain", "params.speed_mps=3", "params.hill_height_m=4"])
     assert cfg.scenario.trajectory.speed_mps == 3
     assert cfg.terrain.surface.waves[0].amplitude_m == pytest.approx(2.0)
-    assert cfg.hydra.sweeper.params["params.speed_mps"] if "hydra" in cfg else True
     plots = OmegaConf.to_container(cfg.sweep_plots, resolve=True)
     assert isinstance(plots, list) and plots[0]["metric"] == "agl_err_rms_m"
     for job, (speed, height) in enumerate([(1.0, 0.0), (1.0, 2.0), (3.0, 0.0), (3.0, 2.0)]):

@@ -90,6 +90,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from slcli import __version__
 from slcli.io.atomic import atomic_path
+from slcli.model.rotation import matrices_to_euler, quaternions_to_matrices
 from slcli.runlog import RunLog
 
 __all__ = [
@@ -480,15 +481,6 @@ def _rotate(q_wxyz: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.f
     return np.asarray(v + w * t + np.cross(u, t), dtype=np.float64)
 
 
-def _euler_zyx_deg(q_wxyz: NDArray[np.float64]) -> NDArray[np.float64]:
-    """ZYX (roll, pitch, yaw) in degrees of unit quaternions ``(w, x, y, z)``, report eq. 3."""
-    w, x, y, z = np.moveaxis(q_wxyz, -1, 0)
-    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return np.degrees(np.stack([roll, pitch, yaw], axis=-1))
-
-
 def _log_times_ns(t_s: ArrayLike) -> NDArray[np.int64]:
     """Nanosecond times, rounded, then bumped by 1 ns where needed to be strictly increasing."""
     t = np.asarray(t_s, dtype=np.float64)
@@ -780,7 +772,9 @@ def _sample_values(log: RunLog) -> dict[str, NDArray[Any]]:
         load_euler_deg=np.degrees(log.load_euler_rad),
         desired_euler_deg=np.degrees(log.desired_euler_rad),
         attitude_error_deg=np.degrees(log.attitude_error_rad),
-        quad_euler_deg=_euler_zyx_deg(np.asarray(log.quad_quaternion_wxyz)),
+        quad_euler_deg=np.degrees(
+            matrices_to_euler(quaternions_to_matrices(np.asarray(log.quad_quaternion_wxyz)))
+        ),
         separation_m=separation,
         min_separation_m=(
             separation.min(axis=1) if separation.shape[1] else np.full(log.t_s.size, np.nan)
@@ -828,20 +822,21 @@ def _channels(log: RunLog, scene_rate_hz: float) -> list[_Channel]:
     frames = scene_sample_indices(log.t_s, scene_rate_hz)
     frame_ns = sample_ns[frames]
     scene, tf = _scene_messages(log, frames, frame_ns.tolist())
-    for topic, name, message_class, blocks in [
-        ("/scene", SceneUpdate.DESCRIPTOR.full_name, SceneUpdate, scene),
-        ("/tf", FrameTransforms.DESCRIPTOR.full_name, FrameTransforms, tf),
-    ]:
-        schema = build_file_descriptor_set(message_class).SerializeToString()
-        channels.append(_Channel(topic, name, schema, frame_ns, blocks))
+    scene_schema = build_file_descriptor_set(SceneUpdate).SerializeToString()
+    tf_schema = build_file_descriptor_set(FrameTransforms).SerializeToString()
+    channels.append(
+        _Channel("/scene", SceneUpdate.DESCRIPTOR.full_name, scene_schema, frame_ns, scene)
+    )
+    channels.append(_Channel("/tf", FrameTransforms.DESCRIPTOR.full_name, tf_schema, frame_ns, tf))
     from slcli.terrain_scene import TOPIC, terrain_scene_messages  # issue 7: terrain mesh
 
     terrain = terrain_scene_messages(log, frame_ns)
     if terrain is not None:
         times, rows = terrain
-        schema = build_file_descriptor_set(SceneUpdate).SerializeToString()
         block = _Block(np.arange(times.size, dtype=np.intp), rows)
-        channels.append(_Channel(TOPIC, SceneUpdate.DESCRIPTOR.full_name, schema, times, [block]))
+        channels.append(
+            _Channel(TOPIC, SceneUpdate.DESCRIPTOR.full_name, scene_schema, times, [block])
+        )
     return channels
 
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from slcli.model.rotation import Vec3, add, cross, inline_jit, mul, scale, sub
 
 
@@ -29,12 +27,3 @@ def load_accelerations(
     torque = sub(total_moment_body, cross(omega, mul(inertia, omega)))
     alpha = (torque[0] / inertia[0], torque[1] / inertia[1], torque[2] / inertia[2])
     return accel, alpha
-
-
-def box_inertia(mass_kg: float, length_m: float, width_m: float, height_m: float) -> np.ndarray:
-    """Principal inertia of a homogeneous box (for user-defined loads without given inertia)."""
-    return (
-        mass_kg
-        / 12.0
-        * np.array([width_m**2 + height_m**2, length_m**2 + height_m**2, length_m**2 + width_m**2])
-    )

@@ -7,6 +7,11 @@ from typing import NamedTuple
 import numpy as np
 
 
+def rotor_set_max_thrust_N(lift_constant: float, rotor_speed_max_radps: float) -> float:
+    """Eq. 4: the thrust k_f sum(omega_i^2) of a quadrotor's four rotors at the speed limit."""
+    return 4.0 * lift_constant * rotor_speed_max_radps**2
+
+
 class PlantParams(NamedTuple):
     """Physical constants of the quadrotors, the load and the cables, SI units.
 

@@ -12,7 +12,7 @@ import numpy as np
 from slcli.control.geometric import GeometricGains, desired_attitude
 from slcli.model.params import PlantParams
 from slcli.model.rotation import matrix_to_quaternion, quaternions_to_matrices
-from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, state_size
+from slcli.model.state import LOAD_SIZE, POS, QUAD_SIZE, QUAT, ROTORS, state_size
 
 
 def hover_trim(
@@ -31,7 +31,6 @@ def hover_trim(
     x = np.zeros(state_size(n))
     x[POS : POS + 3] = load_position_m
     x[QUAT : QUAT + 4] = load_quaternion_wxyz
-    x[OMEGA : OMEGA + 3] = 0.0
     load_rot = quaternions_to_matrices(np.asarray(load_quaternion_wxyz, dtype=float))
     integral = np.zeros((n, 3))
     weight = np.array([0.0, 0.0, p.quad_mass_kg * p.gravity_mps2])
