@@ -9,13 +9,13 @@ import time
 
 import numpy as np
 
-from slcli.assemble import assemble
+from slcli.app.hydra_app import compose_config
+from slcli.config.build import assemble
 from slcli.control.allocation import AllocationGeometry
-from slcli.hydra_app import compose_config
-from slcli.kernel import LogBuffers, Scratch, advance
 from slcli.model.state import POS, QUAT, state_size
-from slcli.model.trim import hover_trim
-from slcli.sim import control_period
+from slcli.sim.kernel import LogBuffers, Scratch, advance
+from slcli.sim.loop import control_period
+from slcli.sim.trim import hover_trim
 
 LOG_EVERY_STEPS = 10  # the default 100 Hz log at dt = 1 ms
 

@@ -6,7 +6,7 @@ Each cell is the median of ``--repeat`` warm runs (simulation + MCAP log; no plo
 Teams: n = 3 is the report's (Table 3); n = 4, 6, 8, 12 put the attachment points on a ring of
 a larger, heavier square load (mass 0.4 kg * n / 3, ring radius growing with n so that d_s is
 reachable with 3-m cables). The physics step is the largest of 1, 0.5, 0.25, 0.2, 0.1 ms that
-the validator accepts for that plant (its fastest mode, see ``slcli.config.max_stable_dt``).
+the validator accepts for that plant (its fastest mode, see ``slcli.config.schema.max_stable_dt``).
 
     python benchmarks/run_benchmarks.py [--repeat 5] [--sizes 3 4 6 8 12]
 """
@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from slcli.bench import warm_runs
-from slcli.config import ConfigError
-from slcli.io.atomic import write_text_atomic
-from slcli.sweep import markdown_table
+from slcli.analysis.sweep import markdown_table
+from slcli.app.bench import warm_runs
+from slcli.errors import ConfigError
+from slcli.files import write_text_atomic
 
 RING_RADIUS_M = {4: 0.5, 6: 0.6, 8: 0.8, 12: 1.2}
 STEPS_S = (0.001, 0.0005, 0.00025, 0.0002, 0.0001)

@@ -24,7 +24,7 @@ def sweep_wall_s(launcher: str, jobs: int, sweep_dir: Path) -> float:
     """Wall time of one ``slcli run -m`` over ``jobs`` values of the safety distance."""
     values = ",".join(f"{1.40 + 0.005 * k:.3f}" for k in range(jobs))
     command = [
-        sys.executable, "-m", "slcli.cli", "run", "-m", "scenario=nominal",
+        sys.executable, "-m", "slcli", "run", "-m", "scenario=nominal",
         f"allocation.safety_distance_m={values}", f"hydra/launcher={launcher}",
         f"hydra.sweep.dir={sweep_dir}", "logging.table=false",
     ]  # fmt: skip

@@ -23,4 +23,4 @@ hydra:
     chdir: false
   callbacks:
     sweep_summary:
-      _target_: slcli.sweep.SweepSummaryCallback
+      _target_: slcli.app.sweep_callback.SweepSummaryCallback

@@ -11,7 +11,7 @@ from pathlib import Path
 def slcli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
     """``slcli ARGS`` in a fresh interpreter, output captured as text."""
     return subprocess.run(
-        [sys.executable, "-m", "slcli.cli", *args], capture_output=True, text=True, timeout=timeout
+        [sys.executable, "-m", "slcli", *args], capture_output=True, text=True, timeout=timeout
     )
 
 

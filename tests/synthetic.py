@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from slcli.runlog import RunLog, quadrotor_pairs
+from slcli.sim.runlog import RunLog, quadrotor_pairs
 
 
 def _yaw_quaternions(yaw_rad: np.ndarray) -> np.ndarray:

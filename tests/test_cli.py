@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from slcli.io.mcap_log import read_topic_messages
-from slcli.sweep import stop_idle_workers
+from slcli.app.sweep_callback import stop_idle_workers
+from slcli.outputs.mcap.log import read_topic_messages
 from tests.cli_support import hover_sweep_args, read_sweep_rows, slcli
 
 SUMMARY_KEYS = [
@@ -181,7 +181,7 @@ LONG_RUN = ("scenario=nominal", "scenario.duration_s=600", "sim.dt_s=0.0005")
 def start_long_run(out: Path, *extra: str) -> tuple[subprocess.Popen[str], list[str]]:
     """Start a long run; returns the process and a list collecting its stderr as it comes."""
     process = subprocess.Popen(
-        [sys.executable, "-m", "slcli.cli", "run", *LONG_RUN, *extra, f"hydra.run.dir={out}"],
+        [sys.executable, "-m", "slcli", "run", *LONG_RUN, *extra, f"hydra.run.dir={out}"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     chunks: list[str] = []

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from slcli.assemble import System, assemble
+from slcli.app.hydra_app import compose_config
+from slcli.config.build import assemble
 from slcli.control.allocation import (
     AllocationGeometry,
     AllocationResult,
@@ -26,6 +27,7 @@ from slcli.control.allocation import (
     constraint_count,
     constraint_rows,
 )
+from slcli.control.gain_cache import lqr_gain
 from slcli.control.geometric import (
     GeometricGains,
     attitude_error,
@@ -36,16 +38,15 @@ from slcli.control.lqr import (
     LoadState,
     LqrLoadController,
     augment_with_position_integral,
-    lqr_gain,
     simplified_model,
 )
-from slcli.hydra_app import compose_config
 from slcli.model.params import PlantParams
 from slcli.model.rotation import euler_to_matrix, matrix_to_quaternion
 from slcli.model.state import LOAD_SIZE, OMEGA, QUAD_SIZE, QUAT, ROTORS, state_size
-from slcli.model.trim import hover_trim
-from slcli.sim import Outcome, allocate_world, simulate
-from slcli.trajectory import Move, PoseTrajectory, Reference
+from slcli.scenario.trajectory import Move, PoseTrajectory, Reference
+from slcli.sim.loop import Outcome, allocate_world, simulate
+from slcli.sim.system import System
+from slcli.sim.trim import hover_trim
 
 # Table 3 of the report.
 RHO_TABLE3 = np.array([[0.4, 0.2, 0.1], [0.4, -0.2, 0.1], [-0.4, 0.0, 0.1]])
@@ -183,7 +184,7 @@ def test_lqr_gain_without_a_usable_cache_is_still_computed(
 def test_a_run_with_a_cached_gain_does_not_import_python_control(tmp_path: Path) -> None:
     """What the cache is for: a fresh process whose design is known skips the ~1 s import."""
     snippet = (
-        "import sys; from slcli.experiment import run_experiment; "
+        "import sys; from slcli.app.experiment import run_experiment; "
         "run_experiment(['scenario=hover', 'scenario.duration_s=0.05'], None); "
         "print('control' in sys.modules)"
     )
@@ -727,5 +728,5 @@ def test_nominal_maneuver_respects_force_and_thrust_limits(
     log = outcome.log
     max_force = float(system.allocator.max_force_N)  # type: ignore[attr-defined]
     assert np.linalg.norm(log.allocated_force_N, axis=2).max() < max_force
-    assert log.thrust_N.max() < system.plant.max_thrust_N
+    assert log.thrust_N.max() < system.max_thrust_N
     assert log.rotor_speed_radps.max() <= system.plant.rotor_speed_max_radps

@@ -1,4 +1,4 @@
-"""Tests for slcli.io.mcap_log: channels, schemas, hand-encoded values, scene, metadata, atomicity.
+"""Tests for slcli.outputs.mcap: channels, schemas, hand-encoded values, scene, metadata, atomicity.
 
 Files are read back with the real MCAP reader (CRCs validated) and the real protobuf parser
 (``mcap_protobuf`` building message classes from the schemas stored in the file), so the values
@@ -29,9 +29,9 @@ from mcap_protobuf.decoder import DecoderFactory
 from scipy.spatial.transform import Rotation
 
 from slcli import __version__
-from slcli.io import mcap_log
-from slcli.io.mcap_log import read_topic_messages, scene_sample_indices, write_run_mcap
-from slcli.runlog import RunLog
+from slcli.outputs.mcap import log as mcap_log
+from slcli.outputs.mcap.log import read_topic_messages, scene_sample_indices, write_run_mcap
+from slcli.sim.runlog import RunLog
 from tests.synthetic import make_runlog
 
 TOPIC_SCHEMAS = {

@@ -12,14 +12,15 @@ import math
 import numpy as np
 import pytest
 
-from slcli.assemble import System, assemble
-from slcli.hydra_app import compose_config
+from slcli.app.hydra_app import compose_config
+from slcli.config.build import assemble
 from slcli.model.cable import (
     DAMPING_STRETCHING_ONLY,
     DAMPING_WHILE_TAUT,
     cable_force_on_load,
     cable_tension,
 )
+from slcli.model.dynamics import cable_state, rk4_step, system_rhs
 from slcli.model.params import PlantParams
 from slcli.model.quadrotor import motor_coefficients, rotor_wrench
 from slcli.model.rotation import (
@@ -30,9 +31,9 @@ from slcli.model.rotation import (
     quaternions_to_matrices,
 )
 from slcli.model.state import OMEGA, POS, QUAT, ROTORS, VEL, quad_base, state_size
-from slcli.model.system import cable_state, rk4_step, system_rhs
-from slcli.model.trim import hover_trim
-from slcli.sim import simulate
+from slcli.sim.loop import simulate
+from slcli.sim.system import System
+from slcli.sim.trim import hover_trim
 
 #: Cable offsets R_q,i of report eq. 37 (quadrotor body frame).
 EQ37_OFFSETS = [[0.05, 0.04, -0.02], [-0.02, -0.05, -0.05], [-0.04, 0.05, -0.04]]
@@ -593,7 +594,7 @@ def test_euler_matrix_eq3_is_a_rotation_consistent_with_quaternions():
 
 DISTURBED_HOVER = (
     "scenario.duration_s=10",
-    "scenario.disturbance._target_=slcli.disturbance.FilteredStep",
+    "scenario.disturbance._target_=slcli.scenario.disturbance.FilteredStep",
     "+scenario.disturbance.start_time_s=1",
     "+scenario.disturbance.force_N=[0.3,0.2,-0.2]",
 )

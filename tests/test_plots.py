@@ -1,4 +1,4 @@
-"""Tests for slcli.plots: the run figures (report Figs. 2-5), the box geometry, sweep plots."""
+"""Tests for the figures: the run figures (report Figs. 2-5), the box geometry, sweep run_figures."""
 
 from __future__ import annotations
 
@@ -12,7 +12,9 @@ import pytest
 from matplotlib.figure import Figure
 from scipy.spatial.transform import Rotation
 
-from slcli import plots
+from slcli.analysis.sweep_plots import plot_sweep_heatmap, plot_sweep_line
+from slcli.model.frames import BOX_EDGES, box_corners, quat_to_rotmat
+from slcli.outputs.figures import run as run_figures
 from tests.synthetic import make_runlog
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -34,8 +36,8 @@ def _no_part_files(folder: Path) -> None:
 def test_plot_run_writes_all_figures(tmp_path: Path, n: int, duration_s: float) -> None:
     log = make_runlog(n, duration_s)
     log.qp_failed[::7] = True  # exercise the "QP failed" markers
-    out = plots.plot_run(log, tmp_path / "figs")
-    assert tuple(out) == plots.RUN_FIGURES
+    out = run_figures.plot_run(log, tmp_path / "figs")
+    assert tuple(out) == run_figures.RUN_FIGURES
     for name, path in out.items():
         assert path == tmp_path / "figs" / f"{name}.png"
         _assert_valid_png(path)
@@ -46,7 +48,7 @@ def test_plot_run_leaves_no_pyplot_figures(tmp_path: Path) -> None:
     import matplotlib.pyplot as plt
 
     before = plt.get_fignums()
-    plots.plot_run(make_runlog(3, 1.0), tmp_path)
+    run_figures.plot_run(make_runlog(3, 1.0), tmp_path)
     assert plt.get_fignums() == before
 
 
@@ -57,14 +59,14 @@ def test_failed_save_leaves_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPa
 
     monkeypatch.setattr(Figure, "savefig", boom)
     with pytest.raises(RuntimeError):
-        plots.plot_run(make_runlog(3, 1.0), tmp_path)
+        run_figures.plot_run(make_runlog(3, 1.0), tmp_path)
     assert os.listdir(tmp_path) == []
 
 
 def test_quat_to_rotmat_matches_scipy() -> None:
     rng = np.random.default_rng(3)
     q = rng.normal(size=(50, 4))
-    r = plots.quat_to_rotmat(q)
+    r = quat_to_rotmat(q)
     expected = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()  # scipy is scalar-last
     np.testing.assert_allclose(r, expected, atol=1e-12)
     np.testing.assert_allclose(
@@ -78,7 +80,7 @@ def test_box_corners_of_yawed_load(yaw_deg: float) -> None:
     q = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
     centre = np.array([1.0, -2.0, 3.0])
     size = np.array([0.8, 0.4, 0.2])
-    corners = plots.box_corners(centre, q, size)
+    corners = box_corners(centre, q, size)
     assert corners.shape == (8, 3)
 
     # every corner is half a space diagonal from the centre, and the box is centred
@@ -88,8 +90,8 @@ def test_box_corners_of_yawed_load(yaw_deg: float) -> None:
     np.testing.assert_allclose(corners.mean(axis=0), centre, atol=1e-12)
 
     # the long (body x) edges point along R e_x = (cos yaw, sin yaw, 0), with the box length
-    rot = plots.quat_to_rotmat(q)
-    for a, b in plots.BOX_EDGES[:4]:
+    rot = quat_to_rotmat(q)
+    for a, b in BOX_EDGES[:4]:
         edge = corners[b] - corners[a]
         assert np.linalg.norm(edge) == pytest.approx(size[0])
         np.testing.assert_allclose(edge / size[0], rot[:, 0], atol=1e-12)
@@ -98,13 +100,13 @@ def test_box_corners_of_yawed_load(yaw_deg: float) -> None:
     np.testing.assert_allclose(np.unique(corners[:, 2].round(12)), centre[2] + [-0.1, 0.1])
 
     # all 12 edges together have the lengths 4 x (l, w, h)
-    lengths = sorted(np.linalg.norm(corners[b] - corners[a]) for a, b in plots.BOX_EDGES)
+    lengths = sorted(np.linalg.norm(corners[b] - corners[a]) for a, b in BOX_EDGES)
     np.testing.assert_allclose(lengths, np.repeat(np.sort(size), 4))
 
 
 def test_box_corners_batched() -> None:
     log = make_runlog(3, 1.0)
-    corners = plots.box_corners(log.load_position_m, log.load_quaternion_wxyz, log.load_size_m)
+    corners = box_corners(log.load_position_m, log.load_quaternion_wxyz, log.load_size_m)
     assert corners.shape == (log.t_s.size, 8, 3)
     np.testing.assert_allclose(corners.mean(axis=1), log.load_position_m, atol=1e-12)
 
@@ -122,9 +124,9 @@ def sweep_df() -> pd.DataFrame:
 
 
 def test_sweep_line(tmp_path: Path, sweep_df: pd.DataFrame) -> None:
-    out = plots.plot_sweep_line(sweep_df, "mass_kg", "rms_m", tmp_path / "line.png")
+    out = plot_sweep_line(sweep_df, "mass_kg", "rms_m", tmp_path / "line.png")
     _assert_valid_png(out)
-    out = plots.plot_sweep_line(
+    out = plot_sweep_line(
         sweep_df, "mass_kg", "rms_m", tmp_path / "grouped.png", title="RMS", group="n_quads"
     )
     _assert_valid_png(out)
@@ -133,13 +135,13 @@ def test_sweep_line(tmp_path: Path, sweep_df: pd.DataFrame) -> None:
 
 def test_sweep_line_edge_cases(tmp_path: Path) -> None:
     all_nan = pd.DataFrame({"x": [1, 2], "m": [np.nan, np.nan], "status": ["failed", "failed"]})
-    _assert_valid_png(plots.plot_sweep_line(all_nan, "x", "m", tmp_path / "nan.png"), 400, 300)
+    _assert_valid_png(plot_sweep_line(all_nan, "x", "m", tmp_path / "nan.png"), 400, 300)
     categorical = pd.DataFrame({"scenario": ["b", "a", "c"], "m": [1.0, 2.0, 0.5]})
-    _assert_valid_png(plots.plot_sweep_line(categorical, "scenario", "m", tmp_path / "cat.png"))
+    _assert_valid_png(plot_sweep_line(categorical, "scenario", "m", tmp_path / "cat.png"))
 
 
 def test_sweep_heatmap(tmp_path: Path, sweep_df: pd.DataFrame) -> None:
-    out = plots.plot_sweep_heatmap(
+    out = plot_sweep_heatmap(
         sweep_df, "mass_kg", "n_quads", "rms_m", tmp_path / "heat.png", title="RMS error"
     )
     _assert_valid_png(out, 400, 250)
@@ -150,7 +152,7 @@ def test_sweep_heatmap_all_nan_and_repeats(tmp_path: Path) -> None:
     df = pd.DataFrame(
         {"a": [1, 1, 2], "b": [0.1, 0.1, 0.2], "m": [np.nan] * 3, "state": ["x", "ok", "ok"]}
     )
-    out = plots.plot_sweep_heatmap(df, "a", "b", "m", tmp_path / "h.png", status_col="state")
+    out = plot_sweep_heatmap(df, "a", "b", "m", tmp_path / "h.png", status_col="state")
     _assert_valid_png(out, 400, 250)
 
 
@@ -159,16 +161,18 @@ def test_displayed_yaw_is_unwrapped_and_aligned() -> None:
     actual[:, 2] = [3.1, -3.1, -3.0]  # crosses +-pi
     desired = np.zeros((3, 3))
     desired[:, 2] = [-3.1, -3.05, -3.0]  # starts on the other side of +-pi
-    yaw_a = plots._display_euler_deg(actual)[:, 2]
-    yaw_d = plots._display_euler_deg(desired, actual)[:, 2]
+    yaw_a = run_figures._display_euler_deg(actual)[:, 2]
+    yaw_d = run_figures._display_euler_deg(desired, actual)[:, 2]
     assert np.all(np.abs(np.diff(yaw_a)) < 10.0)
-    np.testing.assert_allclose(yaw_d - yaw_a, np.rad2deg(plots._wrap_pi(desired - actual)[:, 2]))
+    np.testing.assert_allclose(
+        yaw_d - yaw_a, np.rad2deg(run_figures._wrap_pi(desired - actual)[:, 2])
+    )
 
 
 def test_sweep_plots_of_empty_table(tmp_path: Path) -> None:
     empty = pd.DataFrame({"x": [], "y": [], "m": [], "status": []})
     for path in (
-        plots.plot_sweep_line(empty, "x", "m", tmp_path / "line.png"),
-        plots.plot_sweep_heatmap(empty, "x", "y", "m", tmp_path / "heat.png"),
+        plot_sweep_line(empty, "x", "m", tmp_path / "line.png"),
+        plot_sweep_heatmap(empty, "x", "y", "m", tmp_path / "heat.png"),
     ):
         assert path.read_bytes()[:8] == PNG_SIGNATURE

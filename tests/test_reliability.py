@@ -17,10 +17,10 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 from omegaconf import OmegaConf
 
-from slcli.hydra_app import compose_config, prevalidate
-from slcli.io.mcap_log import read_topic_messages
-from slcli.metrics import config_hash
-from slcli.run import resolved_yaml, run_config
+from slcli.app.hydra_app import compose_config, prevalidate
+from slcli.app.run import run_config
+from slcli.config.hashing import config_hash, resolved_yaml
+from slcli.outputs.mcap.log import read_topic_messages
 from tests.cli_support import hover_sweep_args, read_sweep_rows, slcli
 
 QUIET = ["logging.figures=false", "logging.table=false", "sim.progress=false"]

@@ -20,26 +20,25 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from slcli.assemble import assemble
-from slcli.config import ConfigError
+from slcli.analysis.sweep import write_sweep_outputs
+from slcli.app.hydra_app import compose_config
+from slcli.app.run import simulate_and_write
+from slcli.config.build import assemble, build_terrain
 from slcli.control.allocation import AllocationGeometry, NullspaceQpAllocator, SlsqpAllocator
-from slcli.hydra_app import compose_config
-from slcli.io.mcap_log import read_topic_messages, write_run_mcap
-from slcli.plots_terrain import plot_terrain_figures
-from slcli.run import summary_for
-from slcli.sim import simulate
-from slcli.sweep import write_sweep_outputs
-from slcli.terrain import (
+from slcli.control.clearance import ClearanceRows
+from slcli.errors import ConfigError
+from slcli.outputs.figures.terrain import plot_terrain_figures
+from slcli.outputs.mcap.log import read_topic_messages, write_run_mcap
+from slcli.outputs.mcap.terrain_scene import terrain_mesh_entity
+from slcli.outputs.terrain_track import run_track
+from slcli.scenario.terrain.following import TerrainFollowingTrajectory
+from slcli.scenario.terrain.surfaces import (
     AnalyticTerrain,
-    ClearanceRows,
     FlatTerrain,
     HeightMapTerrain,
     TerrainValueError,
-    build_terrain,
 )
-from slcli.terrain_reference import TerrainFollowingTrajectory
-from slcli.terrain_scene import terrain_mesh_entity
-from slcli.trajectory import Move, PoseTrajectory
+from slcli.scenario.trajectory import Move, PoseTrajectory
 
 QUIET = ["sim.progress=false", "logging.mcap=false", "logging.figures=false"]
 RNG = np.random.default_rng(7)
@@ -57,9 +56,13 @@ HILLS = AnalyticTerrain(
 
 
 def _run(overrides: list[str]) -> tuple[dict[str, Any], Any]:
-    cfg = compose_config([*QUIET, *overrides])
-    outcome = simulate(assemble(cfg))
-    return summary_for(outcome, cfg, outcome.wall_time_s), outcome
+    return _simulate(compose_config([*QUIET, *overrides]))
+
+
+def _simulate(cfg: Any) -> tuple[dict[str, Any], Any]:
+    """(summary, outcome) of a composed config, no outputs written."""
+    outcome, summary = simulate_and_write(cfg, assemble(cfg), None)
+    return summary, outcome
 
 
 def _points(n: int = 200) -> tuple[np.ndarray, np.ndarray]:
@@ -427,15 +430,14 @@ def test_flat_terrain_reduces_to_constant_altitude_transport() -> None:
         pose_cfg,
         "scenario.trajectory",
         {
-            "_target_": "slcli.trajectory.PoseTrajectory",
+            "_target_": "slcli.scenario.trajectory.PoseTrajectory",
             "start": [0.0, 0.0, 3.0, 0.0, 0.0, 0.0],
             "moves": [{"kind": "velocity", "start_time_s": 1.0, "duration_s": 6.0,
                        "target": [2.0, 0.0, None, 0.0, 0.0, 0.0]}],
         },
         merge=False,
     )  # fmt: skip
-    pose_outcome = simulate(assemble(pose_cfg))
-    pose = summary_for(pose_outcome, pose_cfg, 1.0)
+    pose, pose_outcome = _simulate(pose_cfg)
     none, _ = _run([*common, "terrain=none"])
     flat, flat_outcome = _run([*common, "terrain=flat"])
     assert pose["status"] == none["status"] == flat["status"] == "ok"
@@ -447,7 +449,7 @@ def test_flat_terrain_reduces_to_constant_altitude_transport() -> None:
             assert flat[key] == value, key
     assert flat["clearance_binding_periods"] == 0
     assert flat["agl_err_max_m"] < 0.05 and flat["clearance_min_load_m"] > 2.5
-    assert flat_outcome.log.terrain.active and not pose_outcome.log.terrain.active
+    assert flat_outcome.log.terrain is not None and pose_outcome.log.terrain is None
 
 
 def test_terrain_keys_for_a_run_without_terrain() -> None:
@@ -487,7 +489,7 @@ def test_hills_scenario_tracks_the_terrain(
     assert summary["agl_err_max_m"] < 0.1
     assert summary["clearance_min_load_m"] > 0.3  # load margin
     assert summary["clearance_min_quad_m"] > 1.0  # quadrotor margin
-    track = outcome.log.terrain
+    track = run_track(outcome.log)
     assert np.ptp(track.ground_load_m) > 3.0  # the load did go over hills
     written = plot_terrain_figures(outcome.log, tmp_path)
     assert sorted(written) == ["terrain_3d", "terrain_profile"]
@@ -529,11 +531,10 @@ def test_clearance_rows_bind_in_a_run_and_are_counted() -> None:
         OmegaConf.update(
             cfg,
             "terrain.surface",
-            {"_target_": "slcli.terrain.AnalyticTerrain", "slope": [0.0, 0.3]},
+            {"_target_": "slcli.scenario.terrain.surfaces.AnalyticTerrain", "slope": [0.0, 0.3]},
             merge=False,
         )
-        outcome = simulate(assemble(cfg))
-        summaries[margin] = summary_for(outcome, cfg, 1.0)
+        summaries[margin] = _simulate(cfg)[0]
     low, high = summaries[1.0], summaries[5.85]
     assert low["status"] == high["status"] == "ok"
     assert low["clearance_binding_periods"] == 0 and low["clearance_min_quad_m"] < 5.8

@@ -1,4 +1,4 @@
-"""Tests for slcli.trajectory (eq. 35 moves) and slcli.disturbance (eq. 38 filtered step)."""
+"""Tests for slcli.scenario: trajectory (eq. 35 moves) and disturbance (eq. 38 filtered step)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from slcli.disturbance import FilteredStep, NoDisturbance, second_order_step
-from slcli.trajectory import Move, PoseTrajectory, min_jerk
+from slcli.scenario.disturbance import FilteredStep, NoDisturbance, second_order_step
+from slcli.scenario.trajectory import Move, PoseTrajectory, min_jerk
 
 START = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
 NOMINAL_TARGET = (5.0, 3.0, 8.0, 10.0, -10.0, 70.0)  # §5.1: m and deg

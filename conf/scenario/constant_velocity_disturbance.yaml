@@ -5,12 +5,12 @@ initial_position_m: [0.0, 0.0, 1.0]
 initial_euler_deg: [0.0, 0.0, 0.0]
 settling_tolerance_m: 0.05
 trajectory:
-  _target_: slcli.trajectory.PoseTrajectory
+  _target_: slcli.scenario.trajectory.PoseTrajectory
   start: [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
   moves:
     - {kind: velocity, start_time_s: 1.0, duration_s: 6.0, target: [2.0, 0.0, 0.0, 0.0, 0.0, 0.0]}
 disturbance:
-  _target_: slcli.disturbance.FilteredStep
+  _target_: slcli.scenario.disturbance.FilteredStep
   start_time_s: 35.0
   force_N: [0.0, 2.0, -1.0]
   moment_Nm: [0.0, 0.0, 0.0]

@@ -17,7 +17,7 @@ scenario:
   initial_euler_deg: [0.0, 0.0, 0.0]
   settling_tolerance_m: 0.05
   trajectory:
-    _target_: slcli.terrain_reference.TerrainFollowingTrajectory
+    _target_: slcli.scenario.terrain.following.TerrainFollowingTrajectory
     terrain: ${terrain.surface}
     height_agl_m: 3.0
     start: [0.0, 0.0, 0.0, 0.0, 0.0]  # x, y [m], roll, pitch, yaw [deg]
@@ -32,4 +32,4 @@ scenario:
       smoothing_s: 1.5
       grid_dt_s: 0.01
   disturbance:
-    _target_: slcli.disturbance.NoDisturbance
+    _target_: slcli.scenario.disturbance.NoDisturbance

@@ -15,7 +15,7 @@ scenario:
     speed_mps: ${params.speed_mps}
 terrain:
   surface:
-    _target_: slcli.terrain.AnalyticTerrain
+    _target_: slcli.scenario.terrain.surfaces.AnalyticTerrain
     base_height_m: 0.0
     hills: []
     ramps: []

@@ -3,7 +3,7 @@
 # Relative paths are tried from the working directory, then from this config tree.
 #   slcli run scenario=terrain_following terrain=heightmap
 surface:
-  _target_: slcli.terrain.HeightMapTerrain
+  _target_: slcli.scenario.terrain.surfaces.HeightMapTerrain
   path: terrain/maps/valley.csv
   origin_m: [-12.0, -20.0]
   spacing_m: [4.0, 4.0]

@@ -1,7 +1,7 @@
 # Rolling hills along +x (the terrain_following scenario): flat around the start, then Gaussian
 # hills of 1.5-3 m and a gentle cross-track wave. Heights in metres, positions in world x, y.
 surface:
-  _target_: slcli.terrain.AnalyticTerrain
+  _target_: slcli.scenario.terrain.surfaces.AnalyticTerrain
   base_height_m: 0.0
   hills:
     - {center_m: [25.0, 0.0], height_m: 2.0, width_m: [6.0, 12.0]}

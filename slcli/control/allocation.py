@@ -12,7 +12,8 @@ and N an orthonormal basis of null(G), so ||F||^2 = ||F_LN||^2 + ||c||^2 and eq.
 * force limit: |F_i| <= F_max;
 * cone: F_i within alpha_max of the load z axis (a polygon inscribed in the cone: exactly linear).
 * optional extra block (``AllocationGeometry.extra_rows``, :class:`ExtraRows`), absent unless a
-  run has terrain: quadrotor clearance above the terrain (:class:`slcli.terrain.ClearanceRows`).
+  run has terrain: quadrotor clearance above the terrain
+  (:class:`slcli.control.clearance.ClearanceRows`).
 
 The predicted position of quadrotor i relative to the load c.g. is
 P_i = rho_i + (l_i + |F_i| / K_s) F_i / |F_i| - o_i, with o_i its cable offset R_q,i rotated into
@@ -241,7 +242,8 @@ def constraint_rows(
 
 class ExtraRows(Protocol):
     """An optional block of ``geometry.extra_rows`` more rows h(F) <= 0, appended after the
-    rows of :func:`constraint_rows` (terrain clearance: :class:`slcli.terrain.ClearanceRows`)."""
+    rows of :func:`constraint_rows` (terrain clearance:
+    :class:`slcli.control.clearance.ClearanceRows`)."""
 
     def evaluate(
         self,

@@ -6,22 +6,17 @@ moment (load body frame) that the cables should apply on the load c.g. (F_CG, eq
 
 from __future__ import annotations
 
-import contextlib
-import hashlib
-import importlib.metadata
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 from numba import njit
 
-from slcli.frames import rotation_log
-from slcli.io.atomic import atomic_path
+from slcli.control.gain_cache import lqr_gain
+from slcli.model.frames import rotation_log
 from slcli.model.params import PlantParams
-from slcli.trajectory import ReferencePoint
+from slcli.scenario.trajectory import ReferencePoint
 
 DESIGN_MODELS = ("report", "physical")
 INTEGRAL_MODES = ("report", "augmented", "none")  # codes 0, 1, 2 of lqr_wrench
@@ -68,52 +63,6 @@ def simplified_model(
     b[6:9, 0:3] = np.eye(3) / plant.load_mass_kg
     b[9:12, 3:6] = np.diag(1.0 / plant.load_inertia_kgm2)
     return a, b
-
-
-def lqr_gain(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Continuous-time LQR gain with python-control (u = -K x), kept in the gain cache.
-
-    Importing python-control costs about 1 s (it pulls in scipy.signal and matplotlib), more
-    than a whole nominal run; a cached gain loads in well under a millisecond, so a process that
-    meets a known design (every sweep job, every repeated run) never imports it.
-    """
-    path = _cached_gain_path(a, b, q, r)
-    if path is not None:
-        with contextlib.suppress(OSError, ValueError, EOFError):  # absent or unreadable
-            cached = np.load(path)
-            if cached.shape == (b.shape[1], a.shape[0]) and np.isfinite(cached).all():
-                return cached
-    import control
-
-    gain = np.asarray(control.lqr(a, b, q, r)[0], dtype=float)
-    if path is not None:
-        with contextlib.suppress(OSError), atomic_path(path) as tmp, open(tmp, "wb") as stream:
-            np.save(stream, gain)
-    return gain
-
-
-def gain_cache_dir() -> Path | None:
-    """Where LQR gains are kept: ``$SLCLI_CACHE_DIR``, else ``$XDG_CACHE_HOME/slcli`` or
-    ``~/.cache/slcli``; ``SLCLI_CACHE_DIR=""`` turns the cache off (None)."""
-    configured = os.environ.get("SLCLI_CACHE_DIR")
-    if configured is not None:
-        return Path(configured) if configured else None
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "slcli"
-
-
-def _cached_gain_path(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> Path | None:
-    """The cache file of this design: a digest of the exact matrices and python-control's
-    version (so an upgrade recomputes)."""
-    folder = gain_cache_dir()
-    if folder is None:
-        return None
-    digest = hashlib.sha256(importlib.metadata.version("control").encode())
-    for matrix in (a, b, q, r):
-        m = np.ascontiguousarray(matrix, dtype=float)
-        digest.update(str(m.shape).encode())
-        digest.update(m.tobytes())
-    return folder / "lqr" / f"{digest.hexdigest()[:32]}.npy"
 
 
 def augment_with_position_integral(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

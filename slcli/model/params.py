@@ -40,8 +40,3 @@ class PlantParams(NamedTuple):
     @property
     def n_quadrotors(self) -> int:
         return int(self.load_attachment_m.shape[0])
-
-    @property
-    def max_thrust_N(self) -> float:
-        """Thrust of four rotors at the speed limit."""
-        return float(self.mixer[3].sum() * self.rotor_speed_max_radps**2)

@@ -1,0 +1,1 @@
+"""Analysis: sweep tables and plots, the report reproduction."""

@@ -1,0 +1,1 @@
+"""Entry layer: the console script, the Hydra app, the run / report / bench commands."""

@@ -1,0 +1,60 @@
+"""Console entry point: ``slcli run | report | bench``; a thin dispatcher in front of Hydra.
+
+Configuration errors are caught before Hydra starts (one line, exit 2); the run's own exit code
+(0 ok, 1 diverged/infeasible, 130 interrupted, 3 internal error) becomes the process's.
+"""
+
+from __future__ import annotations
+
+import sys
+import traceback
+
+from slcli.errors import EXIT_CONFIG, EXIT_INTERNAL, EXIT_INTERRUPTED, fail
+
+USAGE = """usage: slcli <command> [overrides...]
+
+commands:
+  run [-m] [key=value ...]   simulate one scenario (or sweep with -m / +sweep=NAME)
+  report [out=DIR]           rerun the report's scenarios, write fig02..fig13.png + report.md
+  bench [scenario=NAME] [repeat=N] [key=value ...]
+                             benchmark a scenario; prints one JSON object
+  run --help                 config groups and options (Hydra help)
+
+scenarios: hover, nominal, offset_attachment, constant_velocity_disturbance
+examples:
+  slcli run scenario=offset_attachment
+  slcli run scenario=nominal allocation=least_norm sim.dt_s=0.0005
+  slcli run -m +sweep=attitude_limits
+exit codes: 0 ok, 1 diverged or infeasible, 2 bad configuration, 3 internal error, 130 interrupted
+"""
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] in ("-h", "--help", "help"):
+        print(USAGE)
+        return 0 if args else EXIT_CONFIG
+    command, rest = args[0], args[1:]
+    try:
+        if command == "run":
+            from slcli.app.hydra_app import run_command
+
+            return run_command(rest)
+        if command == "report":
+            from slcli.app.report import report_command
+
+            return report_command(rest)
+        if command == "bench":
+            from slcli.app.bench import bench_command
+
+            return bench_command(rest)
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
+    except Exception as error:  # an internal error: say so plainly, keep the trace for a report
+        traceback.print_exc()
+        return fail(f"internal error: {error}", EXIT_INTERNAL)
+    return fail(f"unknown command {command!r}; allowed: run, report, bench")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,40 @@
+"""The Hydra callback that closes a sweep: the table and plots of its jobs, idle workers stopped.
+
+Hydra 1.3's ``on_multirun_end`` gets no job returns, so each job writes its own summary.json and
+:func:`slcli.analysis.sweep.write_sweep_outputs` reads them back from the sweep directory.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, OmegaConf
+
+from slcli.analysis.sweep import write_sweep_outputs
+
+
+class SweepSummaryCallback(Callback):
+    """Writes the sweep table and plots when a multirun ends."""
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        sweep_dir = Path(config.hydra.sweep.dir)
+        if not sweep_dir.exists():
+            return
+        plots = OmegaConf.to_container(config.get("sweep_plots", []), resolve=True)
+        table = write_sweep_outputs(sweep_dir, plots if isinstance(plots, list) else [])
+        ok = int((table["status"] == "ok").sum()) if "status" in table else 0
+        print(f"sweep: {len(table)} jobs, {ok} ok; table in {sweep_dir / 'sweep_summary.csv'}")
+        stop_idle_workers()
+
+
+def stop_idle_workers() -> None:
+    """End the joblib launcher's (now idle) worker processes at once: left to interpreter exit,
+    joblib waits for each to shut down (about 1.2 s on the 2-core machine, a tenth of a
+    16-job sweep). A no-op when no launcher pool was started in this process."""
+    loky = sys.modules.get("joblib.externals.loky.reusable_executor")
+    executor = getattr(loky, "_executor", None)  # loky's reusable pool (module-level singleton)
+    if executor is not None:
+        executor.shutdown(wait=True, kill_workers=True)

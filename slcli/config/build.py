@@ -1,0 +1,166 @@
+"""The one builder from a composed config to a runnable :class:`~slcli.sim.system.System`:
+plant parameters, plugins instantiated from their ``_target_``, the terrain, the start check."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from slcli.config.schema import check_non_negative, team_geometry, validate
+from slcli.errors import ConfigError, show_value
+from slcli.model.params import PlantParams, rotor_set_max_thrust_N
+from slcli.model.quadrotor import mixer_matrices
+from slcli.model.rotation import euler_to_matrix, matrix_to_quaternion
+from slcli.scenario.terrain.surfaces import TerrainValueError
+from slcli.sim.kernel import DivergenceLimits
+from slcli.sim.system import SimSettings, System
+from slcli.sim.terrain_guard import TerrainSetup
+
+
+def _plugin(cfg: DictConfig, key: str) -> Any:
+    node = OmegaConf.select(cfg, key)
+    try:
+        return instantiate(node, _convert_="all")
+    except Exception as error:  # Hydra wraps constructor errors; report the cause in one line
+        cause = error.__cause__ or error
+        target = node.get("_target_", "?") if isinstance(node, DictConfig) else "?"
+        raise ConfigError(f"{key} ({target}): {str(cause).splitlines()[0]}") from error
+
+
+def plant_params(cfg: DictConfig, cable: Any) -> PlantParams:
+    quad, load = cfg.plant.quadrotor, cfg.plant.load
+    rho, offsets, lengths = team_geometry(cfg)
+    mixer, mixer_inverse = mixer_matrices(quad.lift_constant, quad.drag_constant, quad.arm_length_m)
+    return PlantParams(
+        gravity_mps2=float(cfg.plant.gravity_mps2),
+        load_mass_kg=float(load.mass_kg),
+        load_inertia_kgm2=np.asarray(load.inertia_kgm2, dtype=float),
+        load_drag_Nspm=np.asarray(load.drag_Nspm, dtype=float),
+        quad_mass_kg=float(quad.mass_kg),
+        quad_inertia_kgm2=np.asarray(quad.inertia_kgm2, dtype=float),
+        quad_drag_Nspm=np.asarray(quad.drag_Nspm, dtype=float),
+        mixer=mixer,
+        mixer_inverse=mixer_inverse,
+        motor_time_constant_s=float(quad.motor_time_constant_s),
+        rotor_speed_max_radps=float(quad.rotor_speed_max_radps),
+        load_attachment_m=np.ascontiguousarray(rho),
+        quad_attachment_m=np.ascontiguousarray(offsets),
+        cable_length_m=np.ascontiguousarray(lengths),
+        cable_stiffness_Npm=float(cable.stiffness_Npm),
+        cable_damping_Nspm=float(cable.damping_Nspm),
+        cable_model=int(cable.model_id),
+    )
+
+
+def assemble(cfg: DictConfig) -> System:
+    """Validate ``cfg`` and build the system; raises ConfigError on bad input."""
+    validate(cfg)
+    cable = _plugin(cfg, "plant.cable")
+    plant = plant_params(cfg, cable)
+    sim = cfg.sim
+    euler = np.radians(np.asarray(cfg.scenario.initial_euler_deg, dtype=float))
+    limits = DivergenceLimits(
+        math.cos(math.radians(sim.max_quad_tilt_deg)),
+        math.cos(math.radians(sim.max_load_tilt_deg)),
+        float(sim.ground_height_m),
+        float(sim.max_cable_stretch_m),
+    )
+    settings = SimSettings(
+        dt_s=float(sim.dt_s),
+        allocation_period_s=float(sim.allocation_period_s),
+        duration_s=float(cfg.scenario.duration_s),
+        log_every_steps=max(1, round(1.0 / (cfg.logging.rate_hz * sim.dt_s))),
+        limits=limits,
+        max_position_error_m=float(sim.max_position_error_m),
+        infeasible_after_s=float(sim.infeasible_after_s),
+        progress=bool(sim.progress),
+    )
+    terrain = build_terrain(cfg)
+    system = System(
+        plant=plant,
+        load_controller=_plugin(cfg, "load_controller"),
+        allocator=_plugin(cfg, "allocation"),
+        quad_controller=_plugin(cfg, "quad_controller"),
+        trajectory=_plugin(cfg, "scenario.trajectory"),
+        disturbance=_plugin(cfg, "scenario.disturbance"),
+        settings=settings,
+        initial_position_m=np.asarray(cfg.scenario.initial_position_m, dtype=float),
+        initial_quaternion_wxyz=matrix_to_quaternion(euler_to_matrix(*euler)),
+        load_size_m=np.asarray(cfg.plant.load.size_m, dtype=float),
+        rotor_arm_m=float(cfg.plant.quadrotor.arm_length_m),
+        scenario=str(cfg.scenario.name),
+        settling_tolerance_m=float(cfg.scenario.settling_tolerance_m),
+        max_thrust_N=rotor_set_max_thrust_N(
+            cfg.plant.quadrotor.lift_constant, cfg.plant.quadrotor.rotor_speed_max_radps
+        ),
+        terrain=terrain,
+    )
+    check_start(system.initial_position_m, system.trajectory)
+    return system
+
+
+def build_terrain(cfg: DictConfig) -> TerrainSetup | None:
+    """The run's TerrainSetup from ``cfg.terrain`` (None when ``terrain.surface`` is null).
+
+    Raises :class:`~slcli.errors.ConfigError` naming the key (``terrain.surface.<field>``...).
+    """
+    node = OmegaConf.select(cfg, "terrain")
+    if node is None:
+        return None
+    for key in ("quad_margin_m", "load_margin_m", "binding_tolerance_m"):
+        check_non_negative(cfg, f"terrain.{key}")
+    size = np.asarray(cfg.plant.load.size_m, dtype=float)
+    trajectory = OmegaConf.select(cfg, "scenario.trajectory")
+    if isinstance(trajectory, DictConfig) and "height_agl_m" in trajectory:
+        h_agl = trajectory.height_agl_m
+        least = float(node.load_margin_m) + 0.5 * float(np.linalg.norm(size))
+        if not (isinstance(h_agl, int | float) and h_agl >= least):
+            raise ConfigError(
+                f"scenario.trajectory.height_agl_m={show_value(h_agl)}: must be >= {least:.3g} m "
+                f"(terrain.load_margin_m + half the load's diagonal)"
+            )
+    surface_node = node.get("surface")
+    if surface_node is None:
+        return None
+    try:
+        surface = instantiate(surface_node, _convert_="all")
+    except Exception as error:  # Hydra wraps constructor errors: report the cause by its key
+        cause = error.__cause__ or error
+        if isinstance(cause, TerrainValueError):
+            raise ConfigError(f"terrain.surface.{cause}") from error
+        target = surface_node.get("_target_", "?") if isinstance(surface_node, DictConfig) else "?"
+        raise ConfigError(f"terrain.surface ({target}): {str(cause).splitlines()[0]}") from error
+    for method in ("height", "gradient", "hessian"):
+        if not callable(getattr(surface, method, None)):
+            raise ConfigError(
+                f"terrain.surface={type(surface).__name__}: a terrain needs a {method}(x, y) method"
+            )
+    return TerrainSetup(
+        surface,
+        float(node.quad_margin_m),
+        float(node.load_margin_m),
+        float(node.binding_tolerance_m),
+        size,
+    )
+
+
+START_TOLERANCE_M = 0.01
+
+
+def check_start(initial_position_m: np.ndarray, trajectory: Any) -> None:
+    """A terrain-following run must start where its reference starts (terrain + h_AGL), to
+    within ``START_TOLERANCE_M`` (the hover trim starts at ``scenario.initial_position_m``)."""
+    if getattr(trajectory, "height_agl_m", None) is None:
+        return
+    start = trajectory.sample(np.zeros(1)).position_m[0]
+    if np.max(np.abs(start - initial_position_m)) > START_TOLERANCE_M:
+        ground = start[2] - float(trajectory.height_agl_m)
+        raise ConfigError(
+            f"scenario.initial_position_m={np.round(initial_position_m, 6).tolist()}: must be "
+            f"the reference start {np.round(start, 6).tolist()} (terrain {ground:.4g} m + "
+            f"scenario.trajectory.height_agl_m)"
+        )

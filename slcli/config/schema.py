@@ -1,0 +1,375 @@
+"""Structured-config schemas (registered in Hydra's ConfigStore) and physics validation.
+
+The schemas fix the shape and types of the configuration, so a mistyped key or a wrong type is
+rejected when Hydra composes it. Plugin nodes (controllers, allocators, cable model, trajectory,
+disturbance) carry a ``_target_`` and are typed by the plugin's own constructor.
+:func:`validate` then checks the physics: every rejection names the key, the value and the range.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from slcli.errors import ConfigError, show_value
+from slcli.model.params import rotor_set_max_thrust_N
+
+
+@dataclass
+class QuadrotorConfig:
+    """Table 1."""
+
+    mass_kg: float = 0.468
+    arm_length_m: float = 0.225
+    lift_constant: float = 2.98e-6  # k [kg m]
+    drag_constant: float = 1.14e-7  # b [kg m^2]
+    rotor_inertia_kgm2: float = 3.357e-5  # I_M: listed in Table 1, not used by eq. 1-7
+    inertia_kgm2: list[float] = field(default_factory=lambda: [4.856e-3, 4.856e-3, 8.801e-3])
+    drag_Nspm: list[float] = field(default_factory=lambda: [0.25, 0.25, 0.25])
+    motor_time_constant_s: float = 0.01
+    rotor_speed_max_radps: float = 1000.0  # not in the report; ~11.9 N of thrust
+
+
+@dataclass
+class LoadConfig:
+    """Table 2."""
+
+    mass_kg: float = 0.4
+    inertia_kgm2: list[float] = field(default_factory=lambda: [0.0017, 0.0057, 0.0067])
+    drag_Nspm: list[float] = field(default_factory=lambda: [0.3, 0.3, 0.3])
+    size_m: list[float] = field(default_factory=lambda: [0.8, 0.4, 0.2])
+
+
+@dataclass
+class TeamConfig:
+    """Table 3 / eq. 37: where each cable is attached, and how long it is.
+
+    ``layout: explicit`` takes the lists as given; ``layout: ring`` places ``n_quadrotors``
+    attachment points on an ellipse of radii ``ring_radii_m`` at height ``ring_height_m``
+    (the same cable length and quadrotor offset for all).
+    """
+
+    layout: str = "explicit"
+    n_quadrotors: int = 3
+    # list[list[Any]]: OmegaConf would reject whole numbers in nested float lists; the
+    # entries are checked (and converted) by team_geometry.
+    load_attachment_m: list[list[Any]] = field(
+        default_factory=lambda: [[0.4, 0.2, 0.1], [0.4, -0.2, 0.1], [-0.4, 0.0, 0.1]]
+    )
+    quad_attachment_m: list[list[Any]] = field(
+        default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    )
+    cable_length_m: list[float] = field(default_factory=lambda: [3.0, 3.0, 3.0])
+    ring_radii_m: list[float] = field(default_factory=lambda: [0.4, 0.4])
+    ring_height_m: float = 0.1
+
+
+@dataclass
+class PlantConfig:
+    gravity_mps2: float = 9.81
+    quadrotor: QuadrotorConfig = field(default_factory=QuadrotorConfig)
+    load: LoadConfig = field(default_factory=LoadConfig)
+    cable: Any = MISSING  # plugin: slcli.model.cable.SpringDamperCable
+    team: TeamConfig = field(default_factory=TeamConfig)
+
+
+@dataclass
+class SimConfig:
+    dt_s: float = 0.001
+    allocation_period_s: float = 0.05  # T_opt of Table 3
+    max_quad_tilt_deg: float = 80.0
+    max_load_tilt_deg: float = 75.0
+    ground_height_m: float = -50.0
+    max_cable_stretch_m: float = 1.0
+    max_position_error_m: float = 25.0
+    infeasible_after_s: float = 1.0  # allocation failing this long ends the run "infeasible"
+    progress: bool = True
+
+
+@dataclass
+class LoggingConfig:
+    rate_hz: float = 100.0
+    scene_rate_hz: float = 10.0
+    mcap: bool = True
+    figures: bool = True
+    table: bool = True
+
+
+@dataclass
+class ScenarioConfig:
+    name: str = MISSING
+    description: str = ""
+    duration_s: float = 60.0
+    initial_position_m: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])
+    initial_euler_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    settling_tolerance_m: float = 0.05
+    trajectory: Any = MISSING  # plugin: slcli.scenario.trajectory.PoseTrajectory
+    disturbance: Any = MISSING  # plugin: slcli.scenario.disturbance.*
+
+
+@dataclass
+class TerrainConfig:
+    """Issue 7: the ground under the team and the clearance margins (see slcli.scenario.terrain).
+
+    ``surface`` is a terrain plugin (``_target_``) or null: no terrain (metrics use flat ground
+    at z = 0, the allocation has no clearance rows).
+    """
+
+    surface: Any = None
+    quad_margin_m: float = 1.0  # allocation row: quadrotor c.g. above the terrain
+    load_margin_m: float = 0.3  # load's lowest point above the terrain (bounds height_agl_m)
+    binding_tolerance_m: float = 0.01  # a clearance row within this of its margin "binds"
+
+
+@dataclass
+class Config:
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    load_controller: Any = MISSING
+    allocation: Any = MISSING
+    quad_controller: Any = MISSING
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    logging: LoggingConfig = field(default_factory=LoggingConfig)
+    terrain: TerrainConfig = field(default_factory=TerrainConfig)
+    params: dict[str, Any] = field(default_factory=dict)  # free values for sweeps to interpolate
+    sweep_plots: list[Any] = field(default_factory=list)
+    resume: bool = False
+
+
+def register_configs() -> None:
+    """The schema in Hydra's ConfigStore, and arithmetic resolvers for sweep configs."""
+    ConfigStore.instance().store(name="slcli_schema", node=Config)
+    resolvers: dict[str, Callable[..., float]] = {
+        "mul": lambda a, b: float(a) * float(b),
+        "cos_deg": lambda a: math.cos(math.radians(float(a))),
+        "sin_deg": lambda a: math.sin(math.radians(float(a))),
+    }
+    for name, function in resolvers.items():
+        if not OmegaConf.has_resolver(name):
+            OmegaConf.register_new_resolver(name, function)
+
+
+# ---------------------------------------------------------------------------------------------
+# Physics validation
+# ---------------------------------------------------------------------------------------------
+
+
+def _check(condition: bool, key: str, value: Any, allowed: str) -> None:
+    if not condition:
+        raise ConfigError(f"{key}={show_value(value)}: {allowed}")
+
+
+def _positive(cfg: DictConfig, key: str) -> None:
+    value = OmegaConf.select(cfg, key)
+    ok = isinstance(value, int | float) and math.isfinite(value) and value > 0
+    _check(ok, key, value, "must be a finite number > 0")
+
+
+def check_non_negative(cfg: DictConfig, key: str) -> None:
+    """ConfigError naming ``key`` unless its value is a finite number >= 0."""
+    value = OmegaConf.select(cfg, key)
+    ok = isinstance(value, int | float) and math.isfinite(value) and value >= 0
+    _check(ok, key, value, "must be a finite number >= 0")
+
+
+def _vector(cfg: DictConfig, key: str, length: int, positive: bool) -> np.ndarray:
+    value = OmegaConf.select(cfg, key)
+    is_list = value is not None and not isinstance(value, str | int | float | bool)
+    values = list(value) if is_list else []
+    _check(is_list and len(values) == length, key, value, f"needs a list of {length} numbers")
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{key}={show_value(values)}: entries must be numbers") from None
+    if positive:
+        _check(bool(np.all(np.isfinite(arr) & (arr > 0))), key, values, "entries must be > 0")
+    else:
+        _check(bool(np.all(np.isfinite(arr))), key, values, "entries must be finite")
+    return arr
+
+
+def team_geometry(cfg: DictConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(load attachment rho (n, 3), quadrotor offsets R_q (n, 3), cable lengths (n,))."""
+    team = cfg.plant.team
+    _check(
+        team.layout in ("explicit", "ring"),
+        "plant.team.layout",
+        team.layout,
+        "allowed: explicit, ring",
+    )
+    if team.layout == "ring":
+        n = int(team.n_quadrotors)
+        _check(n >= 3, "plant.team.n_quadrotors", n, "must be >= 3")
+        radii = _vector(cfg, "plant.team.ring_radii_m", 2, positive=True)
+        angle = 2 * np.pi * np.arange(n) / n
+        rho = np.stack(
+            [radii[0] * np.cos(angle), radii[1] * np.sin(angle), np.full(n, team.ring_height_m)],
+            axis=1,
+        )
+        offsets = np.broadcast_to(_vector(cfg, "plant.team.quad_attachment_m.0", 3, False), (n, 3))
+        lengths = np.full(n, float(team.cable_length_m[0]))
+        _check(
+            float(lengths[0]) > 0,
+            "plant.team.cable_length_m",
+            list(team.cable_length_m),
+            "entries must be > 0",
+        )
+        return rho, offsets.copy(), lengths
+    n = len(team.load_attachment_m)
+    _check(n >= 3, "plant.team.load_attachment_m", n, "needs at least 3 attachment points")
+    rho = np.array([_vector(cfg, f"plant.team.load_attachment_m.{i}", 3, False) for i in range(n)])
+    _check(
+        len(team.quad_attachment_m) == n,
+        "plant.team.quad_attachment_m",
+        f"{len(team.quad_attachment_m)} entries",
+        f"needs {n} entries (one per quadrotor)",
+    )
+    offsets = np.array(
+        [_vector(cfg, f"plant.team.quad_attachment_m.{i}", 3, False) for i in range(n)]
+    )
+    lengths = _vector(cfg, "plant.team.cable_length_m", n, positive=True)
+    return rho, offsets, lengths
+
+
+def max_stable_dt(cfg: DictConfig, rho: np.ndarray) -> float:
+    """Largest RK4 step that resolves the plant's fastest modes with a safety margin.
+
+    Modes: the motor lag (eq. 5), each body bouncing on its cables (K_s, C_d with the body's
+    mass), and the load rotating about each axis against the cables, whose stiffness and damping
+    act through the lever arms of the attachment points (sum of squared distances from the axis).
+    RK4 is stable to |lambda dt| ~ 2.8 on the real axis; the limit keeps |lambda dt| <= 2.5.
+    """
+    stiffness, damping = float(cfg.plant.cable.stiffness_Npm), float(cfg.plant.cable.damping_Nspm)
+    n = rho.shape[0]
+    inertia = np.asarray(cfg.plant.load.inertia_kgm2, dtype=float)
+    # near-vertical cables: roll acts through y, pitch through x, yaw through the radius
+    lever_sq = np.array(
+        [np.sum(rho[:, 1] ** 2), np.sum(rho[:, 0] ** 2), np.sum(rho[:, 0] ** 2 + rho[:, 1] ** 2)]
+    )
+    rates = [1.0 / float(cfg.plant.quadrotor.motor_time_constant_s)]
+    for mass, stiff, damp in (
+        (float(cfg.plant.quadrotor.mass_kg), stiffness, damping),
+        (float(cfg.plant.load.mass_kg), n * stiffness, n * damping),
+    ):
+        rates += [math.sqrt(stiff / mass), damp / mass]
+    rates += list(np.sqrt(stiffness * lever_sq / inertia)) + list(damping * lever_sq / inertia)
+    return min(2.5 / max(rates), 0.005)
+
+
+def validate(cfg: DictConfig) -> None:
+    """Physics checks on a composed config; raises ConfigError naming the first bad key."""
+    for key in (
+        "plant.gravity_mps2",
+        "plant.quadrotor.mass_kg",
+        "plant.quadrotor.arm_length_m",
+        "plant.quadrotor.lift_constant",
+        "plant.quadrotor.drag_constant",
+        "plant.quadrotor.motor_time_constant_s",
+        "plant.quadrotor.rotor_speed_max_radps",
+        "plant.load.mass_kg",
+        "plant.cable.stiffness_Npm",
+        "sim.dt_s",
+        "sim.allocation_period_s",
+        "sim.max_cable_stretch_m",
+        "sim.max_position_error_m",
+        "sim.infeasible_after_s",
+        "logging.rate_hz",
+        "logging.scene_rate_hz",
+        "scenario.duration_s",
+    ):
+        _positive(cfg, key)
+    check_non_negative(cfg, "plant.cable.damping_Nspm")
+    for key in ("plant.quadrotor.inertia_kgm2", "plant.load.inertia_kgm2", "plant.load.size_m"):
+        _vector(cfg, key, 3, positive=True)
+    for key in ("plant.quadrotor.drag_Nspm", "plant.load.drag_Nspm"):
+        drag = _vector(cfg, key, 3, positive=False)
+        _check(bool(np.all(drag >= 0)), key, list(drag), "entries must be >= 0")
+    _vector(cfg, "scenario.initial_position_m", 3, positive=False)
+    _vector(cfg, "scenario.initial_euler_deg", 3, positive=False)
+    for key in ("sim.max_quad_tilt_deg", "sim.max_load_tilt_deg"):
+        value = OmegaConf.select(cfg, key)
+        _check(
+            isinstance(value, int | float) and 0 < value <= 180,
+            key,
+            value,
+            "must be in (0, 180] degrees",
+        )
+    rho, _, lengths = team_geometry(cfg)
+    n = rho.shape[0]
+    quad = cfg.plant.quadrotor
+    sim = cfg.sim
+    dt_max = max_stable_dt(cfg, rho)
+    _check(
+        sim.dt_s <= dt_max,
+        "sim.dt_s",
+        sim.dt_s,
+        f"must be <= {dt_max:.4g} s for this plant (fastest cable, motor and load modes)",
+    )
+    ratio = sim.allocation_period_s / sim.dt_s
+    _check(
+        abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1,
+        "sim.allocation_period_s",
+        sim.allocation_period_s,
+        f"must be a whole multiple of sim.dt_s={sim.dt_s}",
+    )
+    log_ratio = 1.0 / (cfg.logging.rate_hz * sim.dt_s)
+    _check(
+        log_ratio >= 1 - 1e-9,
+        "logging.rate_hz",
+        cfg.logging.rate_hz,
+        f"must be <= 1/sim.dt_s = {1 / sim.dt_s:g} Hz",
+    )
+    _check(
+        cfg.scenario.duration_s >= sim.allocation_period_s,
+        "scenario.duration_s",
+        cfg.scenario.duration_s,
+        f"must be >= sim.allocation_period_s={sim.allocation_period_s}",
+    )
+    # Hover feasibility: each rotor set must lift its airframe plus a fair share of the load.
+    max_thrust = rotor_set_max_thrust_N(quad.lift_constant, quad.rotor_speed_max_radps)
+    needed = (quad.mass_kg + cfg.plant.load.mass_kg / n) * cfg.plant.gravity_mps2
+    _check(
+        max_thrust > 1.2 * needed,
+        "plant.quadrotor.rotor_speed_max_radps",
+        quad.rotor_speed_max_radps,
+        f"gives {max_thrust:.3g} N of thrust; hover needs > {1.2 * needed:.3g} N "
+        f"(1.2 x weight of quadrotor + load share), i.e. > "
+        f"{math.sqrt(1.2 * needed / (4 * quad.lift_constant)):.4g} rad/s",
+    )
+    allocation = cfg.allocation
+    if "safety_distance_m" in allocation:
+        d_s = allocation.safety_distance_m
+        _check(
+            isinstance(d_s, int | float) and d_s >= 0,
+            "allocation.safety_distance_m",
+            d_s,
+            "must be >= 0",
+        )
+        reach = float(np.max(np.linalg.norm(rho[:, :2], axis=1)) + lengths.max())
+        _check(
+            d_s < 2 * reach,
+            "allocation.safety_distance_m",
+            d_s,
+            f"must be < {2 * reach:.3g} m (twice the farthest cable reach)",
+        )
+        for key in ("max_force_N", "cone_half_angle_deg"):
+            _positive(cfg, f"allocation.{key}")
+        check_non_negative(cfg, "allocation.min_tension_N")
+        _check(
+            allocation.cone_half_angle_deg < 90,
+            "allocation.cone_half_angle_deg",
+            allocation.cone_half_angle_deg,
+            "must be < 90",
+        )
+        _check(
+            allocation.max_force_N > allocation.min_tension_N,
+            "allocation.max_force_N",
+            allocation.max_force_N,
+            f"must be > allocation.min_tension_N={allocation.min_tension_N}",
+        )

@@ -1,1 +1,0 @@
-"""I/O at the edges of a run: atomic files, MCAP logs, tables."""

@@ -1,0 +1,101 @@
+"""Summary metrics of a run (the summary.json contract of DESIGN.md §3)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from slcli.control.allocation import SolveStatus
+from slcli.sim.runlog import RunLog
+from slcli.outputs.terrain_track import terrain_metrics
+
+
+
+
+
+def separation_violation_pct(separation_m: ArrayLike, safety_distance_m: float) -> np.ndarray:
+    """100 max(0, d_s - d) / d_s for each distance d: how far a pair is inside the safety
+    distance, in percent of it (``separation_violation_max_pct`` is the largest)."""
+    shortfall = np.maximum(0.0, safety_distance_m - np.asarray(separation_m, dtype=float))
+    return 100.0 * shortfall / max(safety_distance_m, 1e-12)
+
+
+def settling_time(t_s: np.ndarray, error_m: np.ndarray, tolerance_m: float) -> float:
+    """Earliest time after which the error stays within tolerance (end time if it never does)."""
+    outside = np.nonzero(error_m > tolerance_m)[0]
+    if outside.size == 0:
+        return float(t_s[0])
+    last = outside[-1]
+    return float(t_s[min(last + 1, t_s.size - 1)])
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(x**2))) if x.size else 0.0
+
+
+def summarize(
+    log: RunLog,
+    *,
+    status: str,
+    status_reason: str,
+    sim_time_s: float,
+    wall_time_s: float,
+    max_thrust_N: float,
+    settling_tolerance_m: float,
+    lqr_gain: np.ndarray,
+    cfg_hash: str,
+) -> dict[str, Any]:
+    """The flat summary.json object; non-finite values become null (JSON has no NaN)."""
+    pos_err = np.linalg.norm(log.position_error_m, axis=1)
+    att_err_deg = np.degrees(log.attitude_error_rad)
+    sample_dt = float(np.median(np.diff(log.t_s))) if log.t_s.size > 1 else 0.0
+    slack = np.any(log.cable_tension_N <= 0.0, axis=1)
+    separation = log.separation_m
+    if separation.size:
+        violation = separation_violation_pct(separation, log.safety_distance_m)
+        separation_min, violation_max = float(separation.min()), float(violation.max())
+    else:
+        separation_min, violation_max = 0.0, 0.0
+    solve_times = log.qp_solve_time_us
+    summary: dict[str, Any] = {
+        "status": status,
+        "status_reason": status_reason,
+        "scenario": log.scenario,
+        "n_quadrotors": log.n_quadrotors,
+        "sim_time_s": sim_time_s,
+        "wall_time_s": wall_time_s,
+        "realtime_factor": sim_time_s / wall_time_s if wall_time_s > 0 else 0.0,
+        "pos_err_rms_m": _rms(pos_err),
+        "pos_err_max_m": float(pos_err.max()),
+        "pos_err_final_m": float(pos_err[-1]),
+        "att_err_rms_deg": _rms(att_err_deg),
+        "att_err_max_deg": float(att_err_deg.max()),
+        "att_err_final_deg": float(att_err_deg[-1]),
+        "settling_time_s": settling_time(log.t_s, pos_err, settling_tolerance_m),
+        "separation_min_m": separation_min,
+        "separation_violation_max_pct": violation_max,
+        "cable_tension_min_N": float(log.cable_tension_N.min()),
+        "cable_tension_max_N": float(log.cable_tension_N.max()),
+        "cable_slack_time_s": float(slack.sum() * sample_dt),
+        "thrust_max_N": float(log.thrust_N.max()),
+        "thrust_ratio_max": float(log.thrust_N.max() / max_thrust_N),
+        "qp_solves": int(log.qp_status.size),
+        "qp_failures": int(log.qp_failed.sum()),
+        "qp_relaxed": int(np.sum(log.qp_status == SolveStatus.RELAXED)),
+        "qp_solve_time_median_us": float(np.median(solve_times)) if solve_times.size else 0.0,
+        **terrain_metrics(log),  # issue 7: agl_err_*, clearance_min_*, clearance_binding_periods
+        "cable_force_final_N": log.cable_force_on_load_N[-1].tolist(),
+        "lqr_gain": np.asarray(lqr_gain).tolist(),
+        "config_hash": cfg_hash,
+    }
+    return {k: (_finite(v) if isinstance(v, float) else v) for k, v in summary.items()}
+
+
+def _finite(value: float) -> float | None:
+    """Non-finite metrics (a run that diverged to NaN) become JSON null, never NaN."""
+    return value if math.isfinite(value) else None

@@ -1,0 +1,1 @@
+"""What is flown: trajectories (eq. 35), disturbances (eq. 38), terrain."""

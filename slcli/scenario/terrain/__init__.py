@@ -1,0 +1,1 @@
+"""Terrain surfaces and the terrain-following reference."""

@@ -1,0 +1,292 @@
+"""The multi-rate fixed-step loop: plant -> load controller -> allocation -> quadrotor control.
+
+Every allocation period T_opt the driver reads the load state, asks the load controller for the
+wrench F_CG (eq. 12-16), splits it between the cables (eq. 17-22) and holds the result while the
+compiled kernel runs the physics steps with the geometric controllers (eq. 23-34). The run starts
+from the hover trim of one allocation (report §5) and ends at the scenario duration, at the first
+sign of divergence, when the allocation stays infeasible, or when it is interrupted.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm import tqdm
+
+from slcli.control.allocation import AllocationGeometry, AllocationResult, SolveStatus
+from slcli.control.lqr import LoadState
+from slcli.model.frames import load_frame
+from slcli.model.rotation import matrices_to_euler, quaternions_to_matrices, rotation_angle
+from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, VEL, state_size
+from slcli.scenario.trajectory import ReferencePoint
+from slcli.sim.kernel import DIVERGENCE_REASONS, OK, LogBuffers, Scratch, advance, record_sample
+from slcli.sim.runlog import RunLog, quadrotor_pairs
+from slcli.sim.system import System
+from slcli.sim.trim import hover_trim
+
+
+@dataclass
+class Outcome:
+    """How a run ended, with its history."""
+
+    status: str  # ok | diverged | infeasible | interrupted
+    status_reason: str
+    log: RunLog
+    lqr_gain: np.ndarray
+    sim_time_s: float
+    wall_time_s: float
+
+
+def load_state(x: np.ndarray, rotation: np.ndarray) -> LoadState:
+    return LoadState(
+        x[POS : POS + 3].copy(),
+        x[VEL : VEL + 3].copy(),
+        x[QUAT : QUAT + 4].copy(),
+        x[OMEGA : OMEGA + 3].copy(),
+        rotation,
+    )
+
+
+def control_period(
+    system: System, x: np.ndarray, ref: ReferencePoint, dt_s: float
+) -> tuple[LoadState, np.ndarray, AllocationResult, np.ndarray]:
+    """One allocation period: load state -> wrench F_CG (eq. 12-16) -> allocation in the load
+    frame (eq. 17-22) -> cable forces in the world frame. Returns (state, wrench, result, F)."""
+    frame = load_frame(x, system.plant.quad_attachment_m)
+    state = load_state(x, frame[0])
+    wrench = system.load_controller.wrench(state, ref, dt_s)
+    result, forces_world = allocate_world(system, x, wrench, frame)
+    return state, wrench, result, forces_world
+
+
+def allocate_world(
+    system: System,
+    x: np.ndarray,
+    wrench: np.ndarray,
+    frame: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[AllocationResult, np.ndarray]:
+    """Load wrench (F world, M body) -> allocation in the load frame -> forces in world frame.
+
+    ``frame`` is ``load_frame(x, ...)`` when the caller has it already.
+    """
+    load_rot, offsets = (
+        frame if frame is not None else load_frame(x, system.plant.quad_attachment_m)
+    )
+    wrench_body = np.concatenate([load_rot.T @ wrench[:3], wrench[3:]])
+    if system.terrain is None:
+        result = system.allocator.allocate(wrench_body, offsets)
+    else:  # issue 7: quadrotor clearance rows over the terrain (slcli.control.clearance)
+        rows = system.terrain.clearance_rows(x[POS : POS + 3], load_rot, system.plant.n_quadrotors)
+        result = system.allocator.allocate(wrench_body, offsets, rows)
+    return result, result.forces_body_N @ load_rot.T
+
+
+def simulate(
+    system: System,
+    should_stop: Callable[[], bool] = lambda: False,
+) -> Outcome:
+    """Run the scenario of ``system`` and return its outcome (never raises on divergence)."""
+    wall_start = time.perf_counter()
+    p, s = system.plant, system.settings
+    n = p.n_quadrotors
+    steps_per_period = round(s.allocation_period_s / s.dt_s)
+    n_periods = int(np.ceil(round(s.duration_s / s.dt_s) / steps_per_period))
+    n_steps = n_periods * steps_per_period
+    step_times = np.arange(n_steps) * s.dt_s
+    # the quadrotor controllers read the load's desired motion every step (eq. 23), the load
+    # controller its full reference at the start of each period
+    step_reference = system.trajectory.sample(step_times)
+    desired_velocity = np.ascontiguousarray(step_reference.velocity_mps)
+    desired_acceleration = np.ascontiguousarray(step_reference.acceleration_mps2)
+    reference = system.trajectory.sample(step_times[::steps_per_period])
+    disturbance = np.ascontiguousarray(system.disturbance.sample(step_times))
+
+    system.load_controller.reset(p)
+    extra_rows = 0 if system.terrain is None else n  # terrain clearance, one row per quadrotor
+    system.allocator.reset(
+        AllocationGeometry(p.load_attachment_m, p.cable_length_m, p.cable_stiffness_Npm, extra_rows)
+    )
+    gains = system.quad_controller.gains()
+
+    # Hover trim from one allocation at the initial pose (report §5).
+    x = np.zeros(state_size(n))
+    x[POS : POS + 3] = system.initial_position_m
+    x[QUAT : QUAT + 4] = system.initial_quaternion_wxyz
+    for _ in range(3):  # the cable offsets depend on the trimmed attitudes: allocate, trim, again
+        _, wrench, result, forces_world = control_period(system, x, reference.at(0), 0.0)
+        x, attitude_integral = hover_trim(
+            p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world
+        )
+
+    n_samples = n_steps // s.log_every_steps + 1
+    log = LogBuffers(
+        np.zeros((n_samples, x.size)),
+        np.zeros((n_samples, n, 5)),
+        np.zeros((n_samples, n)),
+        np.zeros((n_samples, 3)),
+    )
+    scratch = Scratch(np.zeros((6, x.size)), np.zeros(x.size), np.zeros((n, 4)))
+    wrenches = np.zeros((n_periods, 6))
+    allocated = np.zeros((n_periods, n, 3))
+    alloc_results: list[AllocationResult] = []
+    status, reason, end_step = "ok", "", n_steps
+    failing_since: float | None = None
+
+    bar = tqdm(
+        total=n_periods,
+        desc=system.scenario,
+        unit="period",
+        delay=2.0,
+        leave=False,
+        disable=not s.progress,
+    )
+    for period in range(n_periods):
+        first = period * steps_per_period
+        t_s = first * s.dt_s
+        if period > 0:
+            state, wrench, result, candidate = control_period(
+                system, x, reference.at(period), s.allocation_period_s
+            )
+            if not result.failed:
+                forces_world = candidate
+            error = float(np.linalg.norm(reference.position_m[period] - state.position_m))
+            if error > s.max_position_error_m:
+                status, reason, end_step = (
+                    "diverged",
+                    f"position error {error:.3g} m beyond {s.max_position_error_m} m "
+                    f"at t={t_s:.3f} s",
+                    first,
+                )
+                break
+        if not (result.failed or result.status == SolveStatus.RELAXED):
+            failing_since = None
+        elif failing_since is None:
+            failing_since = t_s
+        alloc_results.append(result)
+        wrenches[period] = wrench
+        allocated[period] = forces_world
+        if failing_since is not None and t_s - failing_since >= s.infeasible_after_s:
+            status = "infeasible"
+            reason = (
+                f"allocation failed or relaxed its constraints continuously since "
+                f"t={failing_since:.3f} s"
+            )
+            end_step = first
+            break
+        if should_stop():
+            status, reason, end_step = "interrupted", f"interrupted at t={t_s:.3f} s", first
+            break
+        last = first + steps_per_period
+        code, done, body = advance(
+            x, p, gains, s.limits, forces_world, attitude_integral,
+            desired_velocity[first:last], desired_acceleration[first:last],
+            disturbance[first:last], s.dt_s, first, s.log_every_steps, log, scratch,
+        )  # fmt: skip
+        bar.update(1)
+        if code != OK:
+            end_step = first + done
+            who = "load" if body < 0 else f"quadrotor {body}"
+            status = "diverged"
+            reason = f"{DIVERGENCE_REASONS[code]} ({who}) at t={end_step * s.dt_s:.3f} s"
+            break
+        below = "" if system.terrain is None else system.terrain.violation(x, n)
+        if below:  # issue 7: a body under the terrain, checked once per allocation period
+            status, reason, end_step = "diverged", f"{below} at t={last * s.dt_s:.3f} s", last
+            break
+    bar.close()
+    # Final sample: the state at end_step closes the log (rows before it are on the log grid).
+    final_row = -(-end_step // s.log_every_steps)
+    record_sample(x, p, disturbance[min(end_step, n_steps - 1)], log, final_row, scratch)
+    sample_steps = np.arange(final_row + 1) * s.log_every_steps
+    sample_steps[-1] = end_step
+    runlog = build_runlog(
+        system, log, final_row + 1, sample_steps, steps_per_period, wrenches, allocated,
+        alloc_results,
+    )  # fmt: skip
+    return Outcome(
+        status,
+        reason,
+        runlog,
+        np.asarray(system.load_controller.gain),
+        float(end_step * s.dt_s),
+        time.perf_counter() - wall_start,
+    )
+
+
+def build_runlog(
+    system: System,
+    log: LogBuffers,
+    n_rows: int,
+    sample_steps: np.ndarray,
+    steps_per_period: int,
+    wrenches: np.ndarray,
+    allocated: np.ndarray,
+    alloc_results: list[AllocationResult],
+) -> RunLog:
+    """Turn the kernel's raw log rows into a RunLog with derived quantities."""
+    p, dt = system.plant, system.settings.dt_s
+    n = p.n_quadrotors
+    t = sample_steps * dt
+    state = log.state[:n_rows]
+    quads = np.stack(
+        [state[:, LOAD_SIZE + QUAD_SIZE * i : LOAD_SIZE + QUAD_SIZE * (i + 1)] for i in range(n)],
+        axis=1,
+    )
+    load_q = state[:, QUAT : QUAT + 4]
+    load_rot = quaternions_to_matrices(load_q)
+    ref = system.trajectory.sample(t)
+    attitude_error = rotation_angle(np.matmul(load_rot.transpose(0, 2, 1), ref.rotation))
+    quad_pos = quads[:, :, POS : POS + 3]
+    pairs = quadrotor_pairs(n)
+    separation = np.stack(
+        [np.linalg.norm(quad_pos[:, i] - quad_pos[:, j], axis=1) for i, j in pairs], axis=1
+    )
+    n_events = len(alloc_results)
+    alloc_times: np.ndarray = np.arange(n_events) * (steps_per_period * dt)
+    period_of_sample = np.minimum(sample_steps // steps_per_period, max(n_events - 1, 0))
+    runlog = RunLog(
+        t_s=t,
+        load_position_m=state[:, POS : POS + 3].copy(),
+        load_velocity_mps=state[:, VEL : VEL + 3].copy(),
+        load_quaternion_wxyz=load_q.copy(),
+        load_angular_velocity_radps=state[:, OMEGA : OMEGA + 3].copy(),
+        load_acceleration_mps2=log.load_accel[:n_rows].copy(),
+        load_euler_rad=matrices_to_euler(load_rot),
+        desired_position_m=ref.position_m,
+        desired_velocity_mps=ref.velocity_mps,
+        desired_acceleration_mps2=ref.acceleration_mps2,
+        desired_euler_rad=ref.euler_rad,
+        position_error_m=ref.position_m - state[:, POS : POS + 3],
+        attitude_error_rad=attitude_error,
+        quad_position_m=quad_pos.copy(),
+        quad_velocity_mps=quads[:, :, VEL : VEL + 3].copy(),
+        quad_quaternion_wxyz=quads[:, :, QUAT : QUAT + 4].copy(),
+        quad_angular_velocity_radps=quads[:, :, OMEGA : OMEGA + 3].copy(),
+        rotor_speed_radps=quads[:, :, ROTORS : ROTORS + 4].copy(),
+        thrust_N=log.thrust_N[:n_rows].copy(),
+        cable_tension_N=log.cable[:n_rows, :, 3].copy(),
+        cable_stretch_m=log.cable[:n_rows, :, 4].copy(),
+        cable_force_on_load_N=log.cable[:n_rows, :, 0:3].copy(),
+        wrench_command=wrenches[period_of_sample],
+        allocated_force_N=allocated[period_of_sample],
+        separation_m=separation,
+        alloc_t_s=alloc_times,
+        qp_status=np.array([int(r.status) for r in alloc_results], dtype=np.int64),
+        qp_iterations=np.array([r.iterations for r in alloc_results], dtype=np.int64),
+        qp_solve_time_us=np.array([r.solve_time_us for r in alloc_results], dtype=float),
+        qp_failed=np.array([r.failed for r in alloc_results], dtype=bool),
+        load_size_m=system.load_size_m,
+        load_attachment_m=p.load_attachment_m,
+        quad_attachment_m=p.quad_attachment_m,
+        cable_length_m=p.cable_length_m,
+        rotor_arm_m=system.rotor_arm_m,
+        safety_distance_m=float(getattr(system.allocator, "safety_distance_m", 0.0)),
+        scenario=system.scenario,
+        terrain=system.terrain,
+        height_agl_m=getattr(system.trajectory, "height_agl_m", None),
+        clearance_binding=np.array([r.extra_active for r in alloc_results], dtype=np.int64),
+    )
+    return runlog

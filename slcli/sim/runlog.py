@@ -1,0 +1,86 @@
+"""The time history of one run, as plain numpy arrays: what the loop records and the I/O edges read.
+
+Every per-sample array has the log times ``t_s`` (N samples, at ``logging.rate_hz``) as its first
+axis; per-quadrotor arrays have the quadrotor index as their second axis. World frame is
+East-North-Up style with z up (report eq. 1: gravity along -z). Quaternions are scalar-first
+``(w, x, y, z)`` and rotate body-frame vectors into the world frame (the eq. 3 matrix D_e^q).
+Allocation events are recorded once per allocation period (T_opt).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from itertools import combinations
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from slcli.sim.terrain_guard import TerrainSetup
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass
+class RunLog:
+    """Sampled history of a run plus the static geometry needed to draw it."""
+
+    # --- log samples (N) ---
+    t_s: FloatArray
+    load_position_m: FloatArray  # (N, 3) world
+    load_velocity_mps: FloatArray  # (N, 3) world
+    load_quaternion_wxyz: FloatArray  # (N, 4) body -> world
+    load_angular_velocity_radps: FloatArray  # (N, 3) body
+    load_acceleration_mps2: FloatArray  # (N, 3) world
+    load_euler_rad: FloatArray  # (N, 3) ZYX (roll, pitch, yaw), eq. 3
+    desired_position_m: FloatArray  # (N, 3)
+    desired_velocity_mps: FloatArray  # (N, 3)
+    desired_acceleration_mps2: FloatArray  # (N, 3)
+    desired_euler_rad: FloatArray  # (N, 3)
+    position_error_m: FloatArray  # (N, 3) desired - actual, world
+    attitude_error_rad: FloatArray  # (N,) rotation angle between desired and actual attitude
+    quad_position_m: FloatArray  # (N, n, 3)
+    quad_velocity_mps: FloatArray  # (N, n, 3)
+    quad_quaternion_wxyz: FloatArray  # (N, n, 4)
+    quad_angular_velocity_radps: FloatArray  # (N, n, 3) body
+    rotor_speed_radps: FloatArray  # (N, n, 4)
+    thrust_N: FloatArray  # (N, n) actual total rotor thrust
+    cable_tension_N: FloatArray  # (N, n) magnitude of the cable force (0 when slack)
+    cable_stretch_m: FloatArray  # (N, n) chord length minus rest length (negative when slack)
+    cable_force_on_load_N: FloatArray  # (N, n, 3) world
+    wrench_command: FloatArray  # (N, 6) load controller output (F world [N], M body [N m])
+    allocated_force_N: FloatArray  # (N, n, 3) allocation output, world frame
+    separation_m: FloatArray  # (N, n_pairs) distance of each quadrotor pair, order of `pairs`
+    # --- allocation events (M, one per allocation period) ---
+    alloc_t_s: FloatArray
+    qp_status: NDArray[np.int64]  # 0 solved; see slcli.control.allocation.SolveStatus
+    qp_iterations: NDArray[np.int64]
+    qp_solve_time_us: FloatArray
+    qp_failed: NDArray[np.bool_]
+    # --- static geometry ---
+    load_size_m: FloatArray  # (3,) length, width, height of the load box
+    load_attachment_m: FloatArray  # (n, 3) rho_i, load body frame
+    quad_attachment_m: FloatArray  # (n, 3) R_q,i, quadrotor body frame
+    cable_length_m: FloatArray  # (n,)
+    rotor_arm_m: float
+    safety_distance_m: float
+    scenario: str = ""
+    extra: dict[str, FloatArray] = field(default_factory=dict)  # plugin-specific series (N, ...)
+    # --- terrain (issue 7); the track along the run is slcli.outputs.terrain_track.run_track ---
+    terrain: TerrainSetup | None = None  # the run's terrain and margins (None: flat ground z = 0)
+    height_agl_m: float | None = None  # the terrain-following reference's target AGL, if any
+    clearance_binding: NDArray[np.int64] | None = None  # (M,) clearance rows binding per period
+
+    @property
+    def n_quadrotors(self) -> int:
+        return int(self.load_attachment_m.shape[0])
+
+    @property
+    def pairs(self) -> list[tuple[int, int]]:
+        return quadrotor_pairs(self.n_quadrotors)
+
+
+def quadrotor_pairs(n: int) -> list[tuple[int, int]]:
+    """All unordered quadrotor pairs (i < j), the order used for separation columns."""
+    return list(combinations(range(n), 2))

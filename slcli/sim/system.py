@@ -1,0 +1,49 @@
+"""The System: everything one run needs, as the loop sees it (built by slcli.config.build)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from slcli.control.allocation import Allocator
+from slcli.control.geometric import GeometricForceController
+from slcli.control.lqr import LoadController
+from slcli.model.params import PlantParams
+from slcli.scenario.disturbance import Disturbance
+from slcli.scenario.trajectory import Trajectory
+from slcli.sim.kernel import DivergenceLimits
+from slcli.sim.terrain_guard import TerrainSetup
+
+
+@dataclass
+class SimSettings:
+    dt_s: float
+    allocation_period_s: float
+    duration_s: float
+    log_every_steps: int
+    limits: DivergenceLimits
+    max_position_error_m: float
+    infeasible_after_s: float
+    progress: bool
+
+
+@dataclass
+class System:
+    """Everything one run needs: plant, the three control levels, the scenario, the settings."""
+
+    plant: PlantParams
+    load_controller: LoadController
+    allocator: Allocator
+    quad_controller: GeometricForceController
+    trajectory: Trajectory
+    disturbance: Disturbance
+    settings: SimSettings
+    initial_position_m: np.ndarray
+    initial_quaternion_wxyz: np.ndarray
+    load_size_m: np.ndarray
+    rotor_arm_m: float
+    scenario: str
+    settling_tolerance_m: float
+    max_thrust_N: float  # one quadrotor's four rotors at the speed limit (eq. 4)
+    terrain: TerrainSetup | None = None  # issue 7: None = no terrain (flat z = 0 for metrics)
