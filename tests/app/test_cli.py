@@ -11,12 +11,12 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from slcli.app.sweep_callback import stop_idle_workers
 from slcli.outputs.mcap.log import read_topic_messages
-from tests.cli_support import hover_sweep_args, read_sweep_rows, slcli
 
 SUMMARY_KEYS = [
     "status",
@@ -68,7 +68,7 @@ def _finite_tree(value: object) -> bool:
     ],
 )
 def test_run_each_scenario_writes_complete_outputs(
-    tmp_path: Path, scenario: str, duration_s: float
+    slcli: Any, tmp_path: Path, scenario: str, duration_s: float
 ) -> None:
     out = tmp_path / scenario
     result = slcli(
@@ -89,7 +89,7 @@ def test_run_each_scenario_writes_complete_outputs(
     assert "pos err RMS" in result.stdout  # the terminal summary table
 
 
-def test_mcap_log_has_expected_channels_counts_and_config(tmp_path: Path) -> None:
+def test_mcap_log_has_expected_channels_counts_and_config(slcli: Any, tmp_path: Path) -> None:
     out = tmp_path / "run"
     result = slcli(
         "run", "scenario=nominal", "scenario.duration_s=2", "logging.figures=false",
@@ -129,7 +129,9 @@ def test_mcap_log_has_expected_channels_counts_and_config(tmp_path: Path) -> Non
         ("plant.load.mas_kg=1", "mas_kg"),
     ],
 )
-def test_bad_configuration_exits_2_with_one_line(tmp_path: Path, override: str, key: str) -> None:
+def test_bad_configuration_exits_2_with_one_line(
+    slcli: Any, tmp_path: Path, override: str, key: str
+) -> None:
     out = tmp_path / "bad"
     result = slcli("run", override, f"hydra.run.dir={out}")
     assert result.returncode == 2
@@ -139,13 +141,15 @@ def test_bad_configuration_exits_2_with_one_line(tmp_path: Path, override: str, 
     assert not out.exists()
 
 
-def test_unknown_scenario_lists_valid_names() -> None:
+def test_unknown_scenario_lists_valid_names(slcli: Any) -> None:
     result = slcli("run", "scenario=nope")
     assert result.returncode == 2
     assert "nominal" in result.stderr and "offset_attachment" in result.stderr
 
 
-def test_multirun_writes_sweep_summary_with_swept_columns(tmp_path: Path) -> None:
+def test_multirun_writes_sweep_summary_with_swept_columns(
+    slcli: Any, hover_sweep_args: Any, read_sweep_rows: Any, tmp_path: Path
+) -> None:
     sweep_dir = tmp_path / "sweep"
     result = slcli(*hover_sweep_args(sweep_dir, "allocation.safety_distance_m=1.3,1.45,1.6"))
     assert result.returncode == 0, result.stderr
@@ -227,7 +231,7 @@ def test_sigkill_leaves_no_incomplete_file_under_a_final_name(tmp_path: Path) ->
         assert not (out / name).exists()
 
 
-def test_help_commands() -> None:
+def test_help_commands(slcli: Any) -> None:
     top = slcli("--help")
     assert top.returncode == 0 and "run" in top.stdout and "bench" in top.stdout
     run_help = slcli("run", "--help")
@@ -235,7 +239,7 @@ def test_help_commands() -> None:
 
 
 @pytest.mark.slow
-def test_report_writes_twelve_figures_and_markdown(tmp_path: Path) -> None:
+def test_report_writes_twelve_figures_and_markdown(slcli: Any, tmp_path: Path) -> None:
     result = slcli("report", f"out={tmp_path}", timeout=900)
     assert result.returncode == 0, result.stderr
     for number in range(2, 14):
@@ -245,7 +249,9 @@ def test_report_writes_twelve_figures_and_markdown(tmp_path: Path) -> None:
     assert "separation violation" in text and "fig13.png" in text
 
 
-def test_submitit_local_launcher_runs_a_sweep(tmp_path: Path) -> None:
+def test_submitit_local_launcher_runs_a_sweep(
+    slcli: Any, read_sweep_rows: Any, tmp_path: Path
+) -> None:
     """The cluster launcher path (submitit), exercised with its local executor."""
     sweep_dir = tmp_path / "submitit"
     result = slcli(

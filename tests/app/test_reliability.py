@@ -10,6 +10,7 @@ import json
 import math
 import re
 from pathlib import Path
+from typing import Any
 
 import pytest
 from hypothesis import given, settings
@@ -21,7 +22,6 @@ from slcli.app.hydra_app import compose_config, prevalidate
 from slcli.app.run import run_config
 from slcli.config.hashing import config_hash, resolved_yaml
 from slcli.outputs.mcap.log import read_topic_messages
-from tests.cli_support import hover_sweep_args, read_sweep_rows, slcli
 
 QUIET = ["logging.figures=false", "logging.table=false", "sim.progress=false"]
 
@@ -138,7 +138,9 @@ def test_valid_overrides_pass_prevalidation() -> None:
         ("logging.rate_hz=abc", "logging.rate_hz"),
     ],
 )
-def test_invalid_value_on_command_line_exits_2(tmp_path: Path, override: str, key: str) -> None:
+def test_invalid_value_on_command_line_exits_2(
+    slcli: Any, tmp_path: Path, override: str, key: str
+) -> None:
     out = tmp_path / "run"
     result = slcli("run", "scenario=hover", override, f"hydra.run.dir={out}")
     assert result.returncode == 2, result.stderr
@@ -154,7 +156,7 @@ def test_invalid_value_on_command_line_exits_2(tmp_path: Path, override: str, ke
 # ---------------------------------------------------------------------------------------------
 
 
-def test_unstable_controller_diverges_with_readable_log(tmp_path: Path) -> None:
+def test_unstable_controller_diverges_with_readable_log(slcli: Any, tmp_path: Path) -> None:
     out = tmp_path / "unstable"
     result = slcli(
         "run", "scenario=hover", "scenario.duration_s=3", "quad_controller.rate_gain=-0.5",
@@ -200,7 +202,7 @@ def allocation_without_timing(path: Path) -> list[tuple[object, ...]]:
     ]
 
 
-def test_same_config_reproduces_summary_and_log(tmp_path: Path) -> None:
+def test_same_config_reproduces_summary_and_log(slcli: Any, tmp_path: Path) -> None:
     """One run in this process, one through the CLI in a fresh process: identical results.
 
     ``/allocation`` carries each QP's measured solve time (wall clock), so only its other
@@ -249,7 +251,9 @@ def test_logged_config_is_omegaconf_yaml(scenario: str) -> None:
 # ---------------------------------------------------------------------------------------------
 
 
-def test_sweep_with_one_invalid_job_reports_it_in_its_row(tmp_path: Path) -> None:
+def test_sweep_with_one_invalid_job_reports_it_in_its_row(
+    slcli: Any, hover_sweep_args: Any, read_sweep_rows: Any, tmp_path: Path
+) -> None:
     sweep_dir = tmp_path / "sweep"
     result = slcli(*hover_sweep_args(sweep_dir, "plant.load.mass_kg=0.4,-1,0.5"))
     assert result.returncode == 0, result.stderr
@@ -273,7 +277,9 @@ def skipped(job_dir: Path) -> str:
     return f"slcli: resume: {job_dir} already done (ok), skipped"
 
 
-def test_resume_skips_finished_jobs_and_reruns_missing_ones(tmp_path: Path) -> None:
+def test_resume_skips_finished_jobs_and_reruns_missing_ones(
+    slcli: Any, hover_sweep_args: Any, read_sweep_rows: Any, tmp_path: Path
+) -> None:
     sweep_dir = tmp_path / "sweep"
     args = hover_sweep_args(sweep_dir, "plant.load.mass_kg=0.4,0.5")
     summaries = [sweep_dir / str(job) / "summary.json" for job in (0, 1)]

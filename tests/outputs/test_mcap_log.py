@@ -32,7 +32,6 @@ from slcli import __version__
 from slcli.outputs.mcap import log as mcap_log
 from slcli.outputs.mcap.log import read_topic_messages, scene_sample_indices, write_run_mcap
 from slcli.sim.runlog import RunLog
-from tests.synthetic import make_runlog
 
 TOPIC_SCHEMAS = {
     "/load": "slcli.LoadState",
@@ -48,7 +47,7 @@ CONFIG_YAML = "scenario: synthetic\nlogging:\n  rate_hz: 100\n"
 RUN_METADATA = {"scenario": "synthetic", "seed": "7", "git": "abc123"}
 
 
-def _tilted_runlog(n: int) -> RunLog:
+def _tilted_runlog(make_runlog: Any, n: int) -> RunLog:
     """make_runlog with tilted, yawing quadrotors and offset quadrotor attachment points, so the
     cable endpoints and Euler angles exercise the rotations."""
     log = make_runlog(n=n, duration_s=3.0, rate_hz=100.0)
@@ -79,18 +78,22 @@ class Written:
 
 
 @pytest.fixture(scope="module", params=[3, 6], ids=["n3", "n6"])
-def written(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Written:
-    log = _tilted_runlog(request.param)
+def written(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory, make_runlog: Any
+) -> Written:
+    log = _tilted_runlog(make_runlog, request.param)
     path = tmp_path_factory.mktemp("mcap") / "run.mcap"
     write_run_mcap(path, log, config_yaml=CONFIG_YAML, run_metadata=RUN_METADATA)
     return _read_back(log, path)
 
 
 @pytest.fixture(scope="module", params=[3, 6], ids=["n3", "n6"])
-def chunked(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Written:
+def chunked(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory, make_runlog: Any
+) -> Written:
     """As ``written``, in chunks of 128 KiB: several chunks (and chunk boundaries) however
     small the log."""
-    log = _tilted_runlog(request.param)
+    log = _tilted_runlog(make_runlog, request.param)
     path = tmp_path_factory.mktemp("mcap") / "run.mcap"
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(mcap_log, "CHUNK_SIZE", 128 * 1024)
@@ -393,7 +396,7 @@ def _fail_after_first_chunk(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(mcap_log, "_compressor", failing_compressor)
 
 
-def test_failed_write_leaves_no_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_failed_write_leaves_no_file(make_runlog: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     log = make_runlog(n=3, duration_s=10.0)  # three chunks
     path = tmp_path / "out" / "run.mcap"
     _fail_after_first_chunk(monkeypatch)
@@ -426,7 +429,7 @@ def _first_quadrotor_only(log: RunLog) -> RunLog:
     return replace(log, **per_quad, **geometry, separation_m=np.zeros((log.t_s.size, 0)))
 
 
-def test_single_quadrotor_has_no_pairs(tmp_path: Path) -> None:
+def test_single_quadrotor_has_no_pairs(make_runlog: Any, tmp_path: Path) -> None:
     log = _first_quadrotor_only(make_runlog(n=2, duration_s=0.5))
     assert log.n_quadrotors == 1 and log.quad_position_m.shape[1] == 1
     path = tmp_path / "one.mcap"
@@ -647,6 +650,7 @@ def _without_allocations(log: RunLog) -> RunLog:
     ],
 )
 def test_file_equals_mcap_writer_output(
+    make_runlog: Any,
     tmp_path: Path,
     monkeypatch: pytest.MonkeyPatch,
     case: str,
@@ -662,7 +666,7 @@ def test_file_equals_mcap_writer_output(
     monkeypatch.setattr(mcap.writer, "zstandard", SimpleNamespace(compress=zstd.compress))
     log, scene_rate_hz = {
         "n3_10s": lambda: (make_runlog(n=3, duration_s=10.0), 10.0),
-        "tilted_n6": lambda: (_tilted_runlog(6), 10.0),
+        "tilted_n6": lambda: (_tilted_runlog(make_runlog, 6), 10.0),
         "no_allocations": lambda: (_without_allocations(make_runlog(n=3)), 10.0),
         "one_quadrotor": lambda: (_first_quadrotor_only(make_runlog(n=2, duration_s=0.5)), 25.0),
     }[case]()

@@ -1,10 +1,23 @@
-"""A kinematically plausible RunLog without running the simulator, for I/O and plotting tests."""
+"""Shared fixtures: a synthetic run log (no simulator), composed configs, and ``slcli`` run as a
+real subprocess with its sweep tables read back."""
 
 from __future__ import annotations
 
-import numpy as np
+import csv
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
 
+import numpy as np
+import pytest
+from omegaconf import DictConfig
+
+from slcli.config.compose import compose_config
 from slcli.sim.runlog import RunLog, quadrotor_pairs
+
+#: Overrides that keep an in-process run quiet and free of output files.
+QUIET = ["sim.progress=false", "logging.mcap=false", "logging.figures=false"]
 
 
 def _yaw_quaternions(yaw_rad: np.ndarray) -> np.ndarray:
@@ -15,7 +28,7 @@ def _yaw_quaternions(yaw_rad: np.ndarray) -> np.ndarray:
     return q
 
 
-def make_runlog(n: int = 3, duration_s: float = 2.0, rate_hz: float = 100.0) -> RunLog:
+def synthetic_runlog(n: int = 3, duration_s: float = 2.0, rate_hz: float = 100.0) -> RunLog:
     """Load moving on a smooth path with yaw, quadrotors 3 m above their attachment points."""
     t = np.arange(int(round(duration_s * rate_hz)) + 1) / rate_hz
     s = np.clip(t / max(duration_s, 1e-9), 0.0, 1.0)
@@ -88,3 +101,54 @@ def make_runlog(n: int = 3, duration_s: float = 2.0, rate_hz: float = 100.0) -> 
         safety_distance_m=1.45,
         scenario="synthetic",
     )
+
+
+def run_slcli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    """``slcli ARGS`` in a fresh interpreter, output captured as text."""
+    return subprocess.run(
+        [sys.executable, "-m", "slcli", *args], capture_output=True, text=True, timeout=timeout
+    )
+
+
+def _hover_sweep_args(sweep_dir: Path, *swept: str) -> list[str]:
+    """``slcli`` arguments of a 1-s hover sweep over the ``swept`` overrides into ``sweep_dir``."""
+    return [
+        "run", "-m", "scenario=hover", "scenario.duration_s=1", "logging.figures=false",
+        *swept, f"hydra.sweep.dir={sweep_dir}",
+    ]  # fmt: skip
+
+
+def _read_sweep_rows(sweep_dir: Path) -> list[dict[str, str]]:
+    """The rows of a sweep's sweep_summary.csv."""
+    with open(sweep_dir / "sweep_summary.csv", newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+@pytest.fixture(scope="session")
+def make_runlog() -> Callable[..., RunLog]:
+    """``make_runlog(n=3, duration_s=2.0, rate_hz=100.0)``: a synthetic RunLog."""
+    return synthetic_runlog
+
+
+@pytest.fixture(scope="session")
+def compose() -> Callable[..., DictConfig]:
+    """``compose(*overrides)``: the config ``slcli run`` would compose, quiet and file-free."""
+    return lambda *overrides: compose_config([*QUIET, *overrides])
+
+
+@pytest.fixture(scope="session")
+def slcli() -> Callable[..., subprocess.CompletedProcess[str]]:
+    """``slcli(*args, timeout=300)``: the CLI in a fresh interpreter, output captured."""
+    return run_slcli
+
+
+@pytest.fixture(scope="session")
+def hover_sweep_args() -> Callable[..., list[str]]:
+    """``hover_sweep_args(sweep_dir, *swept)``: a 1-s hover sweep's ``slcli`` arguments."""
+    return _hover_sweep_args
+
+
+@pytest.fixture(scope="session")
+def read_sweep_rows() -> Callable[[Path], list[dict[str, str]]]:
+    """``read_sweep_rows(sweep_dir)``: the rows of sweep_summary.csv."""
+    return _read_sweep_rows

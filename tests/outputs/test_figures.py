@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import os
 from pathlib import Path
 
@@ -15,7 +17,6 @@ from scipy.spatial.transform import Rotation
 from slcli.analysis.sweep_plots import plot_sweep_heatmap, plot_sweep_line
 from slcli.model.frames import BOX_EDGES, box_corners, quat_to_rotmat
 from slcli.outputs.figures import run as run_figures
-from tests.synthetic import make_runlog
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -33,7 +34,7 @@ def _no_part_files(folder: Path) -> None:
 
 
 @pytest.mark.parametrize(("n", "duration_s"), [(3, 5.0), (6, 2.0)])
-def test_plot_run_writes_all_figures(tmp_path: Path, n: int, duration_s: float) -> None:
+def test_plot_run_writes_all_figures(make_runlog: Any, tmp_path: Path, n: int, duration_s: float) -> None:
     log = make_runlog(n, duration_s)
     log.qp_failed[::7] = True  # exercise the "QP failed" markers
     out = run_figures.plot_run(log, tmp_path / "figs")
@@ -44,7 +45,7 @@ def test_plot_run_writes_all_figures(tmp_path: Path, n: int, duration_s: float) 
     _no_part_files(tmp_path / "figs")
 
 
-def test_plot_run_leaves_no_pyplot_figures(tmp_path: Path) -> None:
+def test_plot_run_leaves_no_pyplot_figures(make_runlog: Any, tmp_path: Path) -> None:
     import matplotlib.pyplot as plt
 
     before = plt.get_fignums()
@@ -52,7 +53,7 @@ def test_plot_run_leaves_no_pyplot_figures(tmp_path: Path) -> None:
     assert plt.get_fignums() == before
 
 
-def test_failed_save_leaves_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_failed_save_leaves_nothing(make_runlog: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     def boom(self: Figure, *args: object, **kwargs: object) -> None:
         Path(str(args[0])).write_bytes(b"half a png")
         raise RuntimeError("killed mid-write")
@@ -104,7 +105,7 @@ def test_box_corners_of_yawed_load(yaw_deg: float) -> None:
     np.testing.assert_allclose(lengths, np.repeat(np.sort(size), 4))
 
 
-def test_box_corners_batched() -> None:
+def test_box_corners_batched(make_runlog: Any) -> None:
     log = make_runlog(3, 1.0)
     corners = box_corners(log.load_position_m, log.load_quaternion_wxyz, log.load_size_m)
     assert corners.shape == (log.t_s.size, 8, 3)
