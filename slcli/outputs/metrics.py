@@ -1,4 +1,4 @@
-"""Summary metrics of a run (the summary.json contract of DESIGN.md §3)."""
+"""Summary metrics of a run (the summary.json contract, README "Outputs of a run")."""
 
 from __future__ import annotations
 
