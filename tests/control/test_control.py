@@ -97,7 +97,7 @@ def _separations(positions: np.ndarray) -> np.ndarray:
 
 def test_report_design_model_reproduces_eq36_gains(plant: PlantParams) -> None:
     """Eq. 36 with the printed +A_l/m_l (eq. 12): K_p 0.5, K_v 1.0071, K_att 0.8 and the rate
-    gains 0.0955, 0.1246, 0.1308 (the three printed 0.0955 are a typo: README "Modelling choices")."""
+    gains 0.0955, 0.1246, 0.1308 (the printed three 0.0955: a typo, README "Modelling choices")."""
     gain = _controller(plant, design_model="report").gain
     assert gain.shape == (6, 12)
     expected = np.zeros((6, 12))
