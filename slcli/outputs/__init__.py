@@ -1,0 +1,1 @@
+"""Outputs of a run: metrics and summary, the MCAP log, figures."""

@@ -1,0 +1,1 @@
+"""The MCAP log: protobuf encoder, channels, Foxglove scene, container."""

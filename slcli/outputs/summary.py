@@ -1,0 +1,51 @@
+"""The run's summary: summary.json (README "summary.json") and the table printed after a run."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from slcli.outputs.metrics import summarize
+from slcli.sim.loop import Outcome
+from slcli.sim.system import System
+
+
+def summary_for(outcome: Outcome, system: System, wall_time_s: float, cfg_hash: str) -> dict[str, Any]:
+    """The summary.json object of a finished simulation of ``system``."""
+    return summarize(
+        outcome.log,
+        status=outcome.status,
+        status_reason=outcome.status_reason,
+        sim_time_s=outcome.sim_time_s,
+        wall_time_s=wall_time_s,
+        max_thrust_N=system.max_thrust_N,
+        settling_tolerance_m=system.settling_tolerance_m,
+        lqr_gain=outcome.lqr_gain,
+        cfg_hash=cfg_hash,
+    )
+
+
+TABLE_KEYS = (
+    ("status", "status"),
+    ("sim_time_s", "sim time [s]"),
+    ("realtime_factor", "real-time factor"),
+    ("pos_err_rms_m", "pos err RMS [m]"),
+    ("pos_err_final_m", "pos err final [m]"),
+    ("att_err_final_deg", "att err final [deg]"),
+    ("settling_time_s", "settling time [s]"),
+    ("separation_min_m", "min separation [m]"),
+    ("separation_violation_max_pct", "max separation violation [%]"),
+    ("cable_tension_min_N", "min tension [N]"),
+    ("thrust_ratio_max", "max thrust ratio"),
+    ("qp_failures", "QP failures"),
+    ("qp_solve_time_median_us", "QP median [us]"),
+)
+
+
+def format_table(summary: dict[str, Any]) -> str:
+    width = max(len(label) for _, label in TABLE_KEYS)
+    lines = [f"scenario {summary['scenario']}: {summary['status_reason'] or 'completed'}"]
+    for key, label in TABLE_KEYS:
+        value = summary[key]
+        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+        lines.append(f"  {label:<{width}}  {shown}")
+    return "\n".join(lines)
