@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 from typing import Any
 
@@ -11,11 +9,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from slcli.control.allocation import SolveStatus
-from slcli.sim.runlog import RunLog
 from slcli.outputs.terrain_track import terrain_metrics
-
-
-
+from slcli.sim.runlog import RunLog
 
 
 def separation_violation_pct(separation_m: ArrayLike, safety_distance_m: float) -> np.ndarray:

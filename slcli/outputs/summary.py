@@ -9,7 +9,9 @@ from slcli.sim.loop import Outcome
 from slcli.sim.system import System
 
 
-def summary_for(outcome: Outcome, system: System, wall_time_s: float, cfg_hash: str) -> dict[str, Any]:
+def summary_for(
+    outcome: Outcome, system: System, wall_time_s: float, cfg_hash: str
+) -> dict[str, Any]:
     """The summary.json object of a finished simulation of ``system``."""
     return summarize(
         outcome.log,

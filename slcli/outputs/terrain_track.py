@@ -5,14 +5,10 @@ keys ``agl_err_rms_m``, ``agl_err_max_m``, ``clearance_min_load_m``, ``clearance
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from slcli.model.frames import BOX_SIGNS
@@ -36,6 +32,7 @@ def load_clearance(
     gap = corners[..., 2] - surface.height(corners[..., 0], corners[..., 1])
     return np.asarray(gap.min(axis=1), dtype=float)
 
+
 @dataclass
 class TerrainTrack:
     """Terrain seen along a run, per log sample (N) and per allocation event (M)."""
@@ -53,6 +50,7 @@ class TerrainTrack:
     quad_margin_m: float
     load_margin_m: float
     height_agl_m: float | None
+
 
 def terrain_track(
     log: RunLog,
@@ -98,9 +96,11 @@ def terrain_track(
         height_agl_m=height_agl_m,
     )
 
+
 def run_track(log: RunLog) -> TerrainTrack:
     """The run's TerrainTrack; flat ground at z = 0 for a log that has none."""
     return terrain_track(log, log.terrain, log.height_agl_m, log.clearance_binding)
+
 
 def terrain_metrics(log: RunLog) -> dict[str, Any]:
     """Summary keys of issue 7 (present for every run; flat ground at z = 0 without terrain)."""

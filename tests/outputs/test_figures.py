@@ -1,11 +1,10 @@
-"""Tests for the figures: the run figures (report Figs. 2-5), the box geometry, sweep run_figures."""
+"""Tests for the figures: the run figures (report Figs. 2-5), the box geometry, sweep figures."""
 
 from __future__ import annotations
 
-from typing import Any
-
 import os
 from pathlib import Path
+from typing import Any
 
 import matplotlib.image as mpimg
 import numpy as np
@@ -34,7 +33,9 @@ def _no_part_files(folder: Path) -> None:
 
 
 @pytest.mark.parametrize(("n", "duration_s"), [(3, 5.0), (6, 2.0)])
-def test_plot_run_writes_all_figures(make_runlog: Any, tmp_path: Path, n: int, duration_s: float) -> None:
+def test_plot_run_writes_all_figures(
+    make_runlog: Any, tmp_path: Path, n: int, duration_s: float
+) -> None:
     log = make_runlog(n, duration_s)
     log.qp_failed[::7] = True  # exercise the "QP failed" markers
     out = run_figures.plot_run(log, tmp_path / "figs")
@@ -53,7 +54,9 @@ def test_plot_run_leaves_no_pyplot_figures(make_runlog: Any, tmp_path: Path) -> 
     assert plt.get_fignums() == before
 
 
-def test_failed_save_leaves_nothing(make_runlog: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_failed_save_leaves_nothing(
+    make_runlog: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     def boom(self: Figure, *args: object, **kwargs: object) -> None:
         Path(str(args[0])).write_bytes(b"half a png")
         raise RuntimeError("killed mid-write")

@@ -396,7 +396,9 @@ def _fail_after_first_chunk(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(mcap_log, "_compressor", failing_compressor)
 
 
-def test_failed_write_leaves_no_file(make_runlog: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_failed_write_leaves_no_file(
+    make_runlog: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     log = make_runlog(n=3, duration_s=10.0)  # three chunks
     path = tmp_path / "out" / "run.mcap"
     _fail_after_first_chunk(monkeypatch)

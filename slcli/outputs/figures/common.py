@@ -62,5 +62,3 @@ def save_figure(fig: Figure, out_path: Path, dpi: int) -> Path:
         fig.savefig(tmp, format="png", dpi=dpi)
     fig.clear()
     return out_path
-
-

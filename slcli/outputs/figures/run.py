@@ -19,15 +19,13 @@ import matplotlib
 matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
-from matplotlib.colors import Normalize  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.patches import Rectangle  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # noqa: E402
-from numpy.typing import ArrayLike, NDArray  # noqa: E402
+from numpy.typing import NDArray  # noqa: E402
 
+from slcli.model.frames import BOX_FACES, box_corners, quat_to_rotmat  # noqa: E402
 from slcli.outputs.figures.common import (  # noqa: E402
     BAD_COLOR,
     XYZ_COLORS,
@@ -37,8 +35,6 @@ from slcli.outputs.figures.common import (  # noqa: E402
     save_figure,
 )
 from slcli.outputs.metrics import separation_violation_pct  # noqa: E402
-from slcli.model.frames import BOX_EDGES, BOX_FACES, box_corners, quat_to_rotmat  # noqa: E402
-from slcli.model.rotation import quaternions_to_matrices  # noqa: E402
 from slcli.sim.runlog import RunLog  # noqa: E402
 
 FloatArray = NDArray[np.float64]
@@ -113,14 +109,6 @@ def _plot_components(
                 t, desired[:, k], color=color, lw=1.1, ls="--", label=_desired_label(name)
             )
     finish_axis(ax, ylabel, handles=actual_lines + desired_lines)
-
-
-
-
-
-
-
-
 
 
 def _run_title(log: RunLog, what: str) -> str:
@@ -239,9 +227,7 @@ def _figure_forces_separation(log: RunLog) -> Figure:
             mew=1.5,
             transform=ax_f.get_xaxis_transform(),
         )
-        handles.append(
-            Line2D([], [], color=BAD_COLOR, ls="", marker="|", ms=10, label="QP failed")
-        )
+        handles.append(Line2D([], [], color=BAD_COLOR, ls="", marker="|", ms=10, label="QP failed"))
     finish_axis(ax_f, "cable force [N]", handles=handles)
     ax_f.set_title("cable force per quadrotor: allocated (thick) and actual tension (thin)")
 

@@ -3,8 +3,8 @@
 ``plot_terrain_figures`` writes ``terrain_profile.png`` (terrain under the path, load and
 quadrotor heights, AGL against its target, clearances against their margins, over the distance
 travelled) and ``terrain_3d.png`` (the terrain surface with the load and quadrotor paths) for runs
-with a terrain (``log.terrain`` set). Same conventions as :mod:`slcli.outputs.figures.run`: Agg backend,
-explicit Figure objects, atomic writes; desired values dashed, actual solid.
+with a terrain (``log.terrain`` set). Same conventions as :mod:`slcli.outputs.figures.run`: Agg
+backend, explicit Figure objects, atomic writes; desired values dashed, actual solid.
 """
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ from matplotlib.figure import Figure  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
 from slcli.outputs.figures.common import new_figure, save_figure  # noqa: E402
-from slcli.sim.runlog import RunLog  # noqa: E402
 from slcli.outputs.terrain_track import run_track  # noqa: E402
 from slcli.scenario.terrain.surfaces import terrain_grid  # noqa: E402
+from slcli.sim.runlog import RunLog  # noqa: E402
 
 FloatArray = NDArray[np.float64]
 _GROUND = "#a0785a"

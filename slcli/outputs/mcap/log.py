@@ -828,7 +828,10 @@ def _channels(log: RunLog, scene_rate_hz: float) -> list[_Channel]:
         _Channel("/scene", SceneUpdate.DESCRIPTOR.full_name, scene_schema, frame_ns, scene)
     )
     channels.append(_Channel("/tf", FrameTransforms.DESCRIPTOR.full_name, tf_schema, frame_ns, tf))
-    from slcli.outputs.mcap.terrain_scene import TOPIC, terrain_scene_messages  # issue 7: terrain mesh
+    from slcli.outputs.mcap.terrain_scene import (  # issue 7: terrain mesh
+        TOPIC,
+        terrain_scene_messages,
+    )
 
     terrain = terrain_scene_messages(log, frame_ns)
     if terrain is not None:

@@ -19,8 +19,8 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from foxglove_schemas_protobuf.TriangleListPrimitive_pb2 import TriangleListPrimitive
 from numpy.typing import NDArray
 
-from slcli.sim.runlog import RunLog
 from slcli.scenario.terrain.surfaces import terrain_grid
+from slcli.sim.runlog import RunLog
 
 TOPIC = "/terrain"
 REPEAT_S = 10.0
