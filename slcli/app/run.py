@@ -70,7 +70,7 @@ def write_outputs(
     """log.mcap, figures/ and summary.json (last, so a summary means the run dir is complete)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     if cfg.logging.mcap:
-        from slcli.outputs.mcap.log import write_run_mcap  # lazy: protobuf/mcap imports ~0.2 s
+        from slcli.outputs.mcap import write_run_mcap  # lazy: protobuf/mcap imports ~0.2 s
 
         write_run_mcap(
             out_dir / "log.mcap",

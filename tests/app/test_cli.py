@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 
 from slcli.app.sweep_callback import stop_idle_workers
-from slcli.outputs.mcap.log import read_topic_messages
+from slcli.outputs.mcap import read_topic_messages
 
 SUMMARY_KEYS = [
     "status",

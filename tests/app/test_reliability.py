@@ -21,7 +21,7 @@ from omegaconf import OmegaConf
 from slcli.app.hydra_app import compose_config, prevalidate
 from slcli.app.run import run_config
 from slcli.config.hashing import config_hash, resolved_yaml
-from slcli.outputs.mcap.log import read_topic_messages
+from slcli.outputs.mcap import read_topic_messages
 
 QUIET = ["logging.figures=false", "logging.table=false", "sim.progress=false"]
 

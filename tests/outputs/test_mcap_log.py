@@ -29,8 +29,10 @@ from mcap_protobuf.decoder import DecoderFactory
 from scipy.spatial.transform import Rotation
 
 from slcli import __version__
-from slcli.outputs.mcap import log as mcap_log
-from slcli.outputs.mcap.log import read_topic_messages, scene_sample_indices, write_run_mcap
+from slcli.outputs.mcap import container, read_topic_messages, write_run_mcap
+from slcli.outputs.mcap.channels import log_times_ns
+from slcli.outputs.mcap.encoder import Encoded, FixedLayout, Piece, Slot
+from slcli.outputs.mcap.scene import TRAIL_S, scene_sample_indices
 from slcli.sim.runlog import RunLog
 
 TOPIC_SCHEMAS = {
@@ -96,7 +98,7 @@ def chunked(
     log = _tilted_runlog(make_runlog, request.param)
     path = tmp_path_factory.mktemp("mcap") / "run.mcap"
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(mcap_log, "CHUNK_SIZE", 128 * 1024)
+        patch.setattr(container, "CHUNK_SIZE", 128 * 1024)
         write_run_mcap(path, log, config_yaml=CONFIG_YAML, run_metadata=RUN_METADATA)
     return _read_back(log, path)
 
@@ -161,10 +163,10 @@ def test_log_times_strictly_increasing_and_from_t_s(written: Written) -> None:
 
 
 def test_log_times_made_strictly_monotone() -> None:
-    times = mcap_log._log_times_ns(np.array([0.0, 1e-10, 1e-10, 2e-9, 1.0]))
+    times = log_times_ns(np.array([0.0, 1e-10, 1e-10, 2e-9, 1.0]))
     assert times.tolist() == [0, 1, 2, 3, 1_000_000_000]
     with pytest.raises(ValueError):
-        mcap_log._log_times_ns(np.array([-1.0, 0.0]))
+        log_times_ns(np.array([-1.0, 0.0]))
 
 
 def test_scene_sample_indices() -> None:
@@ -304,7 +306,7 @@ def test_scene_entities_and_geometry(written: Written) -> None:
         "trail_load": "world",
         **{f"trail_quad_{i}": "world" for i in range(n)},
     }
-    trail_length = int(mcap_log.TRAIL_S * 10.0) + 1
+    trail_length = int(TRAIL_S * 10.0) + 1
     for k, (f, (log_time, scene)) in enumerate(
         zip(frames, written.messages["/scene"], strict=True)
     ):
@@ -378,10 +380,10 @@ def test_read_topic_messages(written: Written) -> None:
 def _fail_after_first_chunk(monkeypatch: pytest.MonkeyPatch) -> None:
     """Make the writer die while compressing its second chunk, like a run killed while writing
     (the header, metadata and first chunk are already in the file by then)."""
-    compressor = mcap_log._compressor
+    compressor = container.compressor
     calls = 0
 
-    def failing_compressor() -> mcap_log.Compressor:
+    def failing_compressor() -> container.Compressor:
         compress = compressor()
 
         def failing(data: memoryview) -> tuple[str, bytes]:
@@ -393,7 +395,7 @@ def _fail_after_first_chunk(monkeypatch: pytest.MonkeyPatch) -> None:
 
         return failing
 
-    monkeypatch.setattr(mcap_log, "_compressor", failing_compressor)
+    monkeypatch.setattr(container, "compressor", failing_compressor)
 
 
 def test_failed_write_leaves_no_file(
@@ -469,12 +471,10 @@ def test_summary_statistics(chunked: Written) -> None:
         summary = make_reader(stream).get_summary()
     assert summary is not None and summary.statistics is not None
     statistics = summary.statistics
-    sample_ns = mcap_log._log_times_ns(log.t_s)
+    sample_ns = log_times_ns(log.t_s)
     assert statistics.message_count == sum(chunked.counts.values())
     assert statistics.message_start_time == sample_ns[0] == 0
-    assert statistics.message_end_time == max(
-        sample_ns[-1], mcap_log._log_times_ns(log.alloc_t_s)[-1]
-    )
+    assert statistics.message_end_time == max(sample_ns[-1], log_times_ns(log.alloc_t_s)[-1])
     assert (statistics.schema_count, statistics.channel_count) == (7, 7)
     assert (statistics.metadata_count, statistics.attachment_count) == (2, 0)
     assert statistics.chunk_count == len(summary.chunk_indexes) >= 2
@@ -602,7 +602,7 @@ def test_time_window_reads(chunked: Written) -> None:
 def _write_with_mcap_writer(path: Path, log: RunLog, scene_rate_hz: float = 10.0) -> None:
     """The file as mcap.writer.Writer writes it from the same encoded channels, one
     add_message per message (how write_run_mcap wrote it before building chunks in bulk)."""
-    channels = mcap_log._channels(log, scene_rate_hz)
+    channels = container.run_channels(log, scene_rate_hz)
     times = np.concatenate([c.times_ns for c in channels])
     order = np.argsort(times, kind="stable")  # ties keep the channel order
     messages = []  # (channel id, sequence, payload) by message
@@ -613,7 +613,7 @@ def _write_with_mcap_writer(path: Path, log: RunLog, scene_rate_hz: float = 10.0
                 payloads[j] = row.tobytes()
         messages += [(channel_id, sequence, p) for sequence, p in enumerate(payloads)]
     with open(path, "wb") as stream:
-        writer = Writer(stream, chunk_size=mcap_log.CHUNK_SIZE, compression=mcap_log.COMPRESSION)
+        writer = Writer(stream, chunk_size=container.CHUNK_SIZE, compression=container.COMPRESSION)
         writer.start(library=f"slcli {__version__}; {LIBRARY_IDENTIFIER}")
         for channel in channels:
             schema_id = writer.register_schema(channel.schema_name, "protobuf", channel.schema_data)
@@ -643,12 +643,12 @@ def _without_allocations(log: RunLog) -> RunLog:
 @pytest.mark.parametrize(
     ("case", "chunk_size", "compression", "n_chunks"),
     [
-        ("n3_10s", mcap_log.CHUNK_SIZE, CompressionType.ZSTD, 3),
-        ("n3_10s", mcap_log.CHUNK_SIZE, CompressionType.LZ4, 3),
+        ("n3_10s", container.CHUNK_SIZE, CompressionType.ZSTD, 3),
+        ("n3_10s", container.CHUNK_SIZE, CompressionType.LZ4, 3),
         ("n3_10s", 64 * 1024, CompressionType.NONE, 34),  # uncompressed
         ("tilted_n6", 256 * 1024, CompressionType.ZSTD, 5),
-        ("no_allocations", mcap_log.CHUNK_SIZE, CompressionType.ZSTD, 1),
-        ("one_quadrotor", mcap_log.CHUNK_SIZE, CompressionType.ZSTD, 1),
+        ("no_allocations", container.CHUNK_SIZE, CompressionType.ZSTD, 1),
+        ("one_quadrotor", container.CHUNK_SIZE, CompressionType.ZSTD, 1),
     ],
 )
 def test_file_equals_mcap_writer_output(
@@ -662,9 +662,9 @@ def test_file_equals_mcap_writer_output(
 ) -> None:
     """Byte for byte: the same records, chunk boundaries, indexes and summary as the Writer
     (whose zstd compresses at its default level 3: it is given ours)."""
-    monkeypatch.setattr(mcap_log, "CHUNK_SIZE", chunk_size)
-    monkeypatch.setattr(mcap_log, "COMPRESSION", compression)
-    zstd = zstandard.ZstdCompressor(level=mcap_log.ZSTD_LEVEL)
+    monkeypatch.setattr(container, "CHUNK_SIZE", chunk_size)
+    monkeypatch.setattr(container, "COMPRESSION", compression)
+    zstd = zstandard.ZstdCompressor(level=container.ZSTD_LEVEL)
     monkeypatch.setattr(mcap.writer, "zstandard", SimpleNamespace(compress=zstd.compress))
     log, scene_rate_hz = {
         "n3_10s": lambda: (make_runlog(n=3, duration_s=10.0), 10.0),
@@ -703,26 +703,26 @@ def test_fixed_layout_matches_scalar_encoding() -> None:
         "i": rng.integers(0, 9, size=(7, 4)),  # cast to double
         "blob": rng.integers(0, 256, size=(7, 2, 6), dtype=np.uint8),
     }
-    pieces: list[mcap_log.Piece] = [b"\x01", mcap_log.Slot("s")]
-    pieces += [mcap_log.Slot("a", (1, k)) for k in (0, 1, 2, 4)]  # a run, then a gap
-    pieces += [b"\x02\x03", mcap_log.Slot("a", (1, 3)), mcap_log.Slot("a", (0, 3))]
-    pieces += [mcap_log.Slot("a", (2, k)) for k in (4, 2, 0)]  # decreasing: one run each
-    pieces += [mcap_log.Slot("i", (k,)) for k in (0, 2)] + [b"\x04" * 9, mcap_log.Slot("i", (3,))]
-    pieces += [mcap_log.Encoded("blob", 6, (1,)), mcap_log.Slot("s"), b"\x05"]
-    inner: list[mcap_log.Piece] = [b"\x06", mcap_log.Encoded("blob", 6, (0,))]
-    inner += [mcap_log.Slot("a", (0, 0)), b"\x07", mcap_log.Slot("a", (0, 1)), b"\x07"]
+    pieces: list[Piece] = [b"\x01", Slot("s")]
+    pieces += [Slot("a", (1, k)) for k in (0, 1, 2, 4)]  # a run, then a gap
+    pieces += [b"\x02\x03", Slot("a", (1, 3)), Slot("a", (0, 3))]
+    pieces += [Slot("a", (2, k)) for k in (4, 2, 0)]  # decreasing: one run each
+    pieces += [Slot("i", (k,)) for k in (0, 2)] + [b"\x04" * 9, Slot("i", (3,))]
+    pieces += [Encoded("blob", 6, (1,)), Slot("s"), b"\x05"]
+    inner: list[Piece] = [b"\x06", Encoded("blob", 6, (0,))]
+    inner += [Slot("a", (0, 0)), b"\x07", Slot("a", (0, 1)), b"\x07"]
     # twice, then a slot that continues the inner layout's last run (9-byte steps)
-    pieces += [mcap_log.FixedLayout(inner), mcap_log.FixedLayout(inner), mcap_log.Slot("a", (0, 2))]
-    layout = mcap_log.FixedLayout(pieces)
+    pieces += [FixedLayout(inner), FixedLayout(inner), Slot("a", (0, 2))]
+    layout = FixedLayout(pieces)
 
-    def scalar(pieces: list[mcap_log.Piece], row: int) -> bytes:
+    def scalar(pieces: list[Piece], row: int) -> bytes:
         out = b""
         for piece in pieces:
-            if isinstance(piece, mcap_log.Slot):
+            if isinstance(piece, Slot):
                 out += struct.pack("<d", float(values[piece.key][(row, *piece.index)]))
-            elif isinstance(piece, mcap_log.Encoded):
+            elif isinstance(piece, Encoded):
                 out += values[piece.key][(row, *piece.index)].tobytes()
-            elif isinstance(piece, mcap_log.FixedLayout):
+            elif isinstance(piece, FixedLayout):
                 out += scalar(inner, row)  # the only nested layout
             else:
                 out += piece

@@ -28,7 +28,7 @@ from slcli.control.allocation import AllocationGeometry, NullspaceQpAllocator, S
 from slcli.control.clearance import ClearanceRows
 from slcli.errors import ConfigError
 from slcli.outputs.figures.terrain import plot_terrain_figures
-from slcli.outputs.mcap.log import read_topic_messages, write_run_mcap
+from slcli.outputs.mcap import read_topic_messages, write_run_mcap
 from slcli.outputs.mcap.terrain_scene import terrain_mesh_entity
 from slcli.outputs.terrain_track import run_track
 from slcli.scenario.terrain.following import TerrainFollowingTrajectory

@@ -4,7 +4,7 @@
 two triangles per cell, vertices coloured by height); ``terrain_scene_messages`` gives the
 ``foxglove.SceneUpdate`` payloads of a ``/terrain`` topic that carries it (the same message at the
 start and every ``REPEAT_S`` seconds, so a player that seeks finds it without replaying the log).
-The MCAP writer (:mod:`slcli.outputs.mcap.log`) adds the topic for runs with a terrain.
+The MCAP scene (:mod:`slcli.outputs.mcap.scene`) adds the topic for runs with a terrain.
 """
 
 from __future__ import annotations
