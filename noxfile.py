@@ -1,8 +1,11 @@
-"""Sessions: tests (the CI gate), lint, typecheck, bench."""
+"""Sessions: tests and boundscheck (the CI gate), lint, typecheck, bench."""
+
+import shutil
+from pathlib import Path
 
 import nox
 
-nox.options.sessions = ["tests", "lint", "typecheck"]
+nox.options.sessions = ["tests", "boundscheck", "lint", "typecheck"]
 nox.options.reuse_existing_virtualenvs = True
 
 
@@ -11,6 +14,29 @@ def tests(session: nox.Session) -> None:
     """All tests, the slow report scenarios too (skip them: nox -s tests -- -m 'not slow')."""
     session.install("-e", ".[test]")
     session.run("pytest", "-q", *session.posargs)
+
+
+#: The tests that drive the compiled kernel: physics, control, the loop's log, and CLI runs of
+#: every scenario (their subprocesses inherit the environment, so they are bounds-checked too).
+COMPILED_CODE_TESTS = [
+    "tests/model",
+    "tests/control",
+    "tests/sim",
+    "tests/app/test_cli.py::test_run_each_scenario_writes_complete_outputs",
+    "tests/app/test_cli.py::test_mcap_log_has_expected_channels_counts_and_config",
+]
+
+
+@nox.session
+def boundscheck(session: nox.Session) -> None:
+    """The compiled-code tests with numba's bounds checks on (an out-of-range index raises
+    IndexError instead of corrupting memory), JIT-compiled afresh into their own cache: code
+    cached without the checks would be reused otherwise. The slow report run is left out."""
+    session.install("-e", ".[test]")
+    cache = Path(session.create_tmp()) / "numba-boundscheck"
+    shutil.rmtree(cache, ignore_errors=True)
+    env = {"NUMBA_BOUNDSCHECK": "1", "NUMBA_CACHE_DIR": str(cache)}
+    session.run("pytest", "-q", "-m", "not slow", *COMPILED_CODE_TESTS, *session.posargs, env=env)
 
 
 @nox.session

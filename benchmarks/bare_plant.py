@@ -38,13 +38,14 @@ def main(duration_s: float = 60.0, dt_s: float = 0.001, repeat: int = 5) -> dict
     for _ in range(repeat + 1):
         x0, integral = hover_trim(p, gains, system.initial_position_m,
                                   system.initial_quaternion_wxyz, forces)  # fmt: skip
-        n_log = n_steps // LOG_EVERY_STEPS + 1
+        log_steps = np.arange(0, n_steps + 1, LOG_EVERY_STEPS)
+        n_log = log_steps.size
         log = LogBuffers(np.zeros((n_log, x0.size)), np.zeros((n_log, p.n_quadrotors, 5)),
                          np.zeros((n_log, p.n_quadrotors)), np.zeros((n_log, 3)))  # fmt: skip
         scratch = Scratch(np.zeros((6, x0.size)), np.zeros(x0.size), np.zeros((p.n_quadrotors, 4)))
         start = time.perf_counter()
         advance(x0, p, gains, s.limits, forces, integral, zeros3, zeros3, disturbance, dt_s, 0,
-                LOG_EVERY_STEPS, log, scratch)  # fmt: skip
+                log_steps, 0, log, scratch)  # fmt: skip
         times.append(time.perf_counter() - start)
     wall = statistics.median(times[1:])
     return {"sim_time_s": duration_s, "wall_time_s": wall, "us_per_step": wall / n_steps * 1e6}

@@ -73,7 +73,7 @@ def assemble(cfg: DictConfig) -> System:
         dt_s=float(sim.dt_s),
         allocation_period_s=float(sim.allocation_period_s),
         duration_s=float(cfg.scenario.duration_s),
-        log_every_steps=max(1, round(1.0 / (cfg.logging.rate_hz * sim.dt_s))),
+        log_rate_hz=float(cfg.logging.rate_hz),
         limits=limits,
         max_position_error_m=float(sim.max_position_error_m),
         infeasible_after_s=float(sim.infeasible_after_s),

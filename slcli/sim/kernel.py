@@ -43,7 +43,7 @@ class DivergenceLimits(NamedTuple):
 
 
 class LogBuffers(NamedTuple):
-    """Log samples, one row per sample (index = global step // log_every)."""
+    """Log samples, one row per entry of the run's ``log_steps`` (see slcli.sim.loop)."""
 
     state: np.ndarray  # (N, state size)
     cable: np.ndarray  # (N, n, 5): force on load xyz (world), tension, stretch
@@ -126,17 +126,21 @@ def advance(
     disturbance: np.ndarray,
     dt_s: float,
     first_step: int,
-    log_every: int,
+    log_steps: np.ndarray,
+    log_row: int,
     log: LogBuffers,
     scratch: Scratch,
 ) -> tuple[int, int, int]:
     """Run ``len(desired_velocity)`` physics steps from global step ``first_step``.
 
     Rows k of ``desired_velocity``, ``desired_acceleration`` (the load's, eq. 23) and
-    ``disturbance`` (F, M world) belong to step ``first_step + k``. Returns
-    (status, steps completed, index of the offending body) where status is OK or a divergence code.
+    ``disturbance`` (F, M world) belong to step ``first_step + k``. ``log_steps`` (sorted global
+    steps, one per row of ``log``) says which states are recorded; ``log_row`` is the first of its
+    entries >= ``first_step``. Returns (status, steps completed, index of the offending body)
+    where status is OK or a divergence code.
     """
     n_steps = desired_velocity.shape[0]
+    row = log_row
     for k in range(n_steps):
         step = first_step + k
         v_des = (desired_velocity[k, 0], desired_velocity[k, 1], desired_velocity[k, 2])
@@ -152,8 +156,9 @@ def advance(
             dt_s,
             scratch.rotor_command,
         )
-        if step % log_every == 0:
-            record_sample(x, p, disturbance[k], log, step // log_every, scratch)
+        if row < log_steps.shape[0] and log_steps[row] == step:
+            record_sample(x, p, disturbance[k], log, row, scratch)
+            row += 1
         rk4_step(x, p, scratch.rotor_command, disturbance[k], dt_s, scratch.work)
         status, body = check_divergence(x, p, limits)
         if status != OK:

@@ -93,8 +93,8 @@ def simulate(
     p, s = system.plant, system.settings
     n = p.n_quadrotors
     steps_per_period = round(s.allocation_period_s / s.dt_s)
-    n_periods = int(np.ceil(round(s.duration_s / s.dt_s) / steps_per_period))
-    n_steps = n_periods * steps_per_period
+    n_steps = round(s.duration_s / s.dt_s)
+    n_periods = -(-n_steps // steps_per_period)  # the last period may be cut short
     step_times = np.arange(n_steps) * s.dt_s
     # the quadrotor controllers read the load's desired motion every step (eq. 23), the load
     # controller its full reference at the start of each period
@@ -121,7 +121,8 @@ def simulate(
             p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world
         )
 
-    n_samples = n_steps // s.log_every_steps + 1
+    log_steps = log_sample_steps(n_steps, s.dt_s, s.log_rate_hz)
+    n_samples = log_steps.size
     log = LogBuffers(
         np.zeros((n_samples, x.size)),
         np.zeros((n_samples, n, 5)),
@@ -179,11 +180,12 @@ def simulate(
         if should_stop():
             status, reason, end_step = "interrupted", f"interrupted at t={t_s:.3f} s", first
             break
-        last = first + steps_per_period
+        last = min(first + steps_per_period, n_steps)
         code, done, body = advance(
             x, p, gains, s.limits, forces_world, attitude_integral,
             desired_velocity[first:last], desired_acceleration[first:last],
-            disturbance[first:last], s.dt_s, first, s.log_every_steps, log, scratch,
+            disturbance[first:last], s.dt_s, first, log_steps,
+            int(np.searchsorted(log_steps, first)), log, scratch,
         )  # fmt: skip
         bar.update(1)
         if code != OK:
@@ -197,10 +199,11 @@ def simulate(
             status, reason, end_step = "diverged", f"{below} at t={last * s.dt_s:.3f} s", last
             break
     bar.close()
-    # Final sample: the state at end_step closes the log (rows before it are on the log grid).
-    final_row = -(-end_step // s.log_every_steps)
+    # Final sample: the state at end_step closes the log (rows before it are on the log grid;
+    # log_steps ends with n_steps >= end_step, so the row exists).
+    final_row = int(np.searchsorted(log_steps, end_step))
     record_sample(x, p, disturbance[min(end_step, n_steps - 1)], log, final_row, scratch)
-    sample_steps = np.arange(final_row + 1) * s.log_every_steps
+    sample_steps = log_steps[: final_row + 1].copy()
     sample_steps[-1] = end_step
     runlog = build_runlog(
         system, log, final_row + 1, sample_steps, steps_per_period, wrenches, allocated,
@@ -214,6 +217,23 @@ def simulate(
         float(end_step * s.dt_s),
         time.perf_counter() - wall_start,
     )
+
+
+def log_sample_steps(n_steps: int, dt_s: float, rate_hz: float) -> np.ndarray:
+    """The physics steps whose states are logged: the step nearest to each tick k / ``rate_hz``
+    (k = 0, 1, ... up to the run's end), then the last step ``n_steps`` if it is not a tick.
+
+    The log keeps exactly ``rate_hz`` on average: a rate that does not divide the physics rate
+    1/``dt_s`` (60 Hz at 1 kHz) logs at steps 0, 17, 33, 50, ... (each within dt/2 of its tick)
+    instead of at a rounded rate. Requires ``rate_hz`` <= 1/``dt_s`` (one sample per step at most).
+    """
+    steps_per_sample = 1.0 / (rate_hz * dt_s)
+    if abs(steps_per_sample - round(steps_per_sample)) < 1e-9 * steps_per_sample:
+        steps_per_sample = float(round(steps_per_sample))  # a divisor: an exact integer stride
+    n_ticks = int(np.floor(n_steps / steps_per_sample + 1e-9)) + 1
+    ticks = np.floor(np.arange(n_ticks) * steps_per_sample + 0.5).astype(np.int64)
+    ticks = ticks[ticks <= n_steps]
+    return ticks if ticks[-1] == n_steps else np.append(ticks, np.int64(n_steps))
 
 
 def build_runlog(

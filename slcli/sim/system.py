@@ -21,7 +21,7 @@ class SimSettings:
     dt_s: float
     allocation_period_s: float
     duration_s: float
-    log_every_steps: int
+    log_rate_hz: float  # samples at the nearest physics steps (slcli.sim.loop.log_sample_steps)
     limits: DivergenceLimits
     max_position_error_m: float
     infeasible_after_s: float

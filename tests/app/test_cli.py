@@ -89,15 +89,18 @@ def test_run_each_scenario_writes_complete_outputs(
     assert "pos err RMS" in result.stdout  # the terminal summary table
 
 
-def test_mcap_log_has_expected_channels_counts_and_config(slcli: Any, tmp_path: Path) -> None:
+@pytest.mark.parametrize("rate_hz", [50, 60])  # 60 Hz: 16.7 steps a sample (rc 134 before)
+def test_mcap_log_has_expected_channels_counts_and_config(
+    slcli: Any, tmp_path: Path, rate_hz: int
+) -> None:
     out = tmp_path / "run"
     result = slcli(
         "run", "scenario=nominal", "scenario.duration_s=2", "logging.figures=false",
-        "logging.rate_hz=50", f"hydra.run.dir={out}",
+        f"logging.rate_hz={rate_hz}", f"hydra.run.dir={out}",
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     load = read_topic_messages(out / "log.mcap", "/load")
-    assert len(load) == 2 * 50 + 1  # duration x log rate, both ends included
+    assert len(load) == 2 * rate_hz + 1  # duration x log rate, both ends included
     times = [t for t, _ in load]
     assert all(b > a for a, b in zip(times, times[1:], strict=False))
     quads = read_topic_messages(out / "log.mcap", "/quadrotors")

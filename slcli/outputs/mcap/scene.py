@@ -65,7 +65,8 @@ def _rotate(q_wxyz: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.f
 
 
 def scene_sample_indices(t_s: ArrayLike, rate_hz: float) -> NDArray[np.intp]:
-    """Log samples drawn in the scene: the first sample at or after each tick of a rate_hz clock.
+    """Log samples drawn in the scene: the sample nearest to each tick of a rate_hz clock (the
+    later one on a tie; log samples sit on physics steps, within dt/2 of their own ticks).
 
     Ticks start at the first sample; when the log is slower than ``rate_hz`` every sample is used.
     """
@@ -77,8 +78,10 @@ def scene_sample_indices(t_s: ArrayLike, rate_hz: float) -> NDArray[np.intp]:
     period = 1.0 / rate_hz
     n_ticks = int(np.floor((t[-1] - t[0]) * rate_hz + 1e-9)) + 1
     ticks = t[0] + period * np.arange(n_ticks)
-    indices = np.searchsorted(t, ticks - 1e-6 * period)
-    return np.unique(np.minimum(indices, t.size - 1)).astype(np.intp)
+    after = np.minimum(np.searchsorted(t, ticks - 1e-6 * period), t.size - 1)
+    before = np.maximum(after - 1, 0)
+    nearer_before = ticks - t[before] < t[after] - ticks - 1e-6 * period
+    return np.unique(np.where(nearer_before, before, after)).astype(np.intp)
 
 
 _XYZW = [1, 2, 3, 0]  # columns of a (w, x, y, z) quaternion in foxglove's (x, y, z, w) order
