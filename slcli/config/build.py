@@ -10,7 +10,7 @@ import numpy as np
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from slcli.config.schema import check_non_negative, team_geometry, validate
+from slcli.config.schema import team_geometry, validate
 from slcli.errors import ConfigError, show_value
 from slcli.model.params import PlantParams, rotor_set_max_thrust_N
 from slcli.model.quadrotor import mixer_matrices
@@ -111,8 +111,6 @@ def build_terrain(cfg: DictConfig) -> TerrainSetup | None:
     node = OmegaConf.select(cfg, "terrain")
     if node is None:
         return None
-    for key in ("quad_margin_m", "load_margin_m", "binding_tolerance_m"):
-        check_non_negative(cfg, f"terrain.{key}")
     size = np.asarray(cfg.plant.load.size_m, dtype=float)
     trajectory = OmegaConf.select(cfg, "scenario.trajectory")
     if isinstance(trajectory, DictConfig) and "height_agl_m" in trajectory:

@@ -1,49 +1,63 @@
 """Structured-config schemas (registered in Hydra's ConfigStore) and physics validation.
 
-The schemas fix the shape and types of the configuration, so a mistyped key or a wrong type is
-rejected when Hydra composes it. Plugin nodes (controllers, allocators, cable model, trajectory,
-disturbance) carry a ``_target_`` and are typed by the plugin's own constructor.
-:func:`validate` then checks the physics: every rejection names the key, the value and the range.
+The schemas fix the shape, types and allowed values of the configuration (annotations as
+:mod:`slcli.rules` describes); Hydra rejects a mistyped key or a wrong type when it composes.
+Plugin nodes (controllers, allocators, cable model, trajectory, disturbance, terrain) carry a
+``_target_`` and are declared by the plugin's own annotated fields. :func:`validate` checks every
+value against those declarations (:func:`slcli.config.checks.check_config`), then the physics
+that spans several keys: every rejection names the key, the value and what is allowed.
 """
 
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
+from slcli.config.checks import check_config
 from slcli.errors import ConfigError, show_value
 from slcli.model.params import rotor_set_max_thrust_N
+from slcli.rules import NON_NEGATIVE, POSITIVE, Length, OneOf, Range
+
+#: Type aliases of the schema (see slcli.rules): a positive number, a list of three of them ...
+PosFloat = Annotated[float, POSITIVE]
+NonNegFloat = Annotated[float, NON_NEGATIVE]
+Vec3 = Annotated[list[float], Length(3)]
+PosVec3 = Annotated[list[float], Length(3), POSITIVE]
+NonNegVec3 = Annotated[list[float], Length(3), NON_NEGATIVE]
+TiltDeg = Annotated[float, Range(0.0, 180.0, low_open=True)]
+TEAM_LAYOUTS = ("explicit", "ring")
 
 
 @dataclass
 class QuadrotorConfig:
     """Table 1."""
 
-    mass_kg: float = 0.468
-    arm_length_m: float = 0.225
-    lift_constant: float = 2.98e-6  # k [kg m]
-    drag_constant: float = 1.14e-7  # b [kg m^2]
-    rotor_inertia_kgm2: float = 3.357e-5  # I_M: listed in Table 1, not used by eq. 1-7
-    inertia_kgm2: list[float] = field(default_factory=lambda: [4.856e-3, 4.856e-3, 8.801e-3])
-    drag_Nspm: list[float] = field(default_factory=lambda: [0.25, 0.25, 0.25])
-    motor_time_constant_s: float = 0.01
-    rotor_speed_max_radps: float = 1000.0  # not in the report; ~11.9 N of thrust
+    mass_kg: PosFloat = 0.468
+    arm_length_m: PosFloat = 0.225
+    lift_constant: PosFloat = 2.98e-6  # k [kg m]
+    drag_constant: PosFloat = 1.14e-7  # b [kg m^2]
+    rotor_inertia_kgm2: NonNegFloat = 3.357e-5  # I_M: listed in Table 1, not used by eq. 1-7
+    inertia_kgm2: PosVec3 = field(default_factory=lambda: [4.856e-3, 4.856e-3, 8.801e-3])
+    drag_Nspm: NonNegVec3 = field(default_factory=lambda: [0.25, 0.25, 0.25])
+    motor_time_constant_s: PosFloat = 0.01
+    rotor_speed_max_radps: PosFloat = 1000.0  # not in the report; ~11.9 N of thrust
 
 
 @dataclass
 class LoadConfig:
     """Table 2."""
 
-    mass_kg: float = 0.4
-    inertia_kgm2: list[float] = field(default_factory=lambda: [0.0017, 0.0057, 0.0067])
-    drag_Nspm: list[float] = field(default_factory=lambda: [0.3, 0.3, 0.3])
-    size_m: list[float] = field(default_factory=lambda: [0.8, 0.4, 0.2])
+    mass_kg: PosFloat = 0.4
+    inertia_kgm2: PosVec3 = field(default_factory=lambda: [0.0017, 0.0057, 0.0067])
+    drag_Nspm: NonNegVec3 = field(default_factory=lambda: [0.3, 0.3, 0.3])
+    size_m: PosVec3 = field(default_factory=lambda: [0.8, 0.4, 0.2])
 
 
 @dataclass
@@ -55,8 +69,8 @@ class TeamConfig:
     (the same cable length and quadrotor offset for all).
     """
 
-    layout: str = "explicit"
-    n_quadrotors: int = 3
+    layout: Annotated[str, OneOf(*TEAM_LAYOUTS)] = "explicit"
+    n_quadrotors: Annotated[int, Range(3)] = 3
     # list[list[Any]]: OmegaConf would reject whole numbers in nested float lists; the
     # entries are checked (and converted) by team_geometry.
     load_attachment_m: list[list[Any]] = field(
@@ -65,14 +79,18 @@ class TeamConfig:
     quad_attachment_m: list[list[Any]] = field(
         default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
     )
-    cable_length_m: list[float] = field(default_factory=lambda: [3.0, 3.0, 3.0])
-    ring_radii_m: list[float] = field(default_factory=lambda: [0.4, 0.4])
+    cable_length_m: Annotated[list[float], POSITIVE] = field(
+        default_factory=lambda: [3.0, 3.0, 3.0]
+    )
+    ring_radii_m: Annotated[list[float], Length(2), POSITIVE] = field(
+        default_factory=lambda: [0.4, 0.4]
+    )
     ring_height_m: float = 0.1
 
 
 @dataclass
 class PlantConfig:
-    gravity_mps2: float = 9.81
+    gravity_mps2: PosFloat = 9.81
     quadrotor: QuadrotorConfig = field(default_factory=QuadrotorConfig)
     load: LoadConfig = field(default_factory=LoadConfig)
     cable: Any = MISSING  # plugin: slcli.model.cable.SpringDamperCable
@@ -81,21 +99,21 @@ class PlantConfig:
 
 @dataclass
 class SimConfig:
-    dt_s: float = 0.001
-    allocation_period_s: float = 0.05  # T_opt of Table 3
-    max_quad_tilt_deg: float = 80.0
-    max_load_tilt_deg: float = 75.0
+    dt_s: PosFloat = 0.001
+    allocation_period_s: PosFloat = 0.05  # T_opt of Table 3
+    max_quad_tilt_deg: TiltDeg = 80.0
+    max_load_tilt_deg: TiltDeg = 75.0
     ground_height_m: float = -50.0
-    max_cable_stretch_m: float = 1.0
-    max_position_error_m: float = 25.0
-    infeasible_after_s: float = 1.0  # allocation failing this long ends the run "infeasible"
+    max_cable_stretch_m: PosFloat = 1.0
+    max_position_error_m: PosFloat = 25.0
+    infeasible_after_s: PosFloat = 1.0  # allocation failing this long ends the run "infeasible"
     progress: bool = True
 
 
 @dataclass
 class LoggingConfig:
-    rate_hz: float = 100.0
-    scene_rate_hz: float = 10.0
+    rate_hz: PosFloat = 100.0  # <= 1/sim.dt_s; samples on the nearest steps (sim.loop)
+    scene_rate_hz: PosFloat = 10.0  # <= rate_hz
     mcap: bool = True
     figures: bool = True
     table: bool = True
@@ -105,10 +123,10 @@ class LoggingConfig:
 class ScenarioConfig:
     name: str = MISSING
     description: str = ""
-    duration_s: float = 60.0
-    initial_position_m: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])
-    initial_euler_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    settling_tolerance_m: float = 0.05
+    duration_s: PosFloat = 60.0
+    initial_position_m: Vec3 = field(default_factory=lambda: [0.0, 0.0, 1.0])
+    initial_euler_deg: Vec3 = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    settling_tolerance_m: PosFloat = 0.05
     trajectory: Any = MISSING  # plugin: slcli.scenario.trajectory.PoseTrajectory
     disturbance: Any = MISSING  # plugin: slcli.scenario.disturbance.*
 
@@ -122,9 +140,9 @@ class TerrainConfig:
     """
 
     surface: Any = None
-    quad_margin_m: float = 1.0  # allocation row: quadrotor c.g. above the terrain
-    load_margin_m: float = 0.3  # load's lowest point above the terrain (bounds height_agl_m)
-    binding_tolerance_m: float = 0.01  # a clearance row within this of its margin "binds"
+    quad_margin_m: NonNegFloat = 1.0  # allocation row: quadrotor c.g. above the terrain
+    load_margin_m: NonNegFloat = 0.3  # load's lowest point above the terrain (bounds height_agl_m)
+    binding_tolerance_m: NonNegFloat = 0.01  # a clearance row within this of its margin "binds"
 
 
 @dataclass
@@ -165,19 +183,6 @@ def _check(condition: bool, key: str, value: Any, allowed: str) -> None:
         raise ConfigError(f"{key}={show_value(value)}: {allowed}")
 
 
-def _positive(cfg: DictConfig, key: str) -> None:
-    value = OmegaConf.select(cfg, key)
-    ok = isinstance(value, int | float) and math.isfinite(value) and value > 0
-    _check(ok, key, value, "must be a finite number > 0")
-
-
-def check_non_negative(cfg: DictConfig, key: str) -> None:
-    """ConfigError naming ``key`` unless its value is a finite number >= 0."""
-    value = OmegaConf.select(cfg, key)
-    ok = isinstance(value, int | float) and math.isfinite(value) and value >= 0
-    _check(ok, key, value, "must be a finite number >= 0")
-
-
 def _vector(cfg: DictConfig, key: str, length: int, positive: bool) -> np.ndarray:
     value = OmegaConf.select(cfg, key)
     is_list = value is not None and not isinstance(value, str | int | float | bool)
@@ -197,15 +202,8 @@ def _vector(cfg: DictConfig, key: str, length: int, positive: bool) -> np.ndarra
 def team_geometry(cfg: DictConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(load attachment rho (n, 3), quadrotor offsets R_q (n, 3), cable lengths (n,))."""
     team = cfg.plant.team
-    _check(
-        team.layout in ("explicit", "ring"),
-        "plant.team.layout",
-        team.layout,
-        "allowed: explicit, ring",
-    )
     if team.layout == "ring":
         n = int(team.n_quadrotors)
-        _check(n >= 3, "plant.team.n_quadrotors", n, "must be >= 3")
         radii = _vector(cfg, "plant.team.ring_radii_m", 2, positive=True)
         angle = 2 * np.pi * np.arange(n) / n
         rho = np.stack(
@@ -213,13 +211,13 @@ def team_geometry(cfg: DictConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             axis=1,
         )
         offsets = np.broadcast_to(_vector(cfg, "plant.team.quad_attachment_m.0", 3, False), (n, 3))
-        lengths = np.full(n, float(team.cable_length_m[0]))
         _check(
-            float(lengths[0]) > 0,
+            len(team.cable_length_m) >= 1,
             "plant.team.cable_length_m",
             list(team.cable_length_m),
-            "entries must be > 0",
+            "needs at least one length (the ring uses the first)",
         )
+        lengths = np.full(n, float(team.cable_length_m[0]))
         return rho, offsets.copy(), lengths
     n = len(team.load_attachment_m)
     _check(n >= 3, "plant.team.load_attachment_m", n, "needs at least 3 attachment points")
@@ -262,46 +260,47 @@ def max_stable_dt(cfg: DictConfig, rho: np.ndarray) -> float:
     return min(2.5 / max(rates), 0.005)
 
 
+#: Memory a run may plan for, as a fraction of this machine's physical memory.
+MEMORY_FRACTION = 0.5
+#: Bytes per physics step: step times, the load's desired velocity and acceleration and the
+#: disturbance (104 B) plus the trajectory's temporaries while it is sampled (~150 B).
+BYTES_PER_STEP = 250
+#: Bytes per log sample and quadrotor: kernel rows, RunLog arrays, MCAP messages and figures.
+#: Peak RSS of 600-s nominal runs (3 quadrotors) grew 2.75 kB per sample from 100 to 1000 Hz.
+BYTES_PER_SAMPLE_PER_QUAD = 1000
+
+
+def _physical_memory_bytes() -> int:
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # not a POSIX system: do not refuse
+        return 1 << 62
+
+
+def run_memory_bytes(duration_s: float, dt_s: float, log_rate_hz: float, n: int) -> float:
+    """Estimated peak memory of a run's arrays: per step plus per log sample and quadrotor."""
+    return (duration_s / dt_s) * BYTES_PER_STEP + (
+        duration_s * log_rate_hz + 1
+    ) * BYTES_PER_SAMPLE_PER_QUAD * n
+
+
 def validate(cfg: DictConfig) -> None:
-    """Physics checks on a composed config; raises ConfigError naming the first bad key."""
-    for key in (
-        "plant.gravity_mps2",
-        "plant.quadrotor.mass_kg",
-        "plant.quadrotor.arm_length_m",
-        "plant.quadrotor.lift_constant",
-        "plant.quadrotor.drag_constant",
-        "plant.quadrotor.motor_time_constant_s",
-        "plant.quadrotor.rotor_speed_max_radps",
-        "plant.load.mass_kg",
-        "plant.cable.stiffness_Npm",
-        "sim.dt_s",
-        "sim.allocation_period_s",
-        "sim.max_cable_stretch_m",
-        "sim.max_position_error_m",
-        "sim.infeasible_after_s",
-        "logging.rate_hz",
-        "logging.scene_rate_hz",
-        "scenario.duration_s",
-    ):
-        _positive(cfg, key)
-    check_non_negative(cfg, "plant.cable.damping_Nspm")
-    for key in ("plant.quadrotor.inertia_kgm2", "plant.load.inertia_kgm2", "plant.load.size_m"):
-        _vector(cfg, key, 3, positive=True)
-    for key in ("plant.quadrotor.drag_Nspm", "plant.load.drag_Nspm"):
-        drag = _vector(cfg, key, 3, positive=False)
-        _check(bool(np.all(drag >= 0)), key, list(drag), "entries must be >= 0")
-    _vector(cfg, "scenario.initial_position_m", 3, positive=False)
-    _vector(cfg, "scenario.initial_euler_deg", 3, positive=False)
-    for key in ("sim.max_quad_tilt_deg", "sim.max_load_tilt_deg"):
-        value = OmegaConf.select(cfg, key)
-        _check(
-            isinstance(value, int | float) and 0 < value <= 180,
-            key,
-            value,
-            "must be in (0, 180] degrees",
-        )
+    """Checks on a composed config; raises ConfigError naming the first bad key.
+
+    Every value against its declaration first (:mod:`slcli.rules`), then what spans keys.
+    """
+    from slcli.control.allocation import geometry_matrix  # lazy: scipy only when validating
+
+    check_config(cfg, Config)
     rho, _, lengths = team_geometry(cfg)
     n = rho.shape[0]
+    _check(
+        bool(np.linalg.matrix_rank(geometry_matrix(rho)) == 6),
+        "plant.team.load_attachment_m",
+        rho.tolist(),
+        "the points must not be coincident or collinear (the cables could not produce every "
+        "moment: G of eq. 17 has rank < 6)",
+    )
     quad = cfg.plant.quadrotor
     sim = cfg.sim
     dt_max = max_stable_dt(cfg, rho)
@@ -323,7 +322,13 @@ def validate(cfg: DictConfig) -> None:
         log_ratio >= 1 - 1e-9,
         "logging.rate_hz",
         cfg.logging.rate_hz,
-        f"must be <= 1/sim.dt_s = {1 / sim.dt_s:g} Hz",
+        f"must be <= 1/sim.dt_s = {1 / sim.dt_s:g} Hz (the physics rate)",
+    )
+    _check(
+        cfg.logging.scene_rate_hz <= cfg.logging.rate_hz,
+        "logging.scene_rate_hz",
+        cfg.logging.scene_rate_hz,
+        f"must be <= logging.rate_hz = {cfg.logging.rate_hz:g} Hz (the scene draws log samples)",
     )
     _check(
         cfg.scenario.duration_s >= sim.allocation_period_s,
@@ -331,41 +336,37 @@ def validate(cfg: DictConfig) -> None:
         cfg.scenario.duration_s,
         f"must be >= sim.allocation_period_s={sim.allocation_period_s}",
     )
+    needed = run_memory_bytes(cfg.scenario.duration_s, sim.dt_s, cfg.logging.rate_hz, n)
+    budget = MEMORY_FRACTION * _physical_memory_bytes()
+    _check(
+        needed <= budget,
+        "scenario.duration_s",
+        cfg.scenario.duration_s,
+        f"needs about {needed / 2**30:.3g} GiB of memory at sim.dt_s={sim.dt_s} and "
+        f"logging.rate_hz={cfg.logging.rate_hz:g}; at most {budget / 2**30:.3g} GiB "
+        f"(half of this machine's) allowed, i.e. <= "
+        f"{cfg.scenario.duration_s * budget / needed:.4g} s",
+    )
     # Hover feasibility: each rotor set must lift its airframe plus a fair share of the load.
     max_thrust = rotor_set_max_thrust_N(quad.lift_constant, quad.rotor_speed_max_radps)
-    needed = (quad.mass_kg + cfg.plant.load.mass_kg / n) * cfg.plant.gravity_mps2
+    hover = (quad.mass_kg + cfg.plant.load.mass_kg / n) * cfg.plant.gravity_mps2
     _check(
-        max_thrust > 1.2 * needed,
+        max_thrust > 1.2 * hover,
         "plant.quadrotor.rotor_speed_max_radps",
         quad.rotor_speed_max_radps,
-        f"gives {max_thrust:.3g} N of thrust; hover needs > {1.2 * needed:.3g} N "
+        f"gives {max_thrust:.3g} N of thrust; hover needs > {1.2 * hover:.3g} N "
         f"(1.2 x weight of quadrotor + load share), i.e. > "
-        f"{math.sqrt(1.2 * needed / (4 * quad.lift_constant)):.4g} rad/s",
+        f"{math.sqrt(1.2 * hover / (4 * quad.lift_constant)):.4g} rad/s",
     )
     allocation = cfg.allocation
     if "safety_distance_m" in allocation:
         d_s = allocation.safety_distance_m
-        _check(
-            isinstance(d_s, int | float) and d_s >= 0,
-            "allocation.safety_distance_m",
-            d_s,
-            "must be >= 0",
-        )
         reach = float(np.max(np.linalg.norm(rho[:, :2], axis=1)) + lengths.max())
         _check(
             d_s < 2 * reach,
             "allocation.safety_distance_m",
             d_s,
             f"must be < {2 * reach:.3g} m (twice the farthest cable reach)",
-        )
-        for key in ("max_force_N", "cone_half_angle_deg"):
-            _positive(cfg, f"allocation.{key}")
-        check_non_negative(cfg, "allocation.min_tension_N")
-        _check(
-            allocation.cone_half_angle_deg < 90,
-            "allocation.cone_half_angle_deg",
-            allocation.cone_half_angle_deg,
-            "must be < 90",
         )
         _check(
             allocation.max_force_N > allocation.min_tension_N,

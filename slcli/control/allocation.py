@@ -28,12 +28,14 @@ import time
 from dataclasses import dataclass, field
 from enum import IntEnum
 from itertools import combinations
-from typing import Protocol
+from typing import Annotated, Protocol
 
 import numpy as np
 import piqp
 import scipy.linalg
 from numba import njit
+
+from slcli.rules import NON_NEGATIVE, POSITIVE, Range
 
 
 class SolveStatus(IntEnum):
@@ -299,15 +301,15 @@ class LeastNormAllocator:
 class _ConstrainedAllocatorBase:
     """Shared settings and state of the eq. 22 allocators."""
 
-    safety_distance_m: float = 1.45
-    min_tension_N: float = 0.2
-    max_force_N: float = 6.0
-    cone_half_angle_deg: float = 45.0
-    cone_faces: int = 8
-    initial_splay_deg: float = 15.0
-    initial_starts: int = 4  # first solve: the splayed guess plus perturbed copies, best kept
-    seed: int = 0
-    feasibility_tolerance: float = 1e-4
+    safety_distance_m: Annotated[float, NON_NEGATIVE] = 1.45
+    min_tension_N: Annotated[float, NON_NEGATIVE] = 0.2
+    max_force_N: Annotated[float, POSITIVE] = 6.0
+    cone_half_angle_deg: Annotated[float, Range(0.0, 90.0, low_open=True, high_open=True)] = 45.0
+    cone_faces: Annotated[int, Range(3)] = 8
+    initial_splay_deg: Annotated[float, Range(0.0, 90.0, high_open=True)] = 15.0
+    initial_starts: Annotated[int, Range(1)] = 4  # first solve: splayed guess + perturbed copies
+    seed: Annotated[int, NON_NEGATIVE] = 0
+    feasibility_tolerance: Annotated[float, POSITIVE] = 1e-4
     _c: np.ndarray = field(init=False, repr=False, default_factory=lambda: np.zeros(0))
 
     def _limits(self) -> ConstraintLimits:
@@ -492,17 +494,17 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
     least-violating step instead of no step (the Sl1QP idea); such periods are RELAXED.
     """
 
-    trust_region_N: float = 1.0
-    iterations_per_period: int = 10
-    initial_iterations: int = 100
-    step_tolerance_N: float = 1e-7
-    max_qp_iterations: int = 100
+    trust_region_N: Annotated[float, POSITIVE] = 1.0
+    iterations_per_period: Annotated[int, Range(1)] = 10
+    initial_iterations: Annotated[int, Range(1)] = 100
+    step_tolerance_N: Annotated[float, POSITIVE] = 1e-7
+    max_qp_iterations: Annotated[int, Range(1)] = 100
     elastic: bool = True
-    elastic_penalty: float = 100.0
+    elastic_penalty: Annotated[float, POSITIVE] = 100.0
     # A small step that lands feasible ends the period's iterations (the next period continues
     # from it): saves the QP that would only confirm convergence.
     accept_feasible_step: bool = True
-    accept_step_N: float = 0.01
+    accept_step_N: Annotated[float, NON_NEGATIVE] = 0.01
 
     def reset(self, geometry: AllocationGeometry) -> None:
         self._setup_common(geometry)
@@ -595,8 +597,8 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
 class SlsqpAllocator(_ConstrainedAllocatorBase):
     """Reference allocator: eq. 22 with exact non-linear constraints, scipy SLSQP (slow)."""
 
-    max_iterations: int = 200
-    tolerance: float = 1e-10
+    max_iterations: Annotated[int, Range(1)] = 200
+    tolerance: Annotated[float, POSITIVE] = 1e-10
 
     def reset(self, geometry: AllocationGeometry) -> None:
         self._setup_common(geometry)

@@ -6,7 +6,7 @@ Runs at every physics step inside the compiled loop, so it is written on tuples 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Annotated, NamedTuple
 
 import numpy as np
 
@@ -30,6 +30,7 @@ from slcli.model.rotation import (
     vee_skew_part,
 )
 from slcli.model.state import OMEGA, QUAT, quad_base, quat, vec3
+from slcli.rules import NON_NEGATIVE, POSITIVE, OneOf
 
 #: Eq. 23 feed-forward sources.
 FEEDFORWARD_LOAD = 0  # the load's desired velocity and acceleration (the report's approximation)
@@ -52,12 +53,12 @@ class GeometricGains(NamedTuple):
 class GeometricForceController:
     """Quadrotor controller plugin (eq. 23-34) with Table 4 gains."""
 
-    attitude_gain: float = 1.1
-    rate_gain: float = 0.2
-    integral_gain: float = 0.5
-    integral_limit: float = 1.0
+    attitude_gain: Annotated[float, POSITIVE] = 1.1
+    rate_gain: Annotated[float, POSITIVE] = 0.2
+    integral_gain: Annotated[float, NON_NEGATIVE] = 0.5
+    integral_limit: Annotated[float, NON_NEGATIVE] = 1.0
     reference_x: tuple[float, float, float] = (1.0, 0.0, 0.0)
-    feedforward: str = "load_desired"
+    feedforward: Annotated[str, OneOf(*FEEDFORWARD_MODES)] = "load_desired"
 
     def gains(self) -> GeometricGains:
         return GeometricGains(

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Annotated, Protocol
 
 import numpy as np
 from numba import njit
@@ -16,6 +16,7 @@ from numba import njit
 from slcli.control.gain_cache import lqr_gain
 from slcli.model.frames import rotation_log
 from slcli.model.params import PlantParams
+from slcli.rules import NON_NEGATIVE, POSITIVE, Length, OneOf
 from slcli.scenario.trajectory import ReferencePoint
 
 DESIGN_MODELS = ("report", "physical")
@@ -84,13 +85,15 @@ class LqrLoadController:
     so large yaw and angle wrapping are handled by the rotation error, not Euler differences.
     """
 
-    state_weights: Sequence[float] = (100, 100, 100, 400, 400, 400, 4, 4, 4, 4, 4, 4)
-    input_weights: Sequence[float] = (400, 400, 400, 625, 625, 625)
-    design_model: str = "report"
-    integral: str = "report"
-    integral_gain: float = 0.075  # K_pI of Table 4
-    integral_weights: Sequence[float] = (10.0, 10.0, 10.0)  # LQI only
-    integral_limit_ms: float = 40.0  # anti-windup: |int e_p| per axis [m s] (3 N at K_pI)
+    state_weights: Annotated[Sequence[float], Length(12), NON_NEGATIVE] = (
+        100, 100, 100, 400, 400, 400, 4, 4, 4, 4, 4, 4,
+    )  # fmt: skip
+    input_weights: Annotated[Sequence[float], Length(6), POSITIVE] = (400, 400, 400, 625, 625, 625)
+    design_model: Annotated[str, OneOf(*DESIGN_MODELS)] = "report"
+    integral: Annotated[str, OneOf(*INTEGRAL_MODES)] = "report"
+    integral_gain: Annotated[float, NON_NEGATIVE] = 0.075  # K_pI of Table 4
+    integral_weights: Annotated[Sequence[float], Length(3), NON_NEGATIVE] = (10.0, 10.0, 10.0)
+    integral_limit_ms: Annotated[float, NON_NEGATIVE] = 40.0  # anti-windup |int e_p| [m s]
 
     def __post_init__(self) -> None:
         self.gain = np.zeros((6, 12))

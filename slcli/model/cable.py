@@ -7,8 +7,10 @@ points. It pulls only while stretched (Delta l > 0) and never pushes.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 from slcli.model.rotation import Vec3, dot, inline_jit, norm, scale, sub
+from slcli.rules import NON_NEGATIVE, POSITIVE, OneOf
 
 #: Damping as printed in eq. 11: C_d * l_dot only while the cable is taut *and* stretching.
 DAMPING_STRETCHING_ONLY = 0
@@ -22,9 +24,9 @@ DAMPING_MODES = {"stretching_only": DAMPING_STRETCHING_ONLY, "while_taut": DAMPI
 class SpringDamperCable:
     """Cable model plugin: eq. 10 spring with eq. 11 damping (``damping: stretching_only``)."""
 
-    stiffness_Npm: float = 100.0
-    damping_Nspm: float = 10.0
-    damping: str = "stretching_only"
+    stiffness_Npm: Annotated[float, POSITIVE] = 100.0
+    damping_Nspm: Annotated[float, NON_NEGATIVE] = 10.0
+    damping: Annotated[str, OneOf(*DAMPING_MODES)] = "stretching_only"
 
     @property
     def model_id(self) -> int:

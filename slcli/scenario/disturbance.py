@@ -5,9 +5,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Annotated, Protocol
 
 import numpy as np
+
+from slcli.rules import NON_NEGATIVE, POSITIVE, Length
 
 
 class Disturbance(Protocol):
@@ -51,10 +53,10 @@ class FilteredStep:
     """
 
     start_time_s: float = 35.0
-    force_N: Sequence[float] = (0.0, 2.0, -1.0)
-    moment_Nm: Sequence[float] = (0.0, 0.0, 0.0)
-    natural_frequency_radps: float = 15.0
-    damping_ratio: float = 0.7
+    force_N: Annotated[Sequence[float], Length(3)] = (0.0, 2.0, -1.0)
+    moment_Nm: Annotated[Sequence[float], Length(3)] = (0.0, 0.0, 0.0)
+    natural_frequency_radps: Annotated[float, POSITIVE] = 15.0
+    damping_ratio: Annotated[float, NON_NEGATIVE] = 0.7
 
     def sample(self, t_s: np.ndarray) -> np.ndarray:
         wrench = np.concatenate(

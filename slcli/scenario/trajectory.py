@@ -13,13 +13,15 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Protocol
+from typing import Annotated, Any, Protocol
 
 import numpy as np
 
 from slcli.model.rotation import euler_rates_to_body_rates, euler_to_matrix
+from slcli.rules import POSITIVE, Length, OneOf
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+MOVE_KINDS = ("position", "velocity")
 
 
 def min_jerk(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -97,10 +99,10 @@ class Move:
     A ``null`` entry leaves that channel alone.
     """
 
-    kind: str = "position"
+    kind: Annotated[str, OneOf(*MOVE_KINDS)] = "position"
     start_time_s: float = 0.0
-    duration_s: float = 20.0
-    target: Sequence[float | None] = (None, None, None, None, None, None)
+    duration_s: Annotated[float, POSITIVE] = 20.0
+    target: Annotated[Sequence[float | None], Length(6)] = (None, None, None, None, None, None)
 
 
 def _to_si(values: Sequence[float | None]) -> np.ndarray:
@@ -114,12 +116,13 @@ def _to_si(values: Sequence[float | None]) -> np.ndarray:
 class PoseTrajectory:
     """Start pose plus a list of moves (report §4; §5.1 and §5.3 references)."""
 
-    start: Sequence[float] = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+    start: Annotated[Sequence[float], Length(6)] = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
     moves: Sequence[Move | dict[str, Any]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self._start = _to_si(self.start)
         moves = [m if isinstance(m, Move) else Move(**m) for m in self.moves]
+        validate_moves(moves)
         self._moves = sorted(moves, key=lambda m: m.start_time_s)
         # Each move's per-channel change: target minus the value (or rate) the earlier moves give.
         self._deltas: list[np.ndarray] = []
@@ -155,7 +158,7 @@ class PoseTrajectory:
 
 def validate_moves(moves: Sequence[Move]) -> None:
     for k, move in enumerate(moves):
-        if move.kind not in ("position", "velocity"):
+        if move.kind not in MOVE_KINDS:
             raise ValueError(
                 f"scenario.trajectory.moves[{k}].kind={move.kind!r}: allowed position, velocity"
             )

@@ -159,14 +159,14 @@ def test_invalid_value_on_command_line_exits_2(
 def test_unstable_controller_diverges_with_readable_log(slcli: Any, tmp_path: Path) -> None:
     out = tmp_path / "unstable"
     result = slcli(
-        "run", "scenario=hover", "scenario.duration_s=3", "quad_controller.rate_gain=-0.5",
-        *QUIET, f"hydra.run.dir={out}",
+        "run", "scenario=hover", "scenario.duration_s=5", "quad_controller.rate_gain=1e-9",
+        "quad_controller.attitude_gain=30", *QUIET, f"hydra.run.dir={out}",
     )  # fmt: skip
     assert result.returncode == 1, result.stderr
     assert "Traceback" not in result.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "diverged"
-    assert 0 < summary["sim_time_s"] < 3
+    assert 0 < summary["sim_time_s"] < 5
     reason = summary["status_reason"]
     assert "tilt" in reason and "quadrotor" in reason, reason
     stated = re.search(r"at t=([0-9.]+) s", reason)
