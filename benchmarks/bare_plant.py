@@ -44,8 +44,8 @@ def main(duration_s: float = 60.0, dt_s: float = 0.001, repeat: int = 5) -> dict
                          np.zeros((n_log, p.n_quadrotors)), np.zeros((n_log, 3)))  # fmt: skip
         scratch = Scratch(np.zeros((6, x0.size)), np.zeros(x0.size), np.zeros((p.n_quadrotors, 4)))
         start = time.perf_counter()
-        advance(x0, p, gains, s.limits, forces, integral, zeros3, zeros3, disturbance, dt_s, 0,
-                log_steps, 0, log, scratch)  # fmt: skip
+        advance(x0, p, p, gains, s.limits, forces, integral, zeros3, zeros3, disturbance, zeros3,
+                dt_s, 0, log_steps, 0, log, scratch)  # fmt: skip
         times.append(time.perf_counter() - start)
     wall = statistics.median(times[1:])
     return {"sim_time_s": duration_s, "wall_time_s": wall, "us_per_step": wall / n_steps * 1e6}

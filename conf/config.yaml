@@ -7,6 +7,8 @@ defaults:
   - allocation: nullspace_qp
   - quad_controller: geometric
   - terrain: none
+  - wind: none
+  - uncertainty: none
   - scenario: nominal
   - sim: default
   - logging: default

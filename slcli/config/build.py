@@ -4,7 +4,7 @@ plant parameters, plugins instantiated from their ``_target_``, the terrain, the
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from hydra.utils import instantiate
@@ -16,9 +16,13 @@ from slcli.model.params import PlantParams, rotor_set_max_thrust_N
 from slcli.model.quadrotor import mixer_matrices
 from slcli.model.rotation import euler_to_matrix, matrix_to_quaternion
 from slcli.scenario.terrain.surfaces import TerrainValueError
+from slcli.scenario.uncertainty import ParameterUncertainty
 from slcli.sim.kernel import DivergenceLimits
 from slcli.sim.system import SimSettings, System
 from slcli.sim.terrain_guard import TerrainSetup
+
+if TYPE_CHECKING:
+    from slcli.analysis.study import StudySettings
 
 
 def _plugin(cfg: DictConfig, key: str) -> Any:
@@ -98,6 +102,7 @@ def assemble(cfg: DictConfig) -> System:
             cfg.plant.quadrotor.lift_constant, cfg.plant.quadrotor.rotor_speed_max_radps
         ),
         terrain=terrain,
+        wind=_plugin(cfg, "wind"),
     )
     check_start(system.initial_position_m, system.trajectory)
     return system
@@ -162,3 +167,29 @@ def check_start(initial_position_m: np.ndarray, trajectory: Any) -> None:
             f"the reference start {np.round(start, 6).tolist()} (terrain {ground:.4g} m + "
             f"scenario.trajectory.height_agl_m)"
         )
+
+
+def build_study(cfg: DictConfig) -> tuple[StudySettings, ParameterUncertainty]:
+    """The ``study`` settings and the ``uncertainty`` plugin of a Monte-Carlo study (issue 16);
+    raises ConfigError naming the key."""
+    from slcli.analysis.study import StudySettings  # lazy: pandas only for studies
+
+    node = OmegaConf.select(cfg, "study")
+    data = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else None
+    if not isinstance(data, dict):
+        raise ConfigError(
+            f"study={show_value(node)}: needs the study settings (+study=monte_carlo)"
+        )
+    try:
+        settings = StudySettings(**{str(k): v for k, v in data.items()})
+    except TypeError as error:
+        raise ConfigError(f"study: {error}") from None
+    except ValueError as error:
+        raise ConfigError(f"study.{error}") from None
+    for key in (*settings.failure_below, *settings.failure_above, settings.worst_by):
+        if not isinstance(key, str) or not key.replace("_", "").isalnum():
+            raise ConfigError(f"study: {key!r} is not a summary metric name")
+    uncertainty = _plugin(cfg, "uncertainty")
+    if not isinstance(uncertainty, ParameterUncertainty):
+        raise ConfigError(f"uncertainty={type(uncertainty).__name__}: needs a ParameterUncertainty")
+    return settings, uncertainty

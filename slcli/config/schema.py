@@ -155,6 +155,9 @@ class Config:
     sim: SimConfig = field(default_factory=SimConfig)
     logging: LoggingConfig = field(default_factory=LoggingConfig)
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
+    wind: Any = MISSING  # issue 16 plugin: slcli.scenario.wind.*
+    uncertainty: Any = MISSING  # issue 16 plugin: slcli.scenario.uncertainty.ParameterUncertainty
+    study: Any = None  # issue 16: +study=monte_carlo (slcli.analysis.study.StudySettings)
     params: dict[str, Any] = field(default_factory=dict)  # free values for sweeps to interpolate
     sweep_plots: list[Any] = field(default_factory=list)
     resume: bool = False

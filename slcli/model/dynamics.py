@@ -1,7 +1,7 @@
 """The coupled system: n quadrotors, one load, n cables; right-hand side and fixed-step RK4.
 
-State layout: see slcli.model.state. Rotor speed commands and the disturbance wrench are held
-constant over one step (zero-order hold), as a digital controller does.
+State layout: see slcli.model.state. Rotor speed commands, the disturbance wrench and the wind
+are held constant over one step (zero-order hold), as a digital controller does.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from slcli.model.rotation import (
     matTvec,
     quat_derivative,
     quat_to_matrix,
+    sub,
 )
 from slcli.model.state import (
     LOAD_SIZE,
@@ -99,9 +100,12 @@ def system_rhs(
     p: PlantParams,
     rotor_command: np.ndarray,
     disturbance: np.ndarray,
+    wind: np.ndarray,
     dx: np.ndarray,
 ) -> None:
-    """dx/dt of the full system (eq. 1-11). ``disturbance`` = (F world, M world) on the load.
+    """dx/dt of the full system (eq. 1-11). ``disturbance`` = (F world, M world) on the load;
+    ``wind`` = the air velocity (world): the drag of eq. 1/6 and eq. 8 acts on the airspeed
+    v - wind (in still air, wind = 0, it is the ground speed v of the report, bit for bit).
 
     Compiled inline into its callers (:func:`rk4_step`, the logger), which then stay free of
     calls to other compiled functions (see ``kernel_jit``); it can still be called from Python.
@@ -113,6 +117,7 @@ def system_rhs(
     g = p.gravity_mps2
     inertia_q = (p.quad_inertia_kgm2[0], p.quad_inertia_kgm2[1], p.quad_inertia_kgm2[2])
     drag_q = (p.quad_drag_Nspm[0], p.quad_drag_Nspm[1], p.quad_drag_Nspm[2])
+    air = (wind[0], wind[1], wind[2])
     for i in range(n):
         b = quad_base(i)
         q = quat(x, b + QUAT)
@@ -131,7 +136,7 @@ def system_rhs(
             inertia_q,
             drag_q,
             quad_rot,
-            vec3(x, b + VEL),
+            sub(vec3(x, b + VEL), air),
             omega,
             thrust,
             (tau_phi, tau_theta, tau_psi),
@@ -148,7 +153,14 @@ def system_rhs(
     drag_l = (p.load_drag_Nspm[0], p.load_drag_Nspm[1], p.load_drag_Nspm[2])
     omega_l = vec3(x, OMEGA)
     accel, alpha = load_accelerations(
-        g, p.load_mass_kg, inertia_l, drag_l, vec3(x, VEL), omega_l, total_force, total_moment
+        g,
+        p.load_mass_kg,
+        inertia_l,
+        drag_l,
+        sub(vec3(x, VEL), air),
+        omega_l,
+        total_force,
+        total_moment,
     )
     put3(dx, POS, vec3(x, VEL))
     put3(dx, VEL, accel)
@@ -169,6 +181,7 @@ def rk4_step(
     p: PlantParams,
     rotor_command: np.ndarray,
     disturbance: np.ndarray,
+    wind: np.ndarray,
     dt_s: float,
     work: np.ndarray,
 ) -> None:
@@ -183,7 +196,7 @@ def rk4_step(
         stage[j] = x[j]
     for s in range(4):
         slope = work[s]
-        system_rhs(stage, p, rotor_command, disturbance, slope)
+        system_rhs(stage, p, rotor_command, disturbance, wind, slope)
         if s < 3:
             h = (0.5 * dt_s, 0.5 * dt_s, dt_s)[s]
             for j in range(x.size):

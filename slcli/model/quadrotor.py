@@ -92,7 +92,7 @@ def quad_accelerations(
     inertia: Vec3,
     drag: Vec3,
     attitude: Mat3,
-    velocity: Vec3,
+    airspeed: Vec3,
     omega: Vec3,
     thrust_N: float,
     moment: Vec3,
@@ -102,9 +102,10 @@ def quad_accelerations(
     """Eq. 6 (world translational acceleration) and eq. 7 (body angular acceleration).
 
     ``cable_force_on_load`` is F_i of the report (world frame); the quadrotor feels -F_i at R_q.
+    ``airspeed`` is the velocity relative to the air, v - wind (the report's v in still air).
     """
     thrust_world = scale(thrust_N, (attitude[0][2], attitude[1][2], attitude[2][2]))
-    force = sub(sub(thrust_world, mul(drag, velocity)), cable_force_on_load)
+    force = sub(sub(thrust_world, mul(drag, airspeed)), cable_force_on_load)
     accel = add(scale(1.0 / mass, force), (0.0, 0.0, -gravity))
     cable_body = matTvec(attitude, cable_force_on_load)
     gyro = cross(omega, mul(inertia, omega))

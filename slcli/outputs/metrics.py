@@ -33,6 +33,12 @@ def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(x**2))) if x.size else 0.0
 
 
+def wind_speed_rms(log: RunLog) -> float:
+    """RMS over the log samples of the wind speed |w| at the load (0 in still air)."""
+    wind = log.wind_velocity_mps
+    return 0.0 if wind is None else _rms(np.linalg.norm(wind, axis=1))
+
+
 def summarize(
     log: RunLog,
     *,
@@ -84,6 +90,7 @@ def summarize(
         "qp_relaxed": int(np.sum(log.qp_status == SolveStatus.RELAXED)),
         "qp_solve_time_median_us": float(np.median(solve_times)) if solve_times.size else 0.0,
         **terrain_metrics(log),  # issue 7: agl_err_*, clearance_min_*, clearance_binding_periods
+        "wind_speed_rms_mps": wind_speed_rms(log),  # issue 16
         "cable_force_final_N": log.cable_force_on_load_N[-1].tolist(),
         "lqr_gain": np.asarray(lqr_gain).tolist(),
         "config_hash": cfg_hash,

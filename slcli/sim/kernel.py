@@ -4,6 +4,9 @@ The Python driver (slcli.sim.loop) calls :func:`advance` once per allocation per
 inside it, every physics step runs the geometric controller of each quadrotor (eq. 23-34) on the
 held allocation, then one RK4 step of the plant (eq. 1-11), checks for divergence and records
 log samples. Nothing here allocates memory: all buffers come in from the driver.
+
+The controller sees ``model``, the plant it was designed for; the physics runs ``p``, the plant
+as it is. They are the same object unless a study draws the plant's parameters (issue 16).
 """
 
 from __future__ import annotations
@@ -62,6 +65,7 @@ def record_sample(
     x: np.ndarray,
     p: PlantParams,
     disturbance: np.ndarray,
+    wind: np.ndarray,
     log: LogBuffers,
     row: int,
     scratch: Scratch,
@@ -69,7 +73,7 @@ def record_sample(
     """Store state, cable forces, rotor thrusts and load acceleration in log row ``row``."""
     for j in range(x.size):
         log.state[row, j] = x[j]
-    system_rhs(x, p, scratch.rotor_command, disturbance, scratch.dx)
+    system_rhs(x, p, scratch.rotor_command, disturbance, wind, scratch.dx)
     for k in range(3):
         log.load_accel[row, k] = scratch.dx[VEL + k]
     load_rot = quat_to_matrix(quat(x, QUAT))
@@ -117,6 +121,7 @@ def check_divergence(x: np.ndarray, p: PlantParams, limits: DivergenceLimits) ->
 def advance(
     x: np.ndarray,
     p: PlantParams,
+    model: PlantParams,
     gains: GeometricGains,
     limits: DivergenceLimits,
     allocated_force: np.ndarray,
@@ -124,6 +129,7 @@ def advance(
     desired_velocity: np.ndarray,
     desired_acceleration: np.ndarray,
     disturbance: np.ndarray,
+    wind: np.ndarray,
     dt_s: float,
     first_step: int,
     log_steps: np.ndarray,
@@ -133,11 +139,12 @@ def advance(
 ) -> tuple[int, int, int]:
     """Run ``len(desired_velocity)`` physics steps from global step ``first_step``.
 
-    Rows k of ``desired_velocity``, ``desired_acceleration`` (the load's, eq. 23) and
-    ``disturbance`` (F, M world) belong to step ``first_step + k``. ``log_steps`` (sorted global
-    steps, one per row of ``log``) says which states are recorded; ``log_row`` is the first of its
-    entries >= ``first_step``. Returns (status, steps completed, index of the offending body)
-    where status is OK or a divergence code.
+    Rows k of ``desired_velocity``, ``desired_acceleration`` (the load's, eq. 23),
+    ``disturbance`` (F, M world) and ``wind`` (air velocity, world) belong to step
+    ``first_step + k``. ``log_steps`` (sorted global steps, one per row of ``log``) says which
+    states are recorded; ``log_row`` is the first of its entries >= ``first_step``. Returns
+    (status, steps completed, index of the offending body) where status is OK or a divergence
+    code.
     """
     n_steps = desired_velocity.shape[0]
     row = log_row
@@ -147,7 +154,7 @@ def advance(
         a_des = (desired_acceleration[k, 0], desired_acceleration[k, 1], desired_acceleration[k, 2])
         geometric_control(
             x,
-            p,
+            model,
             gains,
             allocated_force,
             v_des,
@@ -157,9 +164,9 @@ def advance(
             scratch.rotor_command,
         )
         if row < log_steps.shape[0] and log_steps[row] == step:
-            record_sample(x, p, disturbance[k], log, row, scratch)
+            record_sample(x, p, disturbance[k], wind[k], log, row, scratch)
             row += 1
-        rk4_step(x, p, scratch.rotor_command, disturbance[k], dt_s, scratch.work)
+        rk4_step(x, p, scratch.rotor_command, disturbance[k], wind[k], dt_s, scratch.work)
         status, body = check_divergence(x, p, limits)
         if status != OK:
             return status, k + 1, body

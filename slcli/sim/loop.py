@@ -22,6 +22,7 @@ from slcli.model.frames import load_frame
 from slcli.model.rotation import matrices_to_euler, quaternions_to_matrices, rotation_angle
 from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, VEL, state_size
 from slcli.scenario.trajectory import ReferencePoint
+from slcli.scenario.wind import NoWind
 from slcli.sim.kernel import DIVERGENCE_REASONS, OK, LogBuffers, Scratch, advance, record_sample
 from slcli.sim.runlog import RunLog, quadrotor_pairs
 from slcli.sim.system import System
@@ -55,7 +56,7 @@ def control_period(
 ) -> tuple[LoadState, np.ndarray, AllocationResult, np.ndarray]:
     """One allocation period: load state -> wrench F_CG (eq. 12-16) -> allocation in the load
     frame (eq. 17-22) -> cable forces in the world frame. Returns (state, wrench, result, F)."""
-    frame = load_frame(x, system.plant.quad_attachment_m)
+    frame = load_frame(x, system.controller_plant.quad_attachment_m)
     state = load_state(x, frame[0])
     wrench = system.load_controller.wrench(state, ref, dt_s)
     result, forces_world = allocate_world(system, x, wrench, frame)
@@ -73,7 +74,7 @@ def allocate_world(
     ``frame`` is ``load_frame(x, ...)`` when the caller has it already.
     """
     load_rot, offsets = (
-        frame if frame is not None else load_frame(x, system.plant.quad_attachment_m)
+        frame if frame is not None else load_frame(x, system.controller_plant.quad_attachment_m)
     )
     wrench_body = np.concatenate([load_rot.T @ wrench[:3], wrench[3:]])
     if system.terrain is None:
@@ -103,11 +104,20 @@ def simulate(
     desired_acceleration = np.ascontiguousarray(step_reference.acceleration_mps2)
     reference = system.trajectory.sample(step_times[::steps_per_period])
     disturbance = np.ascontiguousarray(system.disturbance.sample(step_times))
+    ground = None if system.terrain is None else system.terrain.surface.height
+    wind = np.ascontiguousarray(
+        system.wind.sample(
+            step_times, step_reference.position_m, step_reference.velocity_mps, ground
+        )
+    )
 
-    system.load_controller.reset(p)
+    model = system.controller_plant  # the controllers' nominal design (issue 16)
+    system.load_controller.reset(model)
     extra_rows = 0 if system.terrain is None else n  # terrain clearance, one row per quadrotor
     system.allocator.reset(
-        AllocationGeometry(p.load_attachment_m, p.cable_length_m, p.cable_stiffness_Npm, extra_rows)
+        AllocationGeometry(
+            model.load_attachment_m, model.cable_length_m, model.cable_stiffness_Npm, extra_rows
+        )
     )
     gains = system.quad_controller.gains()
 
@@ -182,9 +192,9 @@ def simulate(
             break
         last = min(first + steps_per_period, n_steps)
         code, done, body = advance(
-            x, p, gains, s.limits, forces_world, attitude_integral,
+            x, p, model, gains, s.limits, forces_world, attitude_integral,
             desired_velocity[first:last], desired_acceleration[first:last],
-            disturbance[first:last], s.dt_s, first, log_steps,
+            disturbance[first:last], wind[first:last], s.dt_s, first, log_steps,
             int(np.searchsorted(log_steps, first)), log, scratch,
         )  # fmt: skip
         bar.update(1)
@@ -202,12 +212,14 @@ def simulate(
     # Final sample: the state at end_step closes the log (rows before it are on the log grid;
     # log_steps ends with n_steps >= end_step, so the row exists).
     final_row = int(np.searchsorted(log_steps, end_step))
-    record_sample(x, p, disturbance[min(end_step, n_steps - 1)], log, final_row, scratch)
+    last_step = min(end_step, n_steps - 1)
+    record_sample(x, p, disturbance[last_step], wind[last_step], log, final_row, scratch)
     sample_steps = log_steps[: final_row + 1].copy()
     sample_steps[-1] = end_step
+    still_air = isinstance(system.wind, NoWind)
     runlog = build_runlog(
         system, log, final_row + 1, sample_steps, steps_per_period, wrenches, allocated,
-        alloc_results,
+        alloc_results, None if still_air else wind[np.minimum(sample_steps, n_steps - 1)],
     )  # fmt: skip
     return Outcome(
         status,
@@ -245,8 +257,10 @@ def build_runlog(
     wrenches: np.ndarray,
     allocated: np.ndarray,
     alloc_results: list[AllocationResult],
+    wind_mps: np.ndarray | None = None,
 ) -> RunLog:
-    """Turn the kernel's raw log rows into a RunLog with derived quantities."""
+    """Turn the kernel's raw log rows into a RunLog with derived quantities (``wind_mps``: the
+    air velocity at the log samples, None in still air)."""
     p, dt = system.plant, system.settings.dt_s
     n = p.n_quadrotors
     t = sample_steps * dt
@@ -308,5 +322,6 @@ def build_runlog(
         terrain=system.terrain,
         height_agl_m=getattr(system.trajectory, "height_agl_m", None),
         clearance_binding=np.array([r.extra_active for r in alloc_results], dtype=np.int64),
+        wind_velocity_mps=wind_mps,
     )
     return runlog

@@ -71,6 +71,8 @@ class RunLog:
     terrain: TerrainSetup | None = None  # the run's terrain and margins (None: flat ground z = 0)
     height_agl_m: float | None = None  # the terrain-following reference's target AGL, if any
     clearance_binding: NDArray[np.int64] | None = None  # (M,) clearance rows binding per period
+    # --- wind (issue 16): the air velocity at the load, world frame (N, 3); None: still air ---
+    wind_velocity_mps: FloatArray | None = None
 
     @property
     def n_quadrotors(self) -> int:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -12,6 +12,7 @@ from slcli.control.lqr import LoadController
 from slcli.model.params import PlantParams
 from slcli.scenario.disturbance import Disturbance
 from slcli.scenario.trajectory import Trajectory
+from slcli.scenario.wind import NoWind, Wind
 from slcli.sim.kernel import DivergenceLimits
 from slcli.sim.terrain_guard import TerrainSetup
 
@@ -47,3 +48,13 @@ class System:
     settling_tolerance_m: float
     max_thrust_N: float  # one quadrotor's four rotors at the speed limit (eq. 4)
     terrain: TerrainSetup | None = None  # issue 7: None = no terrain (flat z = 0 for metrics)
+    wind: Wind = field(default_factory=NoWind)  # issue 16: the air velocity the drag acts on
+    #: issue 16: the plant the controllers were designed for (None: ``plant`` itself). A study
+    #: draws ``plant`` around it; the load controller, the allocation and the quadrotor
+    #: controllers keep this nominal model.
+    design_plant: PlantParams | None = None
+
+    @property
+    def controller_plant(self) -> PlantParams:
+        """The plant the controllers know: ``design_plant``, or the true plant when none."""
+        return self.plant if self.design_plant is None else self.design_plant

@@ -39,6 +39,7 @@ from slcli.sim.trim import hover_trim
 EQ37_OFFSETS = [[0.05, 0.04, -0.02], [-0.02, -0.05, -0.05], [-0.04, 0.05, -0.04]]
 EQ37_OVERRIDE = "plant.team.quad_attachment_m=" + str(EQ37_OFFSETS).replace(" ", "")
 NO_DISTURBANCE = np.zeros(6)
+STILL_AIR = np.zeros(3)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -62,7 +63,7 @@ def _rotor_speeds(x: np.ndarray, p: PlantParams) -> np.ndarray:
 
 def _rhs(x: np.ndarray, p: PlantParams, command: np.ndarray) -> np.ndarray:
     dx = np.zeros_like(x)
-    system_rhs(x, p, command, NO_DISTURBANCE, dx)
+    system_rhs(x, p, command, NO_DISTURBANCE, STILL_AIR, dx)
     return dx
 
 
@@ -80,7 +81,7 @@ def _integrate(
     every = round(sample_every_s / dt_s)
     samples = [x.copy()]
     for k in range(round(duration_s / dt_s)):
-        rk4_step(x, p, command, NO_DISTURBANCE, dt_s, work)
+        rk4_step(x, p, command, NO_DISTURBANCE, STILL_AIR, dt_s, work)
         if (k + 1) % every == 0:
             samples.append(x.copy())
     return np.array(samples)
