@@ -63,6 +63,10 @@ def prevalidate(args: list[str]) -> str | None:
 
     try:
         assemble(cfg)
+        if cfg.get("study") is not None:  # issue 16
+            from slcli.config.build import build_study
+
+            build_study(cfg)
     except ConfigError as error:
         return str(error)
     return None

@@ -1,0 +1,116 @@
+"""Monte-Carlo studies (issue 16): the study table and statistics on a small N from real
+``slcli run +study=monte_carlo`` subprocesses; reproducibility by seed, by sample alone, by
+shard; the Wilson interval and the failure correlation."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from slcli.analysis.study import StudySettings, failure_correlations, study_stats, wilson_interval
+
+#: A short, cheap study: 6 samples of 3 s of the nominal maneuver in light turbulence.
+SMALL = [
+    "+study=monte_carlo",
+    "study.samples=6",
+    "study.seed=3",
+    "scenario.duration_s=3",
+    "wind.intensity=light",
+    "wind.mean_mps=[1,0,0]",
+    "study.failure_below={separation_min_m:1.43}",
+]
+
+
+def test_wilson_interval_known_values() -> None:
+    """Textbook values (Brown, Cai & DasGupta 2001): 0/10 -> [0, 0.2775], 5/10 -> [0.2366,
+    0.7634]; 1/1000 -> [0.000177, 0.005643] worked by hand from the score formula."""
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson_interval(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    assert wilson_interval(1, 1000) == pytest.approx((0.000177, 0.005643), abs=2e-6)
+
+
+def test_stats_pick_the_parameter_that_drives_failure() -> None:
+    rng = np.random.default_rng(0)
+    mass = rng.normal(0.4, 0.04, 400)
+    noise = rng.normal(0.0, 1.0, 400)
+    failed = mass + 0.01 * rng.normal(size=400) > 0.44
+    table = pd.DataFrame(
+        {
+            "sample": np.arange(400),
+            "failed": failed,
+            "failure": np.where(failed, "separation_min_m < 1.0", ""),
+            "draw:load_mass_kg": mass,
+            "draw:cable_stiffness_Npm": 100 + noise,
+            "status": "ok",
+            "separation_min_m": 1.4 - mass,
+        }
+    )
+    settings = StudySettings(samples=400, failure_below={"separation_min_m": 1.0})
+    stats = study_stats(table, settings)
+    assert stats["most_influential_parameter"] == "load_mass_kg"
+    assert abs(stats["failure_correlation"]["cable_stiffness_Npm"]) < 0.15
+    assert stats["failures"] == int(failed.sum())
+    low, high = stats["failure_probability_wilson95"]
+    assert low < failed.mean() < high
+    separation = stats["metrics"]["separation_min_m"]
+    assert separation["p50"] == pytest.approx(np.percentile(1.4 - mass, 50))
+    assert separation["max"] == pytest.approx((1.4 - mass).max())
+    assert failure_correlations(table.assign(failed=False)) == {}
+
+
+def _study(slcli, out: Path, *extra: str, codes: tuple[int, ...] = (0,)) -> pd.DataFrame:
+    result = slcli("run", *SMALL, *extra, f"hydra.run.dir={out}")
+    assert result.returncode in codes, result.stderr[-2000:]
+    return pd.read_csv(out / "study_summary.csv")
+
+
+def test_study_table_stats_figures_and_reruns(slcli, tmp_path: Path) -> None:
+    table = _study(slcli, tmp_path / "a", "study.keep_logs=worst", "study.keep_worst=1")
+    assert list(table["sample"]) == list(range(6))
+    draws = [c for c in table.columns if c.startswith("draw:")]
+    assert "draw:load_mass_kg" in draws and "draw:load_attachment_m[2,1]" in draws
+    assert len(set(table["draw:load_mass_kg"])) == 6  # each sample its own plant
+    assert {"status", "failed", "separation_min_m", "wind_speed_rms_mps"} <= set(table.columns)
+    assert (table["wind_speed_rms_mps"] > 0.9).all()  # at least the 1 m/s mean wind
+    stats = json.loads((tmp_path / "a" / "study_stats.json").read_text())
+    assert stats["samples"] == 6 and stats["failures"] == int(table["failed"].sum())
+    assert stats["controllers"].startswith("nominal design")
+    for key in ("mean", "p5", "p50", "p95", "max"):
+        assert key in stats["metrics"]["pos_err_max_m"]
+    assert (tmp_path / "a" / "figures" / "study_cdfs.png").stat().st_size > 10_000
+    if stats["most_influential_parameter"] is not None:
+        assert (tmp_path / "a" / "figures" / "failure_vs_parameter.png").exists()
+    worst = list((tmp_path / "a" / "worst").iterdir())
+    assert len(worst) == 1 and (worst[0] / "log.mcap").stat().st_size > 0
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert summary["study_samples"] == 6 and summary["status"] == "ok"
+
+    # same seed: the same table, bit for bit
+    again = _study(slcli, tmp_path / "b")
+    pd.testing.assert_frame_equal(table, again)
+    # sample 4 alone, with its full log: its row of the table
+    alone = _study(slcli, tmp_path / "c", "study.only=4", codes=(0, 1))  # 1: not ok (as a run)
+    pd.testing.assert_frame_equal(alone, table[table["sample"] == 4].reset_index(drop=True))
+    assert (tmp_path / "c" / "log.mcap").exists()
+    assert (tmp_path / "c" / "figures" / "states.png").exists()
+
+
+@pytest.mark.slow
+def test_shards_merge_into_the_whole_study(slcli, tmp_path: Path) -> None:
+    """A multirun over study.shard=0,1,2 (the basic launcher standing in for submitit_slurm):
+    the sweep dir's merged table is the unsharded study's table."""
+    whole = _study(slcli, tmp_path / "whole")
+    sweep = tmp_path / "sweep"
+    result = slcli(
+        "run", "-m", *SMALL, "study.shards=3", "study.shard=0,1,2", "hydra/launcher=basic",
+        f"hydra.sweep.dir={sweep}",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-2000:]
+    merged = pd.read_csv(sweep / "study_summary.csv")
+    pd.testing.assert_frame_equal(merged, whole)
+    assert json.loads((sweep / "study_stats.json").read_text())["samples"] == 6
+    assert (sweep / "sweep_summary.csv").exists()
