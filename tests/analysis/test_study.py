@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 
 from slcli.analysis.study import StudySettings, failure_correlations, study_stats, wilson_interval
+from slcli.outputs.mcap import read_topic_messages
 
 #: A short, cheap study: 6 samples of 3 s of the nominal maneuver in light turbulence.
 SMALL = [
@@ -95,8 +96,13 @@ def test_study_table_stats_figures_and_reruns(slcli, tmp_path: Path) -> None:
     # sample 4 alone, with its full log: its row of the table
     alone = _study(slcli, tmp_path / "c", "study.only=4", codes=(0, 1))  # 1: not ok (as a run)
     pd.testing.assert_frame_equal(alone, table[table["sample"] == 4].reset_index(drop=True))
-    assert (tmp_path / "c" / "log.mcap").exists()
     assert (tmp_path / "c" / "figures" / "states.png").exists()
+    wind = read_topic_messages(tmp_path / "c" / "log.mcap", "/wind")  # the wind at the load
+    speed = [
+        np.linalg.norm([m.velocity_x_mps, m.velocity_y_mps, m.velocity_z_mps]) for _, m in wind
+    ]
+    rms = float(np.sqrt(np.mean(np.square(speed))))
+    assert rms == pytest.approx(alone["wind_speed_rms_mps"][0], rel=1e-12)
 
 
 @pytest.mark.slow

@@ -8,6 +8,7 @@ topic         schema                    rate
 /control      slcli.WrenchCommand       every log sample
 /separation   slcli.Separation          every log sample (``distance_m`` in ``RunLog.pairs`` order)
 /allocation   slcli.AllocationStatus    once per allocation event (``RunLog.alloc_t_s``)
+/wind         slcli.WindVelocity        every log sample, runs with wind only (issue 16)
 ============  ========================  ========================================================
 
 All fields are ``double`` scalars named with their SI unit (``/load.position_x_m``), so Foxglove
@@ -222,6 +223,10 @@ ALLOCATION_STATUS = MessageSpec(
     ),
 )
 
+WIND_VELOCITY = MessageSpec(
+    "WindVelocity", (_TIMESTAMP, *_components("velocity", "mps", "wind_velocity_mps"))
+)
+
 
 def log_times_ns(t_s: ArrayLike) -> NDArray[np.int64]:
     """Nanosecond times, rounded, then bumped by 1 ns where needed to be strictly increasing."""
@@ -254,17 +259,21 @@ def sample_values(log: RunLog) -> dict[str, NDArray[Any]]:
 
 
 def sample_channels(log: RunLog, sample_ns: NDArray[np.int64]) -> list[Channel]:
-    """The five time-series channels of ``log`` (sample times ``sample_ns``), in file order."""
+    """The time-series channels of ``log`` (sample times ``sample_ns``), in file order: five,
+    and ``/wind`` (the air velocity at the load, world frame) when the run had wind."""
     values = sample_values(log)
     counts = {"quadrotors": log.n_quadrotors, "distance_m": values["separation_m"].shape[1]}
     channels = []
-    for topic, spec, times_ns in [
+    topics = [
         ("/load", LOAD_STATE, sample_ns),
         ("/quadrotors", QUADROTOR_ARRAY, sample_ns),
         ("/control", WRENCH_COMMAND, sample_ns),
         ("/separation", SEPARATION, sample_ns),
         ("/allocation", ALLOCATION_STATUS, log_times_ns(log.alloc_t_s)),
-    ]:
+    ]
+    if log.wind_velocity_mps is not None:
+        topics.append(("/wind", WIND_VELOCITY, sample_ns))
+    for topic, spec, times_ns in topics:
         rows = FixedLayout(spec.pieces(counts)).encode(values, times_ns.size)
         block = Block(np.arange(times_ns.size, dtype=np.intp), rows)
         schema = spec.file_descriptor_set()
