@@ -4,12 +4,14 @@ plant parameters, plugins instantiated from their ``_target_``, the terrain, the
 from __future__ import annotations
 
 import math
+from dataclasses import make_dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from slcli.config.checks import check_config
 from slcli.config.schema import team_geometry, validate
 from slcli.errors import ConfigError, show_value
 from slcli.model.params import PlantParams, rotor_set_max_thrust_N
@@ -180,10 +182,11 @@ def build_study(cfg: DictConfig) -> tuple[StudySettings, ParameterUncertainty]:
         raise ConfigError(
             f"study={show_value(node)}: needs the study settings (+study=monte_carlo)"
         )
+    check_config(
+        OmegaConf.create({"study": data}), make_dataclass("Study", [("study", StudySettings)])
+    )
     try:
         settings = StudySettings(**{str(k): v for k, v in data.items()})
-    except TypeError as error:
-        raise ConfigError(f"study: {error}") from None
     except ValueError as error:
         raise ConfigError(f"study.{error}") from None
     for key in (*settings.failure_below, *settings.failure_above, settings.worst_by):

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Annotated, Any, NamedTuple
 
 import numpy as np
 
 from slcli.model.params import PlantParams
+from slcli.rules import POSITIVE
 
 
 class ParameterSpec(NamedTuple):
@@ -89,11 +90,9 @@ class ParameterUncertainty:
     """The config group ``uncertainty``: a spread per parameter name of :data:`PARAMETERS`."""
 
     parameters: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
-    truncate_sigmas: float = 3.0
+    truncate_sigmas: Annotated[float, POSITIVE] = 3.0
 
     def __post_init__(self) -> None:
-        if not self.truncate_sigmas > 0:
-            raise ValueError(f"truncate_sigmas={self.truncate_sigmas}: must be > 0")
         for name, spread in self.parameters.items():
             if name not in PARAMETERS:
                 raise ValueError(f"parameters.{name}: unknown; allowed: {', '.join(PARAMETERS)}")

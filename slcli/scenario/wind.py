@@ -23,11 +23,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Protocol
+from typing import Annotated, Protocol
 
 import numpy as np
 import scipy.linalg
 from numba import njit
+
+from slcli.rules import NON_NEGATIVE, POSITIVE, Length, OneOf, Range
 
 FT_M = 0.3048
 KNOT_MPS = 0.514444
@@ -37,6 +39,8 @@ WIND_AT_6M_MPS = {"light": 15 * KNOT_MPS, "moderate": 30 * KNOT_MPS, "severe": 4
 #: the bounds are used.
 LOW_ALTITUDE_BOUNDS_M = (10 * FT_M, 1000 * FT_M)
 
+INTENSITIES = tuple(WIND_AT_6M_MPS)
+Vector3 = Annotated[Sequence[float], Length(3)]
 GroundHeight = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
@@ -78,20 +82,14 @@ class NoWind:
 
 
 def _mean_vector(mean_mps: Sequence[float]) -> np.ndarray:
-    mean = np.asarray(mean_mps, dtype=float)
-    if mean.shape != (3,) or not np.all(np.isfinite(mean)):
-        raise ValueError(f"mean_mps={list(mean_mps)}: needs 3 finite numbers (world frame, m/s)")
-    return mean
+    return np.asarray(mean_mps, dtype=float)
 
 
 @dataclass(frozen=True)
 class ConstantWind:
     """A steady wind, ``mean_mps`` in the world frame (m/s; [5, 0, 0] blows towards +x)."""
 
-    mean_mps: Sequence[float] = (0.0, 0.0, 0.0)
-
-    def __post_init__(self) -> None:
-        _mean_vector(self.mean_mps)
+    mean_mps: Vector3 = (0.0, 0.0, 0.0)
 
     def sample(
         self,
@@ -218,37 +216,21 @@ class DrydenWind:
     the field is interpolated linearly between them).
     """
 
-    mean_mps: Sequence[float] = (0.0, 0.0, 0.0)
-    intensity: str | None = "moderate"
-    wind_at_6m_mps: float | None = None
-    height_m: float | None = None
-    sigma_mps: Sequence[float] | None = None
-    length_scale_m: Sequence[float] | None = None
-    seed: int = 0
-    points_per_length: float = 20.0
+    mean_mps: Vector3 = (0.0, 0.0, 0.0)
+    intensity: Annotated[str, OneOf(*INTENSITIES)] | None = "moderate"
+    wind_at_6m_mps: Annotated[float, NON_NEGATIVE] | None = None
+    height_m: Annotated[float, NON_NEGATIVE] | None = None
+    sigma_mps: Annotated[Sequence[float], Length(3), NON_NEGATIVE] | None = None
+    length_scale_m: Annotated[Sequence[float], Length(3), POSITIVE] | None = None
+    seed: Annotated[int, NON_NEGATIVE] = 0
+    points_per_length: Annotated[float, Range(2.0)] = 20.0
 
     def __post_init__(self) -> None:
-        _mean_vector(self.mean_mps)
-        preset = self.wind_at_6m_mps is None and self.sigma_mps is None
-        if preset and self.intensity not in WIND_AT_6M_MPS:
+        if self.intensity is None and self.wind_at_6m_mps is None and self.sigma_mps is None:
             raise ValueError(
-                f"intensity={self.intensity}: allowed: {', '.join(WIND_AT_6M_MPS)} "
-                "(or set wind_at_6m_mps or sigma_mps)"
+                "intensity=None: needs one of intensity, wind_at_6m_mps or sigma_mps "
+                f"(intensity allowed: {', '.join(INTENSITIES)})"
             )
-        for key in ("sigma_mps", "length_scale_m"):
-            value = getattr(self, key)
-            if value is not None:
-                arr = np.asarray(value, dtype=float)
-                bad = arr.shape != (3,) or not np.all(np.isfinite(arr))
-                if bad or np.any(arr < 0) or (key == "length_scale_m" and np.any(arr <= 0)):
-                    limit = "> 0" if key == "length_scale_m" else ">= 0"
-                    raise ValueError(f"{key}={list(value)}: needs 3 finite numbers {limit}")
-        for key in ("wind_at_6m_mps", "height_m"):
-            value = getattr(self, key)
-            if value is not None and not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{key}={value}: must be a finite number >= 0")
-        if not self.points_per_length >= 2:
-            raise ValueError(f"points_per_length={self.points_per_length}: must be >= 2")
 
     def scales(self, height_m: float) -> TurbulenceScales:
         """Sigma and L at ``height_m`` above ground, with any explicit values taking over."""

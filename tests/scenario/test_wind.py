@@ -4,6 +4,7 @@ scales, and the steady state of a hovering team in a constant wind (drag on the 
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -12,7 +13,6 @@ from slcli.model.rotation import quaternions_to_matrices
 from slcli.scenario.wind import (
     FT_M,
     KNOT_MPS,
-    ConstantWind,
     DrydenWind,
     NoWind,
     low_altitude_scales,
@@ -97,14 +97,28 @@ def test_same_seed_same_field_and_the_path_through_it() -> None:
     assert np.allclose(against[: t.size // 2], first[::2][: t.size // 2])
 
 
-def test_bad_wind_values_name_the_key() -> None:
-    with pytest.raises(ValueError, match="intensity=stormy"):
-        DrydenWind(intensity="stormy")
-    with pytest.raises(ValueError, match="length_scale_m"):
-        DrydenWind(sigma_mps=(1, 1, 1), length_scale_m=(10, 0, 5))
-    with pytest.raises(ValueError, match="mean_mps"):
-        ConstantWind(mean_mps=(1.0, 2.0))
-    assert NoWind().sample(np.zeros(4), np.zeros((4, 3)), np.zeros((4, 3)), None).shape == (4, 3)
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["wind=dryden", "wind.intensity=stormy"], "wind.intensity=stormy: allowed: light"),
+        (
+            ["wind=dryden", "wind.length_scale_m=[10,0,5]"],
+            "wind.length_scale_m=[10, 0, 5]: entries",
+        ),
+        (["wind=constant", "wind.mean_mps=[1,2]"], "wind.mean_mps=[1, 2]: needs a list of 3"),
+        (["wind=dryden", "wind.intensity=null"], "intensity=None: needs one of intensity"),
+    ],
+)
+def test_bad_wind_values_name_the_key(compose, overrides: list[str], message: str) -> None:
+    from slcli.config.build import assemble
+    from slcli.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        assemble(compose(*overrides))
+
+
+def test_still_air_samples_zero() -> None:
+    assert not NoWind().sample(np.zeros(4), np.zeros((4, 3)), np.zeros((4, 3)), None).any()
 
 
 @pytest.mark.slow
