@@ -74,9 +74,10 @@ def test_disturbance_vector_length() -> None:
 
 
 def _config_group_options() -> list[str]:
-    """Every shipped option of every config group except the sweeps (they need -m)."""
+    """Every shipped option of every config group except the sweeps (they need -m); studies are
+    added to the defaults with ``+``."""
     return sorted(
-        f"{path.parent.name}={path.stem}"
+        f"{'+' if path.parent.name == 'study' else ''}{path.parent.name}={path.stem}"
         for path in conf_dir().glob("*/*.yaml")
         if path.parent.name not in ("sweep", "hydra")
     )
@@ -84,7 +85,7 @@ def _config_group_options() -> list[str]:
 
 @pytest.mark.parametrize("option", _config_group_options())
 def test_every_shipped_option_passes(option: str) -> None:
-    group = option.split("=")[0]
+    group = option.split("=")[0].lstrip("+")
     extra = ["scenario=terrain_following"] if group == "terrain" else []
     assert prevalidate([*extra, option]) is None
 
