@@ -9,7 +9,9 @@ Plugins implement the small :class:`Terrain` protocol, vectorised over broadcast
 
 Plugins: :class:`FlatTerrain`; :class:`AnalyticTerrain` (a sum of Gaussian hills, sinusoidal waves
 and smooth ramps, with exact derivatives); :class:`HeightMapTerrain` (a grid from a ``.npy`` or
-``.csv`` file, or inline, interpolated by a bicubic spline: value, gradient and Hessian continuous).
+``.csv`` file, or inline, interpolated by a bicubic spline: value, gradient and Hessian continuous);
+:class:`MappedTerrain` (a terrain given in other coordinates, composed with a smooth coordinate
+map: the DEMs of :mod:`slcli.scenario.terrain.dem`, whose grids are in raster coordinates).
 The clearance rows of the allocation are :mod:`slcli.control.clearance`, the below-terrain check
 :mod:`slcli.sim.terrain_guard`, the logged track and its metrics :mod:`slcli.outputs.terrain_track`.
 """
@@ -346,19 +348,20 @@ def _analytic_terrain(
 # --------------------------------------------------------------------------------------------
 
 
-def _resolve(path: str) -> Path:
-    """``path`` as given (absolute or relative to the working directory), else relative to the
-    shipped config tree (so ``conf/terrain/*.yaml`` can name maps beside them)."""
+def resolve_path(path: str) -> Path:
+    """``path`` if absolute; a relative one against the config tree the configs come from (the
+    shipped ``slcli.conf``, so ``conf/terrain/*.yaml`` name files beside them), then against
+    the working directory (returned as given when neither has it, for the error message)."""
     candidate = Path(path).expanduser()
-    if candidate.is_absolute() or candidate.exists():
+    if candidate.is_absolute():
         return candidate
-    shipped = conf_dir() / path
+    shipped = conf_dir() / candidate
     return shipped if shipped.exists() else candidate
 
 
 def load_grid(path: str) -> FloatArray:
     """A 2-D height grid from ``.npy`` or ``.csv`` (comma separated, ``#`` comments)."""
-    resolved = _resolve(path)
+    resolved = resolve_path(path)
     suffix = resolved.suffix.lower()
     if suffix not in (".npy", ".csv"):
         raise TerrainValueError("path", path, "allowed file types: .npy, .csv")
@@ -380,14 +383,14 @@ class HeightMapTerrain:
 
     ``heights[j][i]`` (rows along y) is the height at (x0 + i dx, y0 + j dy) with ``origin_m`` =
     (x0, y0) and ``spacing_m`` = (dx, dy) (one number for both). Give the grid either in a file
-    (``path``: ``.npy`` or ``.csv``; relative paths are tried from the working directory, then the
-    config tree) or inline (``heights``). The spline passes through every grid value and has
+    (``path``: ``.npy`` or ``.csv``; relative paths are tried in the config tree, then from the
+    working directory) or inline (``heights``). The spline passes through every grid value and has
     continuous value, gradient and Hessian across cells. Outside the grid the terrain is extended
     by clamping the query point to the grid's edge (gradient zero across the edge).
     """
 
     path: str | None = None
-    heights: Sequence[Sequence[float]] | None = None
+    heights: Sequence[Sequence[float]] | NDArray[np.floating[Any]] | None = None
     origin_m: Sequence[float] = (0.0, 0.0)
     spacing_m: Sequence[float] | float = 1.0
     height_offset_m: float = 0.0
@@ -430,6 +433,9 @@ class HeightMapTerrain:
         self.y_nodes = origin[1] + spacing[1] * np.arange(ny)
         self._spline = RectBivariateSpline(self.x_nodes, self.y_nodes, self.grid.T, kx=3, ky=3, s=0)
 
+        self._tx, self._ty, coefficients = self._spline.tck
+        self._coefficients = np.ascontiguousarray(coefficients, dtype=float)
+
     @property
     def bounds_m(self) -> tuple[float, float, float, float]:
         """(x_min, x_max, y_min, y_max) of the grid."""
@@ -440,31 +446,235 @@ class HeightMapTerrain:
             float(self.y_nodes[-1]),
         )
 
-    def _clamped(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+    @property
+    def spline(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(x knots, y knots, coefficients) of the bicubic spline, for :func:`_spline_eval`."""
+        return self._tx, self._ty, self._coefficients
+
+    def evaluate(
+        self, x: ArrayLike, y: ArrayLike, order: int = 2
+    ) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
+        """(h, gradient or None, Hessian or None): derivatives up to ``order`` (0, 1, 2)."""
         xb, yb = _xy(x, y)
-        x0, x1, y0, y1 = self.bounds_m
-        xc, yc = np.clip(xb, x0, x1), np.clip(yb, y0, y1)
-        inside = np.stack([(xb >= x0) & (xb <= x1), (yb >= y0) & (yb <= y1)], axis=-1)
-        return xc, yc, inside.astype(float)
+        shape = xb.shape
+        out = np.empty((xb.size, 6))
+        _spline_eval(
+            *self.spline,
+            np.ascontiguousarray(xb, dtype=float).ravel(),
+            np.ascontiguousarray(yb, dtype=float).ravel(),
+            out,
+        )
+        return _unpack(out, shape, order)
 
     def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
-        xc, yc, _ = self._clamped(x, y)
-        return np.asarray(self._spline.ev(xc, yc), dtype=float).reshape(xc.shape)
+        return self.evaluate(x, y, 0)[0]
 
     def gradient(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
-        xc, yc, inside = self._clamped(x, y)
-        gx = self._spline.ev(xc, yc, dx=1).reshape(xc.shape)
-        gy = self._spline.ev(xc, yc, dy=1).reshape(xc.shape)
-        return np.stack([gx, gy], axis=-1) * inside
+        return self.height_gradient(x, y)[1]
+
+    def height_gradient(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        h, grad, _ = self.evaluate(x, y, 1)
+        assert grad is not None
+        return h, grad
 
     def hessian(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
-        xc, yc, inside = self._clamped(x, y)
-        hxx = self._spline.ev(xc, yc, dx=2).reshape(xc.shape) * inside[..., 0]
-        hyy = self._spline.ev(xc, yc, dy=2).reshape(xc.shape) * inside[..., 1]
-        hxy = (
-            self._spline.ev(xc, yc, dx=1, dy=1).reshape(xc.shape) * inside[..., 0] * inside[..., 1]
-        )
-        return np.stack([np.stack([hxx, hxy], -1), np.stack([hxy, hyy], -1)], axis=-2)
+        hess = self.evaluate(x, y, 2)[2]
+        assert hess is not None
+        return hess
+
+
+def _unpack(
+    out: FloatArray, shape: tuple[int, ...], order: int
+) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
+    """Rows (h, h_x, h_y, h_xx, h_xy, h_yy) -> (h, gradient, Hessian) shaped like the input."""
+    grad = out[:, 1:3].reshape(shape + (2,)) if order >= 1 else None
+    hess = None
+    if order >= 2:
+        hess = out[:, [3, 4, 4, 5]].reshape(shape + (2, 2))
+    return out[:, 0].reshape(shape), grad, hess
+
+
+@njit(cache=True)
+def _cubic_basis(t: np.ndarray, x: float, ders: np.ndarray) -> int:
+    """The 4 cubic B-splines of knots ``t`` that are non-zero at x, and their first and second
+    derivatives, into ``ders`` (3, 4); returns the knot span (The NURBS Book, algorithms A2.1 and
+    A2.3). ``x`` must lie in [t[3], t[n]], n the number of coefficients."""
+    n = t.size - 4
+    if x >= t[n]:
+        span = n - 1
+    else:
+        lo, hi = 3, n
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if x < t[mid]:
+                hi = mid
+            else:
+                lo = mid
+        span = lo
+    ndu = np.empty((4, 4))
+    left = np.empty(4)
+    right = np.empty(4)
+    ndu[0, 0] = 1.0
+    for j in range(1, 4):
+        left[j] = x - t[span + 1 - j]
+        right[j] = t[span + j] - x
+        saved = 0.0
+        for r in range(j):
+            ndu[j, r] = right[r + 1] + left[j - r]
+            temp = ndu[r, j - 1] / ndu[j, r]
+            ndu[r, j] = saved + right[r + 1] * temp
+            saved = left[j - r] * temp
+        ndu[j, j] = saved
+    for j in range(4):
+        ders[0, j] = ndu[j, 3]
+    a = np.empty((2, 4))
+    for r in range(4):
+        s1, s2 = 0, 1
+        a[0, 0] = 1.0
+        for k in range(1, 3):
+            d = 0.0
+            rk, pk = r - k, 3 - k
+            if r >= k:
+                a[s2, 0] = a[s1, 0] / ndu[pk + 1, rk]
+                d = a[s2, 0] * ndu[rk, pk]
+            j1 = 1 if rk >= -1 else -rk
+            j2 = k - 1 if r - 1 <= pk else 3 - r
+            for j in range(j1, j2 + 1):
+                a[s2, j] = (a[s1, j] - a[s1, j - 1]) / ndu[pk + 1, rk + j]
+                d += a[s2, j] * ndu[rk + j, pk]
+            if r <= pk:
+                a[s2, k] = -a[s1, k - 1] / ndu[pk + 1, r]
+                d += a[s2, k] * ndu[r, pk]
+            ders[k, r] = d
+            s1, s2 = s2, s1
+    for j in range(4):
+        ders[1, j] *= 3.0
+        ders[2, j] *= 6.0
+    return span
+
+
+@njit(cache=True)
+def _bicubic(
+    tx: np.ndarray, ty: np.ndarray, c: np.ndarray, x: float, y: float,
+    bx: np.ndarray, by: np.ndarray, out: np.ndarray,
+) -> None:  # fmt: skip
+    """Bicubic spline (knots tx, ty; coefficients c, x-major) at (x, y), clamped to the knots'
+    range (derivatives across a clamped edge are zero): out = h, h_x, h_y, h_xx, h_xy, h_yy."""
+    nx, ny = tx.size - 4, ty.size - 4
+    inside_x = tx[3] <= x <= tx[nx]
+    inside_y = ty[3] <= y <= ty[ny]
+    i = _cubic_basis(tx, min(max(x, tx[3]), tx[nx]), bx)
+    j = _cubic_basis(ty, min(max(y, ty[3]), ty[ny]), by)
+    for k in range(6):
+        out[k] = 0.0
+    for a in range(4):
+        row = (i - 3 + a) * ny + j - 3
+        for b in range(4):
+            coef = c[row + b]
+            out[0] += bx[0, a] * by[0, b] * coef
+            out[1] += bx[1, a] * by[0, b] * coef
+            out[2] += bx[0, a] * by[1, b] * coef
+            out[3] += bx[2, a] * by[0, b] * coef
+            out[4] += bx[1, a] * by[1, b] * coef
+            out[5] += bx[0, a] * by[2, b] * coef
+    if not inside_x:
+        out[1], out[3], out[4] = 0.0, 0.0, 0.0
+    if not inside_y:
+        out[2], out[5], out[4] = 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _spline_eval(
+    tx: np.ndarray, ty: np.ndarray, c: np.ndarray, px: np.ndarray, py: np.ndarray, out: np.ndarray
+) -> None:
+    """HeightMapTerrain at points (px, py): rows of out = h, h_x, h_y, h_xx, h_xy, h_yy (compiled:
+    the allocation evaluates the terrain under each quadrotor in every SQP iteration)."""
+    bx = np.empty((3, 4))
+    by = np.empty((3, 4))
+    for n in range(px.size):
+        _bicubic(tx, ty, c, px[n], py[n], bx, by, out[n])
+
+
+@njit(cache=True)
+def _mapped_eval(
+    base_tx: np.ndarray, base_ty: np.ndarray, base_c: np.ndarray,
+    u_tx: np.ndarray, u_ty: np.ndarray, u_c: np.ndarray,
+    v_tx: np.ndarray, v_ty: np.ndarray, v_c: np.ndarray,
+    px: np.ndarray, py: np.ndarray, order: int, out: np.ndarray,
+) -> None:  # fmt: skip
+    """MappedTerrain at points (px, py), the chain rule of its docstring; rows as _spline_eval."""
+    bx = np.empty((3, 4))
+    by = np.empty((3, 4))
+    fu = np.empty(6)
+    fv = np.empty(6)
+    fb = np.empty(6)
+    for n in range(px.size):
+        _bicubic(u_tx, u_ty, u_c, px[n], py[n], bx, by, fu)
+        _bicubic(v_tx, v_ty, v_c, px[n], py[n], bx, by, fv)
+        _bicubic(base_tx, base_ty, base_c, fu[0], fv[0], bx, by, fb)
+        row = out[n]
+        row[0] = fb[0]
+        if order >= 1:  # grad h = J^T grad b, J = [[u_x, u_y], [v_x, v_y]]
+            row[1] = fu[1] * fb[1] + fv[1] * fb[2]
+            row[2] = fu[2] * fb[1] + fv[2] * fb[2]
+        if order >= 2:  # J^T H_b J + b_u H_u + b_v H_v
+            ux, uy, vx, vy = fu[1], fu[2], fv[1], fv[2]
+            buu, buv, bvv = fb[3], fb[4], fb[5]
+            row[3] = ux * (buu * ux + buv * vx) + vx * (buv * ux + bvv * vx)
+            row[3] += fb[1] * fu[3] + fb[2] * fv[3]
+            row[4] = ux * (buu * uy + buv * vy) + vx * (buv * uy + bvv * vy)
+            row[4] += fb[1] * fu[4] + fb[2] * fv[4]
+            row[5] = uy * (buu * uy + buv * vy) + vy * (buv * uy + bvv * vy)
+            row[5] += fb[1] * fu[5] + fb[2] * fv[5]
+
+
+@dataclass
+class MappedTerrain:
+    """A height map given in other coordinates: h(x, y) = b(u(x, y), v(x, y)).
+
+    ``base`` is the height map b over (u, v) (e.g. a DEM's grid over raster cell indices), ``u``
+    and ``v`` the coordinate map as two more height maps (their height is the coordinate; the
+    map is clamped to their grid, the base to its own). Chain rule, with J = d(u, v)/d(x, y):
+
+        grad h = J^T grad b,    H_h = J^T H_b J + b_u H_u + b_v H_v
+
+    so value, gradient and Hessian are as smooth as the splines; evaluated compiled, in one pass.
+    """
+
+    base: HeightMapTerrain
+    u: HeightMapTerrain
+    v: HeightMapTerrain
+
+    def evaluate(
+        self, x: ArrayLike, y: ArrayLike, order: int = 2
+    ) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
+        """(h, gradient or None, Hessian or None): derivatives up to ``order`` (0, 1, 2)."""
+        xb, yb = _xy(x, y)
+        shape = xb.shape
+        out = np.empty((xb.size, 6))
+        _mapped_eval(
+            *self.base.spline, *self.u.spline, *self.v.spline,
+            np.ascontiguousarray(xb, dtype=float).ravel(),
+            np.ascontiguousarray(yb, dtype=float).ravel(),
+            order, out,
+        )  # fmt: skip
+        return _unpack(out, shape, order)
+
+    def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
+        return self.evaluate(x, y, 0)[0]
+
+    def gradient(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
+        return self.height_gradient(x, y)[1]
+
+    def height_gradient(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        h, grad, _ = self.evaluate(x, y, 1)
+        assert grad is not None
+        return h, grad
+
+    def hessian(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
+        hess = self.evaluate(x, y, 2)[2]
+        assert hess is not None
+        return hess
 
 
 def terrain_grid(
