@@ -1,5 +1,9 @@
 """The one builder from a composed config to a runnable :class:`~slcli.sim.system.System`:
-plant parameters, plugins instantiated from their ``_target_``, the terrain, the start check."""
+plant parameters, plugins instantiated from their ``_target_``, the terrain, the start check.
+
+The terrain is built once and shared with a trajectory whose ``terrain`` is ``${terrain.surface}``
+(a DEM is read once); a DEM reads the cells under the reference's horizontal track
+(``read_around``), known only once the trajectory exists."""
 
 from __future__ import annotations
 
@@ -27,10 +31,10 @@ if TYPE_CHECKING:
     from slcli.analysis.study import StudySettings
 
 
-def _plugin(cfg: DictConfig, key: str) -> Any:
+def _plugin(cfg: DictConfig, key: str, **kwargs: Any) -> Any:
     node = OmegaConf.select(cfg, key)
     try:
-        return instantiate(node, _convert_="all")
+        return instantiate(node, _convert_="all", **kwargs)
     except Exception as error:  # Hydra wraps constructor errors; report the cause in one line
         cause = error.__cause__ or error
         target = node.get("_target_", "?") if isinstance(node, DictConfig) else "?"
@@ -85,16 +89,23 @@ def assemble(cfg: DictConfig) -> System:
         infeasible_after_s=float(sim.infeasible_after_s),
         progress=bool(sim.progress),
     )
-    terrain = build_terrain(cfg)
+    surface = build_surface(cfg)
+    trajectory = build_trajectory(cfg, surface)
+    terrain = terrain_setup(cfg, surface)
+    start = cfg.scenario.initial_position_m
     system = System(
         plant=plant,
         load_controller=_plugin(cfg, "load_controller"),
         allocator=_plugin(cfg, "allocation"),
         quad_controller=_plugin(cfg, "quad_controller"),
-        trajectory=_plugin(cfg, "scenario.trajectory"),
+        trajectory=trajectory,
         disturbance=_plugin(cfg, "scenario.disturbance"),
         settings=settings,
-        initial_position_m=np.asarray(cfg.scenario.initial_position_m, dtype=float),
+        initial_position_m=(
+            trajectory.sample(np.zeros(1)).position_m[0]
+            if start is None
+            else np.asarray(start, dtype=float)
+        ),
         initial_quaternion_wxyz=matrix_to_quaternion(euler_to_matrix(*euler)),
         load_size_m=np.asarray(cfg.plant.load.size_m, dtype=float),
         rotor_arm_m=float(cfg.plant.quadrotor.arm_length_m),
@@ -111,10 +122,17 @@ def assemble(cfg: DictConfig) -> System:
 
 
 def build_terrain(cfg: DictConfig) -> TerrainSetup | None:
-    """The run's TerrainSetup from ``cfg.terrain`` (None when ``terrain.surface`` is null).
+    """The run's TerrainSetup from ``cfg.terrain`` (None when ``terrain.surface`` is null), a DEM
+    read under the flight of ``scenario.trajectory``. Raises ConfigError naming the key."""
+    surface = build_surface(cfg)
+    build_trajectory(cfg, surface)
+    return terrain_setup(cfg, surface)
 
-    Raises :class:`~slcli.errors.ConfigError` naming the key (``terrain.surface.<field>``...).
-    """
+
+def build_surface(cfg: DictConfig) -> Any:
+    """The terrain plugin of ``cfg.terrain.surface`` (None when null), its margins and the
+    trajectory's AGL checked; raises :class:`~slcli.errors.ConfigError` naming the key
+    (``terrain.surface.<field>``...)."""
     node = OmegaConf.select(cfg, "terrain")
     if node is None:
         return None
@@ -134,22 +152,62 @@ def build_terrain(cfg: DictConfig) -> TerrainSetup | None:
     try:
         surface = instantiate(surface_node, _convert_="all")
     except Exception as error:  # Hydra wraps constructor errors: report the cause by its key
-        cause = error.__cause__ or error
-        if isinstance(cause, TerrainValueError):
-            raise ConfigError(f"terrain.surface.{cause}") from error
-        target = surface_node.get("_target_", "?") if isinstance(surface_node, DictConfig) else "?"
-        raise ConfigError(f"terrain.surface ({target}): {str(cause).splitlines()[0]}") from error
+        raise _surface_error(surface_node, error) from error
     for method in ("height", "gradient", "hessian"):
         if not callable(getattr(surface, method, None)):
             raise ConfigError(
                 f"terrain.surface={type(surface).__name__}: a terrain needs a {method}(x, y) method"
             )
+    return surface
+
+
+def _surface_error(surface_node: Any, error: Exception) -> ConfigError:
+    cause = error.__cause__ or error
+    if isinstance(cause, TerrainValueError):
+        return ConfigError(f"terrain.surface.{cause}")
+    target = surface_node.get("_target_", "?") if isinstance(surface_node, DictConfig) else "?"
+    return ConfigError(f"terrain.surface ({target}): {str(cause).splitlines()[0]}")
+
+
+TRACK_STEP_S = 0.1  # sampling of the horizontal track a DEM is read around
+
+
+def build_trajectory(cfg: DictConfig, surface: Any) -> Any:
+    """``scenario.trajectory``, sharing ``surface`` when its ``terrain`` is ``${terrain.surface}``;
+    then every DEM among them (``read_around``) reads the cells under the reference's horizontal
+    track over ``[0, scenario.duration_s]``."""
+    node = OmegaConf.select(cfg, "scenario.trajectory")
+    raw = OmegaConf.to_container(node, resolve=False) if isinstance(node, DictConfig) else None
+    shares = (
+        surface is not None and isinstance(raw, dict) and raw.get("terrain") == "${terrain.surface}"
+    )
+    trajectory = _plugin(cfg, "scenario.trajectory", **({"terrain": surface} if shares else {}))
+    dems = {id(s): s for s in (surface, getattr(trajectory, "surface", None)) if s is not None}
+    dems = {k: s for k, s in dems.items() if callable(getattr(s, "read_around", None))}
+    if dems:
+        duration = float(cfg.scenario.duration_s)
+        t = np.linspace(0.0, duration, max(2, math.ceil(duration / TRACK_STEP_S) + 1))
+        horizontal = getattr(trajectory, "horizontal_track", None)
+        track = horizontal(t) if horizontal is not None else trajectory.sample(t).position_m[:, :2]
+        for dem in dems.values():
+            try:
+                dem.read_around(track)
+            except TerrainValueError as error:
+                raise ConfigError(f"terrain.surface.{error}") from error
+    return trajectory
+
+
+def terrain_setup(cfg: DictConfig, surface: Any) -> TerrainSetup | None:
+    """The TerrainSetup of a built surface (None without one)."""
+    if surface is None:
+        return None
+    node = cfg.terrain
     return TerrainSetup(
         surface,
         float(node.quad_margin_m),
         float(node.load_margin_m),
         float(node.binding_tolerance_m),
-        size,
+        np.asarray(cfg.plant.load.size_m, dtype=float),
     )
 
 

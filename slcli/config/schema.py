@@ -124,7 +124,8 @@ class ScenarioConfig:
     name: str = MISSING
     description: str = ""
     duration_s: PosFloat = 60.0
-    initial_position_m: Vec3 = field(default_factory=lambda: [0.0, 0.0, 1.0])
+    # null: the reference's start (terrain-following runs over a DEM start at terrain + h_AGL)
+    initial_position_m: Vec3 | None = field(default_factory=lambda: [0.0, 0.0, 1.0])
     initial_euler_deg: Vec3 = field(default_factory=lambda: [0.0, 0.0, 0.0])
     settling_tolerance_m: PosFloat = 0.05
     trajectory: Any = MISSING  # plugin: slcli.scenario.trajectory.PoseTrajectory
@@ -168,6 +169,8 @@ def register_configs() -> None:
     ConfigStore.instance().store(name="slcli_schema", node=Config)
     resolvers: dict[str, Callable[..., float]] = {
         "mul": lambda a, b: float(a) * float(b),
+        "add": lambda a, b: float(a) + float(b),
+        "div": lambda a, b: float(a) / float(b),
         "cos_deg": lambda a: math.cos(math.radians(float(a))),
         "sin_deg": lambda a: math.sin(math.radians(float(a))),
     }

@@ -61,6 +61,10 @@ class TerrainFollowingTrajectory:
     heading-and-speed shortcut (a velocity move to ``speed_mps`` along ``heading_deg`` starting at
     ``speed_start_s`` over ``speed_ramp_s``, eq. 35) plus any ``moves`` in the PoseTrajectory
     format whose z entry is null (the terrain sets z). ``terrain`` None means flat ground at z = 0.
+    ``frame: lonlat`` reads the x, y of ``start`` and of the position moves' targets as WGS84
+    longitude, latitude [deg] (waypoints from a map), converted to the terrain's local metres by
+    its ``lonlat_to_local`` (the DEM terrains of :mod:`slcli.scenario.terrain.dem`); velocities
+    stay in m/s east and north.
     """
 
     terrain: Terrain | None = None
@@ -72,6 +76,7 @@ class TerrainFollowingTrajectory:
     speed_ramp_s: float = 6.0
     moves: Sequence[Move | dict[str, Any]] = field(default_factory=list)
     lookahead: Lookahead | dict[str, Any] = field(default_factory=Lookahead)
+    frame: str = "local"
 
     def __post_init__(self) -> None:
         self._terrain: Terrain = FlatTerrain(0.0) if self.terrain is None else self.terrain
@@ -84,6 +89,11 @@ class TerrainFollowingTrajectory:
             )
         moves = [m if isinstance(m, Move) else Move(**m) for m in self.moves]
         validate_moves(moves)
+        start = [float(v) for v in self.start]
+        if self.frame == "lonlat":
+            start, moves = self._lonlat_to_local(start, moves)
+        elif self.frame != "local":
+            raise ValueError(f"{KEY}.frame={self.frame!r}: allowed: local, lonlat")
         for k, move in enumerate(moves):
             if move.target[2] is not None:
                 raise ValueError(
@@ -102,7 +112,7 @@ class TerrainFollowingTrajectory:
             moves.append(
                 Move("velocity", self.speed_start_s, self.speed_ramp_s, [*velocity, None, 0, 0, 0])
             )
-        x0, y0, roll, pitch, yaw = (float(v) for v in self.start)
+        x0, y0, roll, pitch, yaw = start
         self._horizontal = PoseTrajectory(start=(x0, y0, 0.0, roll, pitch, yaw), moves=moves)
         la = self.lookahead
         self._lookahead = la if isinstance(la, Lookahead) else Lookahead(**la)
@@ -123,9 +133,40 @@ class TerrainFollowingTrajectory:
                     f"lookahead.grid_dt_s={la.grid_dt_s}"
                 )
 
+    def _lonlat_to_local(
+        self, start: list[float], moves: list[Move]
+    ) -> tuple[list[float], list[Move]]:
+        """``start`` and the position moves' (x, y) from lon, lat [deg] to local metres."""
+        convert = getattr(self._terrain, "lonlat_to_local", None)
+        if convert is None:
+            raise ValueError(
+                f"{KEY}.frame=lonlat: needs a terrain with a geographic reference "
+                f"(terrain=geotiff or terrain=jacksboro), not {type(self._terrain).__name__}"
+            )
+        local: list[Move] = []
+        for k, move in enumerate(moves):
+            lon, lat = move.target[0], move.target[1]
+            if move.kind != "position" or (lon is None and lat is None):
+                local.append(move)
+                continue
+            if lon is None or lat is None:
+                raise ValueError(
+                    f"{KEY}.moves[{k}].target={list(move.target)}: with frame=lonlat give both "
+                    "longitude and latitude or neither"
+                )
+            x, y = convert(lon, lat)
+            target = [float(x), float(y), *move.target[2:]]
+            local.append(Move(move.kind, move.start_time_s, move.duration_s, target))
+        x0, y0 = convert(start[0], start[1])
+        return [float(x0), float(y0), *start[2:]], local
+
     @property
     def surface(self) -> Terrain:
         return self._terrain
+
+    def horizontal_track(self, t_s: np.ndarray) -> FloatArray:
+        """(N, 2): the desired horizontal position [m] (no terrain needed: for the DEM window)."""
+        return self._horizontal.sample(np.asarray(t_s, dtype=float)).position_m[:, :2]
 
     def ground_profile(self, t_s: np.ndarray) -> FloatArray:
         """g(t): the terrain under the desired horizontal position."""
