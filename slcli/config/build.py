@@ -31,10 +31,15 @@ if TYPE_CHECKING:
     from slcli.analysis.study import StudySettings
 
 
-def _plugin(cfg: DictConfig, key: str, **kwargs: Any) -> Any:
+def _plugin(cfg: DictConfig, key: str, share: dict[str, Any] | None = None) -> Any:
+    """The plugin at ``key``; ``share`` passes these built objects to its constructor as they are
+    (instantiate's own keyword arguments would be deep-copied)."""
     node = OmegaConf.select(cfg, key)
     try:
-        return instantiate(node, _convert_="all", **kwargs)
+        if share:
+            factory = instantiate(node, _convert_="all", _partial_=True, **dict.fromkeys(share))
+            return factory(**share)
+        return instantiate(node, _convert_="all")
     except Exception as error:  # Hydra wraps constructor errors; report the cause in one line
         cause = error.__cause__ or error
         target = node.get("_target_", "?") if isinstance(node, DictConfig) else "?"
@@ -181,7 +186,7 @@ def build_trajectory(cfg: DictConfig, surface: Any) -> Any:
     shares = (
         surface is not None and isinstance(raw, dict) and raw.get("terrain") == "${terrain.surface}"
     )
-    trajectory = _plugin(cfg, "scenario.trajectory", **({"terrain": surface} if shares else {}))
+    trajectory = _plugin(cfg, "scenario.trajectory", {"terrain": surface} if shares else None)
     dems = {id(s): s for s in (surface, getattr(trajectory, "surface", None)) if s is not None}
     dems = {k: s for k, s in dems.items() if callable(getattr(s, "read_around", None))}
     if dems:

@@ -182,7 +182,7 @@ class RasterTerrain(ABC):
             self.raster_shape: tuple[int, int] = (int(dataset.height), int(dataset.width))
             self.raster_transform = dataset.transform
             self.nodata = dataset.nodatavals[self.band - 1]
-            centre = dataset.transform * (dataset.width / 2, dataset.height / 2)
+            centre = dataset.transform @ (dataset.width / 2, dataset.height / 2)
             origin = centre if self.origin is None else _vector2("origin", self.origin)
             self.frame = LocalFrame(dataset.crs, (float(origin[0]), float(origin[1])))
         self.window: Any = None  # rasterio Window read, after read_around
@@ -207,14 +207,14 @@ class RasterTerrain(ABC):
 
     def cell_index(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Local metres -> (column, row) of the full raster, cell centres at whole numbers."""
-        col, row = ~self.raster_transform * self.frame.to_raster(x, y)
+        col, row = ~self.raster_transform @ self.frame.to_raster(x, y)
         return np.asarray(col) - 0.5, np.asarray(row) - 0.5
 
     def cell_centre(self, col: ArrayLike, row: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """(column, row) of the full raster -> local metres of the cell centre."""
         c = np.asarray(col, dtype=float) + 0.5
         r = np.asarray(row, dtype=float) + 0.5
-        return self.frame.to_local(*(self.raster_transform * (c, r)))
+        return self.frame.to_local(*(self.raster_transform @ (c, r)))
 
     # -- reading the window -----------------------------------------------------------------
 
