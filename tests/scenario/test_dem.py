@@ -145,9 +145,10 @@ def test_geographic_geotiff_heights_gradients_at_cell_centres(
     _, _, hess = surface.surface.evaluate(px, py)
     fd_x = (surface.gradient(px + e, py) - surface.gradient(px - e, py)) / (2 * e)
     fd_y = (surface.gradient(px, py + e) - surface.gradient(px, py - e)) / (2 * e)
-    assert np.max(np.abs(hess[:, 0, :] - fd_x)) < 1e-7
-    assert np.max(np.abs(hess[:, 1, :] - fd_y)) < 1e-7
-    assert np.max(np.abs(hess)) > 1e-3
+    # Tight: the map's own curvature (b_u H_u + b_v H_v, ~1e-8 here) must be in it.
+    assert np.max(np.abs(hess[:, 0, :] - fd_x)) < 1e-9
+    assert np.max(np.abs(hess[:, 1, :] - fd_y)) < 1e-9
+    assert np.max(np.abs(hess)) > 1e-4
 
 
 def test_geographic_nodata_cells_take_the_nearest_valid_height(

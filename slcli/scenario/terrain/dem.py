@@ -320,6 +320,12 @@ class RasterTerrain(ABC):
             )
         return self._surface
 
+    def evaluate(
+        self, x: ArrayLike, y: ArrayLike, order: int = 2
+    ) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
+        """(h, gradient or None, Hessian or None), as :meth:`MappedTerrain.evaluate`."""
+        return self.surface.evaluate(x, y, order)
+
     def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
         return self.surface.height(x, y)
 

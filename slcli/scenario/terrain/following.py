@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import BPoly
 
-from slcli.scenario.terrain.surfaces import FlatTerrain, Terrain
+from slcli.scenario.terrain.surfaces import FlatTerrain, Terrain, height_derivatives
 from slcli.scenario.trajectory import Move, PoseTrajectory, Reference, validate_moves
 
 FloatArray = NDArray[np.float64]
@@ -215,9 +215,7 @@ class TerrainFollowingTrajectory:
         if self._lookahead.enabled and t.size:
             ground, rate, accel = self._smoothed_ground(t)
         else:
-            ground = self._terrain.height(x, y)
-            grad = self._terrain.gradient(x, y)
-            hess = self._terrain.hessian(x, y)
+            ground, grad, hess = height_derivatives(self._terrain, x, y)
             rate = np.sum(grad * v, axis=1)
             accel = np.einsum("ni,nij,nj->n", v, hess, v) + np.sum(grad * a, axis=1)
         ref.position_m[:, 2] = ground + float(self.height_agl_m)

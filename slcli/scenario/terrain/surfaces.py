@@ -64,6 +64,16 @@ def height_gradient(surface: Terrain, x: ArrayLike, y: ArrayLike) -> tuple[Float
     return surface.height(x, y), surface.gradient(x, y)
 
 
+def height_derivatives(
+    surface: Terrain, x: ArrayLike, y: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(h, grad h, Hessian) in one pass when the terrain offers ``evaluate``, else three calls."""
+    evaluate = getattr(surface, "evaluate", None)
+    if evaluate is not None:
+        return evaluate(x, y, 2)
+    return surface.height(x, y), surface.gradient(x, y), surface.hessian(x, y)
+
+
 def _xy(x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
     xb, yb = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
     return xb, yb
@@ -495,10 +505,11 @@ def _unpack(
 
 
 @njit(cache=True)
-def _cubic_basis(t: np.ndarray, x: float, ders: np.ndarray) -> int:
+def _cubic_basis(t: np.ndarray, x: float, ders: np.ndarray, work: np.ndarray) -> int:
     """The 4 cubic B-splines of knots ``t`` that are non-zero at x, and their first and second
     derivatives, into ``ders`` (3, 4); returns the knot span (The NURBS Book, algorithms A2.1 and
-    A2.3). ``x`` must lie in [t[3], t[n]], n the number of coefficients."""
+    A2.3). ``x`` must lie in [t[3], t[n]], n the number of coefficients; ``work`` is scratch
+    space (4, 4), (2, 4), (2, 4) stacked as (8, 4)."""
     n = t.size - 4
     if x >= t[n]:
         span = n - 1
@@ -511,9 +522,8 @@ def _cubic_basis(t: np.ndarray, x: float, ders: np.ndarray) -> int:
             else:
                 lo = mid
         span = lo
-    ndu = np.empty((4, 4))
-    left = np.empty(4)
-    right = np.empty(4)
+    ndu, a = work[:4], work[4:6]
+    left, right = work[6], work[7]
     ndu[0, 0] = 1.0
     for j in range(1, 4):
         left[j] = x - t[span + 1 - j]
@@ -527,7 +537,6 @@ def _cubic_basis(t: np.ndarray, x: float, ders: np.ndarray) -> int:
         ndu[j, j] = saved
     for j in range(4):
         ders[0, j] = ndu[j, 3]
-    a = np.empty((2, 4))
     for r in range(4):
         s1, s2 = 0, 1
         a[0, 0] = 1.0
@@ -555,16 +564,18 @@ def _cubic_basis(t: np.ndarray, x: float, ders: np.ndarray) -> int:
 
 @njit(cache=True)
 def _bicubic(
-    tx: np.ndarray, ty: np.ndarray, c: np.ndarray, x: float, y: float,
-    bx: np.ndarray, by: np.ndarray, out: np.ndarray,
+    tx: np.ndarray, ty: np.ndarray, c: np.ndarray, x: float, y: float, work: np.ndarray,
+    out: np.ndarray,
 ) -> None:  # fmt: skip
     """Bicubic spline (knots tx, ty; coefficients c, x-major) at (x, y), clamped to the knots'
-    range (derivatives across a clamped edge are zero): out = h, h_x, h_y, h_xx, h_xy, h_yy."""
+    range (derivatives across a clamped edge are zero): out = h, h_x, h_y, h_xx, h_xy, h_yy.
+    ``work`` is scratch space (14, 4)."""
     nx, ny = tx.size - 4, ty.size - 4
     inside_x = tx[3] <= x <= tx[nx]
     inside_y = ty[3] <= y <= ty[ny]
-    i = _cubic_basis(tx, min(max(x, tx[3]), tx[nx]), bx)
-    j = _cubic_basis(ty, min(max(y, ty[3]), ty[ny]), by)
+    bx, by = work[:3], work[3:6]
+    i = _cubic_basis(tx, min(max(x, tx[3]), tx[nx]), bx, work[6:])
+    j = _cubic_basis(ty, min(max(y, ty[3]), ty[ny]), by, work[6:])
     for k in range(6):
         out[k] = 0.0
     for a in range(4):
@@ -589,10 +600,9 @@ def _spline_eval(
 ) -> None:
     """HeightMapTerrain at points (px, py): rows of out = h, h_x, h_y, h_xx, h_xy, h_yy (compiled:
     the allocation evaluates the terrain under each quadrotor in every SQP iteration)."""
-    bx = np.empty((3, 4))
-    by = np.empty((3, 4))
+    work = np.empty((14, 4))
     for n in range(px.size):
-        _bicubic(tx, ty, c, px[n], py[n], bx, by, out[n])
+        _bicubic(tx, ty, c, px[n], py[n], work, out[n])
 
 
 @njit(cache=True)
@@ -603,15 +613,14 @@ def _mapped_eval(
     px: np.ndarray, py: np.ndarray, order: int, out: np.ndarray,
 ) -> None:  # fmt: skip
     """MappedTerrain at points (px, py), the chain rule of its docstring; rows as _spline_eval."""
-    bx = np.empty((3, 4))
-    by = np.empty((3, 4))
+    work = np.empty((14, 4))
     fu = np.empty(6)
     fv = np.empty(6)
     fb = np.empty(6)
     for n in range(px.size):
-        _bicubic(u_tx, u_ty, u_c, px[n], py[n], bx, by, fu)
-        _bicubic(v_tx, v_ty, v_c, px[n], py[n], bx, by, fv)
-        _bicubic(base_tx, base_ty, base_c, fu[0], fv[0], bx, by, fb)
+        _bicubic(u_tx, u_ty, u_c, px[n], py[n], work, fu)
+        _bicubic(v_tx, v_ty, v_c, px[n], py[n], work, fv)
+        _bicubic(base_tx, base_ty, base_c, fu[0], fv[0], work, fb)
         row = out[n]
         row[0] = fb[0]
         if order >= 1:  # grad h = J^T grad b, J = [[u_x, u_y], [v_x, v_y]]
