@@ -366,7 +366,10 @@ def test_real_scenario_config_builds_one_dem_read_under_the_route() -> None:
     [
         (["scenario.trajectory.heading_deg=90", "params.route_m=20000"], "the flight leaves"),
         (["terrain.surface.margin_m=-1"], "terrain.surface.margin_m=-1: must be a finite"),
-        (["terrain=geotiff", "terrain.surface.path=nowhere.tif"], "terrain.surface.path=nowhere.tif: file not found"),
+        (
+            ["terrain=geotiff", "terrain.surface.path=nowhere.tif"],
+            "terrain.surface.path=nowhere.tif: file not found",
+        ),
     ],
 )
 def test_bad_dem_configs_name_the_key(overrides: list[str], message: str) -> None:
@@ -415,4 +418,7 @@ def test_terrain_following_real_scenario(lookahead: bool, tmp_path: Path) -> Non
     points = np.array([(p.x, p.y, p.z) for p in entity.triangles[0].points])
     assert len(points) <= 1500
     assert np.allclose(points[:, 2], system.terrain.surface.height(points[:, 0], points[:, 1]))
-    assert points[:, 2].min() > 880.0 and points[:, 2].max() < 1000.0
+    path = log.load_position_m[:, :2]
+    assert np.all(points[:, :2].min(axis=0) < path.min(axis=0))  # covers the flight
+    assert np.all(points[:, :2].max(axis=0) > path.max(axis=0))
+    assert points[:, 2].min() < 888.0 and points[:, 2].max() > 952.0  # the ridge and its foot
