@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -76,7 +76,7 @@ class TerrainFollowingTrajectory:
     speed_ramp_s: float = 6.0
     moves: Sequence[Move | dict[str, Any]] = field(default_factory=list)
     lookahead: Lookahead | dict[str, Any] = field(default_factory=Lookahead)
-    frame: str = "local"
+    frame: Literal["local", "lonlat"] = "local"
 
     def __post_init__(self) -> None:
         self._terrain: Terrain = FlatTerrain(0.0) if self.terrain is None else self.terrain
