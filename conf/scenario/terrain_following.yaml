@@ -12,8 +12,8 @@ scenario:
   name: terrain_following
   description: "Issue 7: 3 quadrotors carry the load at 3 m above rolling hills at 2 m/s."
   duration_s: 70.0
-  # The start must be the reference start: (x0, y0, terrain(x0, y0) + height_agl_m).
-  initial_position_m: ["${scenario.trajectory.start.0}", "${scenario.trajectory.start.1}", "${scenario.trajectory.height_agl_m}"]
+  # null: the reference start, (x0, y0, terrain(x0, y0) + height_agl_m), over any terrain.
+  initial_position_m: null
   initial_euler_deg: [0.0, 0.0, 0.0]
   settling_tolerance_m: 0.05
   trajectory:

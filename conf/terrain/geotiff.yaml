@@ -4,12 +4,14 @@
 # projected ones (UTM...) in their own metres minus `origin` (easting, northing); null: the
 # raster's centre. Nodata cells take the nearest valid cell's height; a flight over a hole
 # farther than max_fill_m from valid data is refused. Relative paths: this config tree, then
-# the working directory.
+# the working directory. The default is a small cut of the Jacksboro DEM that ships here
+# (36 rows x 34 columns of 3 arc-seconds around the terrain_following_real route, EPSG:4326).
+#   slcli run scenario=terrain_following_real terrain=geotiff        # the same flight, from a file
 #   slcli run scenario=terrain_following_real terrain=geotiff terrain.surface.path=tile.tif \
 #     terrain.surface.origin=[7.6586,45.9763] scenario.trajectory.start=[7.6586,45.9763,0,0,0]
 surface:
   _target_: slcli.scenario.terrain.dem.GeoTiffTerrain
-  path: ???
+  path: terrain/maps/jacksboro_ridge.tif
   origin: null
   margin_m: 100.0
   max_fill_m: 100.0

@@ -309,11 +309,9 @@ def test_configs_refer_only_to_shipped_files_and_resolve_there_first(
     ]
     assert ("terrain/maps/valley.csv" in {ref for _, ref in refs}) and refs
     for yaml, ref in refs:
-        if ref == "???":  # terrain=geotiff: the user names the file
-            continue
         resolved = resolve_path(ref)
         assert resolved.is_file() and conf_dir() in resolved.parents, (yaml, ref)
-        assert resolved.suffix in (".yaml", ".csv"), "package-data ships *.yaml and *.csv only"
+        assert resolved.suffix in (".yaml", ".csv", ".tif"), "package-data: *.yaml, *.csv, *.tif"
     # The config tree first, then the working directory.
     monkeypatch.chdir(tmp_path)
     (tmp_path / "terrain" / "maps").mkdir(parents=True)
@@ -321,6 +319,18 @@ def test_configs_refer_only_to_shipped_files_and_resolve_there_first(
     (tmp_path / "mine.tif").write_text("")
     assert resolve_path("terrain/maps/valley.csv") == conf_dir() / "terrain/maps/valley.csv"
     assert resolve_path("mine.tif").resolve() == tmp_path / "mine.tif"
+
+
+def test_shipped_geotiff_is_the_jacksboro_grid_through_a_file() -> None:
+    """terrain=geotiff's default file: a cut of the Jacksboro DEM; same heights both ways."""
+    cfg = compose_config([*QUIET, "scenario=terrain_following_real", "terrain=geotiff"])
+    from_file = build_terrain(cfg)
+    in_memory = build_terrain(compose_config([*QUIET, "scenario=terrain_following_real"]))
+    assert from_file is not None and in_memory is not None
+    assert isinstance(from_file.surface, GeoTiffTerrain)
+    assert from_file.surface.raster_shape == (36, 34)
+    x, y = np.random.default_rng(5).uniform(-200.0, 200.0, (2, 100)) - [[0.0], [200.0]]
+    assert np.allclose(from_file.surface.height(x, y), in_memory.surface.height(x, y), atol=1e-6)
 
 
 def test_lonlat_waypoints_fly_to_their_local_metres() -> None:
