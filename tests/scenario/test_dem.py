@@ -427,6 +427,8 @@ def test_terrain_following_real_scenario(lookahead: bool, tmp_path: Path) -> Non
     assert entity is not None
     points = np.array([(p.x, p.y, p.z) for p in entity.triangles[0].points])
     assert len(points) <= 1500
+    spacing = np.diff(np.unique(points[:, 0]))  # decimated to the DEM: >= a quarter cell
+    assert spacing.min() >= 0.25 * min(system.terrain.surface.cell_size_m) - 1e-9
     assert np.allclose(points[:, 2], system.terrain.surface.height(points[:, 0], points[:, 1]))
     path = log.load_position_m[:, :2]
     assert np.all(points[:, :2].min(axis=0) < path.min(axis=0))  # covers the flight

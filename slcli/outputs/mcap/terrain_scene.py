@@ -1,7 +1,8 @@
 """The terrain as a Foxglove scene entity (issue 7): a triangle-list mesh in the world frame.
 
 ``terrain_mesh_entity`` triangulates the terrain over the area the team flew over (a regular grid,
-two triangles per cell, vertices coloured by height); ``terrain_scene_messages`` gives the
+two triangles per cell, vertices coloured by height; at most ``MAX_NODES`` vertices, and over a
+DEM no closer than ``CELL_FRACTION`` of its cell); ``terrain_scene_messages`` gives the
 ``foxglove.SceneUpdate`` payloads of a ``/terrain`` topic that carries it (the same message at the
 start and every ``REPEAT_S`` seconds, so a player that seeks finds it without replaying the log).
 The MCAP scene (:mod:`slcli.outputs.mcap.scene`) adds the topic for runs with a terrain.
@@ -25,6 +26,7 @@ from slcli.sim.runlog import RunLog
 TOPIC = "/terrain"
 REPEAT_S = 10.0
 MAX_NODES = 1500  # grid vertices of the mesh (~100 kB a message)
+CELL_FRACTION = 0.25  # DEMs: vertex spacing >= a quarter cell (the bicubic shape between cells)
 _LOW_RGBA = np.array([0.35, 0.55, 0.25, 0.85])  # valleys: green
 _HIGH_RGBA = np.array([0.62, 0.48, 0.33, 0.85])  # crests: brown
 
@@ -50,6 +52,10 @@ def terrain_mesh_entity(log: RunLog, max_nodes: int = MAX_NODES) -> SceneEntity 
     padded = extent + 2 * np.maximum(10.0, 0.1 * float(extent.max()))  # as terrain_grid pads
     ratio = float(padded.min() / padded.max())  # nodes ~ resolution^2 * ratio
     resolution = max(8, int(np.sqrt(max_nodes / ratio)))
+    cell = getattr(surface, "cell_size_m", None)  # a DEM: no vertices finer than it resolves
+    if cell is not None:
+        spacing = CELL_FRACTION * float(min(cell))
+        resolution = max(8, min(resolution, int(np.ceil(float(padded.max()) / spacing)) + 1))
     xs, ys, zs = terrain_grid(surface, finite, pad_m=10.0, resolution=resolution)
     while xs.size > max_nodes and resolution > 8:  # rounding: keep the message small
         resolution -= 1
