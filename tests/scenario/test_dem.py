@@ -250,6 +250,25 @@ def test_flight_over_a_large_hole_or_off_the_raster_is_refused(tmp_path: Path) -
         GeoTiffTerrain(path=str(path), origin=[E0, N0]).read_around(_track(length_m=5000.0))
 
 
+def test_slcli_run_over_a_large_hole_exits_2_with_one_line(tmp_path: Path) -> None:
+    import subprocess
+
+    path, _ = _utm_tif(tmp_path / "holed.tif", (slice(40, 80), slice(80, 110)))
+    args = [
+        "run", "scenario=terrain_following_real", "terrain=geotiff",
+        f"terrain.surface.path={path}", f"terrain.surface.origin=[{E0},{N0}]",
+        "scenario.trajectory.frame=local", "scenario.trajectory.start=[-700,0,0,0,0]",
+        "scenario.trajectory.heading_deg=0", "params.route_m=1400", "sim.progress=false",
+    ]  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-m", "slcli", *args], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 2, done.stderr
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, done.stderr
+    assert "terrain.surface.max_fill_m=100.0: the flight crosses a nodata hole" in lines[0]
+
+
 def test_huge_tile_reads_only_the_window_around_the_flight(tmp_path: Path) -> None:
     """A 10 000 x 10 000 tile (1e8 cells; a sparse GeoTIFF: only the flight's blocks written)."""
     size, block = 10_000, 256
