@@ -1,9 +1,10 @@
-"""Frames: the load frame of the controllers and the load box's corners.
+"""Frames: the load frame of the controllers, the load box's corners and the cables' ends.
 
 :func:`load_frame` and :func:`rotation_log` are compiled helpers for the once-per-period controller
 work (load controller, allocation): as single compiled calls they replace a few dozen small numpy
-operations (each ~1 us of overhead) with one. :func:`box_corners` places the load box (Table 2) in
-the world for the figures and the terrain clearance.
+operations (each ~1 us of overhead) with one. :func:`box_offsets` is the one definition of the
+load box's (Table 2) corners; :func:`box_corners` places them in the world (figures, terrain
+clearance) and :func:`cable_ends` the cables' attachment points (figures, Foxglove scene).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from slcli.model.rotation import matTvec, matvec, quat_to_matrix, quaternions_to_matrices
+from slcli.model.rotation import matTvec, matvec, quat_to_matrix, rotate
 from slcli.model.state import QUAT, quad_base, quat
 
 FloatArray = NDArray[np.float64]
@@ -77,22 +78,38 @@ BOX_FACES: tuple[tuple[int, int, int, int], ...] = (
 )
 
 
-def quat_to_rotmat(q_wxyz: ArrayLike) -> FloatArray:
-    """Rotation matrices (..., 3, 3) from scalar-first quaternions (..., 4), body -> world (eq. 3).
-
-    Quaternions are normalised first, so slightly drifted logged values are fine.
-    """
-    q = np.asarray(q_wxyz, dtype=float)
-    return quaternions_to_matrices(q / np.linalg.norm(q, axis=-1, keepdims=True))
+def box_offsets(size_m: ArrayLike) -> FloatArray:
+    """Body-frame offsets (8, 3) of the corners of a box of edge lengths ``size_m`` from its
+    centre: corner ``k`` at ``BOX_SIGNS[k] * size_m / 2`` (index 4*ix + 2*iy + iz)."""
+    return np.asarray(0.5 * BOX_SIGNS * np.asarray(size_m, dtype=float), dtype=float)
 
 
 def box_corners(position_m: ArrayLike, q_wxyz: ArrayLike, size_m: ArrayLike) -> FloatArray:
     """World-frame corners (..., 8, 3) of a box of edge lengths ``size_m`` at the given pose.
 
     ``position_m`` (..., 3) is the box centre, ``q_wxyz`` (..., 4) its body -> world attitude;
-    corner ``k`` sits at body offset ``BOX_SIGNS[k] * size_m / 2`` (index 4*ix + 2*iy + iz).
+    the corners are :func:`box_offsets` rotated by it.
     """
-    half = 0.5 * BOX_SIGNS * np.asarray(size_m, dtype=float)  # (8, 3) body frame
-    rot = quat_to_rotmat(q_wxyz)  # (..., 3, 3)
-    offsets = np.einsum("...ij,kj->...ki", rot, half)
-    return np.asarray(position_m, dtype=float)[..., None, :] + offsets
+    return np.asarray(position_m, dtype=float)[..., None, :] + rotate(q_wxyz, box_offsets(size_m))
+
+
+def cable_ends(
+    load_position_m: ArrayLike,
+    load_q_wxyz: ArrayLike,
+    quad_position_m: ArrayLike,
+    quad_q_wxyz: ArrayLike,
+    load_attachment_m: ArrayLike,
+    quad_attachment_m: ArrayLike,
+) -> FloatArray:
+    """World-frame ends (..., n, 2, 3) of the n cables: the load attachment p_L + R_L rho_i, then
+    the quadrotor attachment p_q,i + R_q,i r_i (eq. 10-11 geometry, offsets as in eq. 37).
+
+    Load pose (..., 3) and (..., 4), quadrotor poses (..., n, 3) and (..., n, 4), attachment
+    points (n, 3) in the load and quadrotor body frames.
+    """
+    load_end = np.asarray(load_position_m, dtype=float)[..., None, :] + rotate(
+        load_q_wxyz, load_attachment_m
+    )
+    offsets = rotate(quad_q_wxyz, np.asarray(quad_attachment_m, dtype=float)[:, None, :])
+    quad_end = np.asarray(quad_position_m, dtype=float) + offsets[..., 0, :]
+    return np.stack([load_end, quad_end], axis=-2)

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -192,6 +193,17 @@ def quaternions_to_matrices(q: np.ndarray) -> np.ndarray:
     m[..., 2, 1] = 2 * (y * z + w * x)
     m[..., 2, 2] = 1 - 2 * (x * x + y * y)
     return m
+
+
+def rotate(q_wxyz: ArrayLike, v_body: ArrayLike) -> np.ndarray:
+    """D_e^q v (eq. 3): body-frame vectors ``v_body`` (..., K, 3) in the world frame.
+
+    The unit quaternions ``q_wxyz`` (..., 4) each rotate their K vectors; the leading axes of
+    ``v_body`` broadcast against those of ``q_wxyz`` (a (K, 3) array: the same vectors for every
+    quaternion).
+    """
+    rot = quaternions_to_matrices(np.asarray(q_wxyz, dtype=float))
+    return np.swapaxes(np.matmul(rot, np.swapaxes(np.asarray(v_body, dtype=float), -1, -2)), -1, -2)
 
 
 def matrices_to_euler(m: np.ndarray) -> np.ndarray:

@@ -11,8 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from slcli.model.frames import BOX_SIGNS
-from slcli.model.rotation import quaternions_to_matrices
+from slcli.model.frames import box_corners
 from slcli.scenario.terrain.surfaces import FlatTerrain, Terrain
 from slcli.sim.runlog import RunLog
 from slcli.sim.terrain_guard import TerrainSetup
@@ -24,11 +23,7 @@ def load_clearance(
     position_m: FloatArray, quaternion_wxyz: FloatArray, size_m: FloatArray, surface: Terrain
 ) -> FloatArray:
     """Per sample (N,): min over the 8 box corners of corner z - h(corner x, y)."""
-    rot = quaternions_to_matrices(np.asarray(quaternion_wxyz, dtype=float).reshape(-1, 4))
-    half = 0.5 * BOX_SIGNS * np.asarray(size_m, dtype=float)
-    corners = np.asarray(position_m, dtype=float).reshape(-1, 1, 3) + np.matmul(
-        rot.reshape(-1, 3, 3), half.T
-    ).transpose(0, 2, 1)
+    corners = box_corners(position_m, quaternion_wxyz, size_m)  # (N, 8, 3)
     gap = corners[..., 2] - surface.height(corners[..., 0], corners[..., 1])
     return np.asarray(gap.min(axis=1), dtype=float)
 

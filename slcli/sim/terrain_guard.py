@@ -10,7 +10,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from slcli.control.clearance import ClearanceRows
-from slcli.model.frames import BOX_SIGNS
+from slcli.model.frames import box_offsets
 from slcli.model.rotation import quat_to_matrix
 from slcli.model.state import LOAD_SIZE, POS, QUAD_SIZE, QUAT
 from slcli.scenario.terrain.surfaces import Terrain
@@ -41,7 +41,7 @@ class TerrainSetup:
         )
 
     def __post_init__(self) -> None:
-        self._half_box = 0.5 * BOX_SIGNS * np.asarray(self.load_size_m, dtype=float)  # (8, 3)
+        self._half_box = box_offsets(self.load_size_m)  # (8, 3)
 
     def violation(self, x: FloatArray, n: int) -> str:
         """'' or which body is below the terrain (load: its lowest box corner; quadrotor: c.g.)."""

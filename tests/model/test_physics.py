@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from slcli.app.hydra_app import compose_config
 from slcli.config.build import assemble
@@ -21,6 +22,7 @@ from slcli.model.cable import (
     cable_tension,
 )
 from slcli.model.dynamics import cable_state, rk4_step, system_rhs
+from slcli.model.frames import box_corners, box_offsets, cable_ends
 from slcli.model.params import PlantParams
 from slcli.model.quadrotor import motor_coefficients, rotor_wrench
 from slcli.model.rotation import (
@@ -29,6 +31,7 @@ from slcli.model.rotation import (
     matrix_to_quaternion,
     quat_to_matrix,
     quaternions_to_matrices,
+    rotate,
 )
 from slcli.model.state import OMEGA, POS, QUAT, ROTORS, VEL, quad_base, state_size
 from slcli.sim.loop import simulate
@@ -587,6 +590,43 @@ def test_euler_matrix_eq3_is_a_rotation_consistent_with_quaternions():
     quats = np.stack([matrix_to_quaternion(m) for m in matrices])
     np.testing.assert_allclose(quaternions_to_matrices(quats), matrices, atol=1e-14)
     np.testing.assert_allclose(matrices_to_euler(matrices), angles, atol=1e-12)
+
+
+def test_rotate_and_box_corners_match_scipy() -> None:
+    """The batched rotation of body vectors (and the box corners and cable ends built on it)
+    against scipy's, for random unit quaternions; vectors broadcast against quaternions."""
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(50, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    scipy_rotation = Rotation.from_quat(q[:, [1, 2, 3, 0]])  # scipy is scalar-last
+    np.testing.assert_allclose(quaternions_to_matrices(q), scipy_rotation.as_matrix(), atol=1e-12)
+    v = rng.normal(size=(7, 3))
+    expected = _apply_each(scipy_rotation, v)  # (50, 7, 3)
+    np.testing.assert_allclose(rotate(q, v), expected, atol=1e-12)
+    np.testing.assert_allclose(rotate(q[:, None, :], v[:, None, :])[:, :, 0], expected, atol=1e-12)
+    p = rng.normal(size=(50, 3))
+    size = np.array([0.8, 0.4, 0.2])
+    corners = box_corners(p, q, size)
+    np.testing.assert_allclose(corners, p[:, None] + rotate(q, box_offsets(size)), rtol=0)
+    offsets = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    np.testing.assert_allclose(
+        corners,
+        p[:, None] + np.stack([scipy_rotation.apply(o * size / 2) for o in offsets], 1),
+        atol=1e-12,
+    )
+    quad_p, quad_q = rng.normal(size=(50, 2, 3)), np.stack([q, q[::-1]], axis=1)
+    rho, r = rng.normal(size=(2, 3)), rng.normal(size=(2, 3))
+    ends = cable_ends(p, q, quad_p, quad_q, rho, r)  # (50, 2 cables, 2 ends, 3)
+    np.testing.assert_allclose(ends[:, :, 0], p[:, None] + _apply_each(scipy_rotation, rho))
+    for i in range(2):
+        quad_rotation = Rotation.from_quat(quad_q[:, i][:, [1, 2, 3, 0]])
+        quad_end = quad_p[:, i] + quad_rotation.apply(r[i])
+        np.testing.assert_allclose(ends[:, i, 1], quad_end, atol=1e-12)
+
+
+def _apply_each(rotation: Rotation, vectors: np.ndarray) -> np.ndarray:
+    """Each vector rotated by every rotation: (rotations, vectors, 3)."""
+    return np.stack([rotation.apply(vector) for vector in vectors], axis=1)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -11,10 +11,10 @@ import numpy as np
 import pandas as pd
 import pytest
 from matplotlib.figure import Figure
-from scipy.spatial.transform import Rotation
 
 from slcli.analysis.sweep_plots import plot_sweep_heatmap, plot_sweep_line
-from slcli.model.frames import BOX_EDGES, box_corners, quat_to_rotmat
+from slcli.model.frames import BOX_EDGES, box_corners
+from slcli.model.rotation import quaternions_to_matrices
 from slcli.outputs.figures import run as run_figures
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -67,17 +67,6 @@ def test_failed_save_leaves_nothing(
     assert os.listdir(tmp_path) == []
 
 
-def test_quat_to_rotmat_matches_scipy() -> None:
-    rng = np.random.default_rng(3)
-    q = rng.normal(size=(50, 4))
-    r = quat_to_rotmat(q)
-    expected = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()  # scipy is scalar-last
-    np.testing.assert_allclose(r, expected, atol=1e-12)
-    np.testing.assert_allclose(
-        r @ np.swapaxes(r, -1, -2), np.broadcast_to(np.eye(3), r.shape), atol=1e-12
-    )
-
-
 @pytest.mark.parametrize("yaw_deg", [0.0, 30.0, 90.0, -135.0])
 def test_box_corners_of_yawed_load(yaw_deg: float) -> None:
     yaw = np.deg2rad(yaw_deg)
@@ -94,7 +83,7 @@ def test_box_corners_of_yawed_load(yaw_deg: float) -> None:
     np.testing.assert_allclose(corners.mean(axis=0), centre, atol=1e-12)
 
     # the long (body x) edges point along R e_x = (cos yaw, sin yaw, 0), with the box length
-    rot = quat_to_rotmat(q)
+    rot = quaternions_to_matrices(q)
     for a, b in BOX_EDGES[:4]:
         edge = corners[b] - corners[a]
         assert np.linalg.norm(edge) == pytest.approx(size[0])

@@ -7,28 +7,17 @@ check the vectorised hand encoder against an independent decoder.
 
 from __future__ import annotations
 
-import io
 import struct
-import zlib
 from dataclasses import dataclass, replace
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
-import mcap.writer
 import numpy as np
 import pytest
-import zstandard
-from mcap.data_stream import ReadDataStream
-from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Chunk, Message, MessageIndex
-from mcap.stream_reader import breakup_chunk
-from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 from mcap_protobuf.decoder import DecoderFactory
 from scipy.spatial.transform import Rotation
 
-from slcli import __version__
 from slcli.outputs.mcap import container, read_topic_messages, write_run_mcap
 from slcli.outputs.mcap.channels import log_times_ns
 from slcli.outputs.mcap.encoder import Encoded, FixedLayout, Piece, Slot
@@ -452,109 +441,8 @@ def test_single_quadrotor_has_no_pairs(make_runlog: Any, tmp_path: Path) -> None
     }
 
 
-# --- file structure: summary, statistics, chunk and message indexes, time-window reads ---
-#
-# The chunks' message records are assembled in bulk (not by mcap.writer.Writer.add_message),
-# so the indexes a reader seeks with (Foxglove among them) are checked here record by record.
-
-
-def _message_record(data: bytes, offset: int) -> tuple[int, int, int]:
-    """(channel id, sequence, log time) of the Message record at ``offset`` of a chunk's data."""
-    opcode, _length, channel_id, sequence, log_time = struct.unpack_from("<BQHIQ", data, offset)
-    assert opcode == Opcode.MESSAGE
-    return channel_id, sequence, log_time
-
-
-def test_summary_statistics(chunked: Written) -> None:
-    log = chunked.log
-    with open(chunked.path, "rb") as stream:
-        summary = make_reader(stream).get_summary()
-    assert summary is not None and summary.statistics is not None
-    statistics = summary.statistics
-    sample_ns = log_times_ns(log.t_s)
-    assert statistics.message_count == sum(chunked.counts.values())
-    assert statistics.message_start_time == sample_ns[0] == 0
-    assert statistics.message_end_time == max(sample_ns[-1], log_times_ns(log.alloc_t_s)[-1])
-    assert (statistics.schema_count, statistics.channel_count) == (7, 7)
-    assert (statistics.metadata_count, statistics.attachment_count) == (2, 0)
-    assert statistics.chunk_count == len(summary.chunk_indexes) >= 2
-    channel_ids = {topic: k for k, topic in enumerate(TOPIC_SCHEMAS, start=1)}
-    assert {c.topic: c.id for c in summary.channels.values()} == channel_ids
-    assert {
-        summary.channels[k].topic: n for k, n in statistics.channel_message_counts.items()
-    } == chunked.counts
-    assert [c.schema_id for c in summary.channels.values()] == list(channel_ids.values())
-    assert len(summary.metadata_indexes) == 2 and summary.attachment_indexes == []
-
-
-def test_chunk_and_message_indexes(chunked: Written) -> None:
-    data = chunked.path.read_bytes()
-    with open(chunked.path, "rb") as stream:
-        summary = make_reader(stream).get_summary()
-    assert summary is not None
-    seen: dict[int, list[tuple[int, int]]] = {k: [] for k in summary.channels}  # (seq, time)
-    previous_end = None
-    for index in summary.chunk_indexes:
-        assert index.compression == "zstd"
-        if previous_end is not None:  # each chunk and its message indexes, back to back
-            assert index.chunk_start_offset == previous_end
-        start = index.chunk_start_offset
-        opcode, length = struct.unpack_from("<BQ", data, start)
-        assert opcode == Opcode.CHUNK and index.chunk_length == 9 + length
-        chunk = Chunk.read(ReadDataStream(io.BytesIO(data[start + 9 : start + index.chunk_length])))
-        assert (chunk.message_start_time, chunk.message_end_time) == (
-            index.message_start_time,
-            index.message_end_time,
-        )
-        assert len(chunk.data) == index.compressed_size
-        uncompressed = zstandard.ZstdDecompressor().decompress(chunk.data)  # size in the frame
-        assert len(uncompressed) == chunk.uncompressed_size == index.uncompressed_size
-        assert zlib.crc32(uncompressed) == chunk.uncompressed_crc
-
-        messages = [r for r in breakup_chunk(chunk, validate_crc=True) if isinstance(r, Message)]
-        times = [m.log_time for m in messages]
-        assert (min(times), max(times)) == (index.message_start_time, index.message_end_time)
-        # the message indexes follow the chunk, one per channel present, where the index says
-        indexes_start = start + index.chunk_length
-        region = data[indexes_start : indexes_start + index.message_index_length]
-        records = []
-        for offset, opcode, body in _records_in(region):
-            assert opcode == Opcode.MESSAGE_INDEX
-            record = MessageIndex.read(ReadDataStream(io.BytesIO(body)))
-            assert index.message_index_offsets[record.channel_id] == indexes_start + offset
-            records.append(record)
-        assert len(records) == len(index.message_index_offsets)
-        channels_present = list(dict.fromkeys(m.channel_id for m in messages))
-        assert [r.channel_id for r in records] == channels_present  # first-appearance order
-        for record in records:
-            mine = [m for m in messages if m.channel_id == record.channel_id]
-            assert [t for t, _ in record.records] == [m.log_time for m in mine]
-            for (log_time, offset), message in zip(record.records, mine, strict=True):
-                channel_id, sequence, time = _message_record(uncompressed, offset)
-                assert (channel_id, sequence, time) == (
-                    record.channel_id,
-                    message.sequence,
-                    log_time,
-                )
-        for m in messages:
-            seen[m.channel_id].append((m.sequence, m.log_time))
-        previous_end = indexes_start + index.message_index_length
-    # every message is in exactly one chunk, each channel's in order
-    for channel_id, entries in seen.items():
-        topic = summary.channels[channel_id].topic
-        assert [s for s, _ in entries] == list(range(chunked.counts[topic])), topic
-        assert [t for _, t in entries] == [t for t, _ in chunked.messages[topic]], topic
-
-
-def _records_in(region: bytes) -> list[tuple[int, int, bytes]]:
-    """(offset, opcode, body) of the records packed back to back in ``region``."""
-    records, offset = [], 0
-    while offset < len(region):
-        opcode, length = struct.unpack_from("<BQ", region, offset)
-        records.append((offset, opcode, region[offset + 9 : offset + 9 + length]))
-        offset += 9 + length
-    assert offset == len(region)
-    return records
+# --- time-window reads through the chunk and message indexes (their records are checked one by
+# one, and the file against mcap.writer.Writer, in test_mcap_library.py) ---
 
 
 def test_time_window_reads(chunked: Written) -> None:
@@ -594,100 +482,6 @@ def test_time_window_reads(chunked: Written) -> None:
         in_file = [m.log_time for _, _, m in reader.iter_messages(log_time_order=False)]
         assert in_time == sorted(in_time) == in_file
         assert len(in_time) == sum(chunked.counts.values())
-
-
-# --- same file as mcap.writer.Writer, same messages as before the bulk chunk builder ---
-
-
-def _write_with_mcap_writer(path: Path, log: RunLog, scene_rate_hz: float = 10.0) -> None:
-    """The file as mcap.writer.Writer writes it from the same encoded channels, one
-    add_message per message (how write_run_mcap wrote it before building chunks in bulk)."""
-    channels = container.run_channels(log, scene_rate_hz)
-    times = np.concatenate([c.times_ns for c in channels])
-    order = np.argsort(times, kind="stable")  # ties keep the channel order
-    messages = []  # (channel id, sequence, payload) by message
-    for channel_id, channel in enumerate(channels, start=1):
-        payloads = [b""] * channel.times_ns.size
-        for block in channel.blocks:
-            for j, row in zip(block.index.tolist(), block.rows, strict=True):
-                payloads[j] = row.tobytes()
-        messages += [(channel_id, sequence, p) for sequence, p in enumerate(payloads)]
-    with open(path, "wb") as stream:
-        writer = Writer(stream, chunk_size=container.CHUNK_SIZE, compression=container.COMPRESSION)
-        writer.start(library=f"slcli {__version__}; {LIBRARY_IDENTIFIER}")
-        for channel in channels:
-            schema_id = writer.register_schema(channel.schema_name, "protobuf", channel.schema_data)
-            writer.register_channel(channel.topic, "protobuf", schema_id)
-        writer.add_metadata("config", {"yaml": CONFIG_YAML})
-        writer.add_metadata("run", RUN_METADATA)
-        for index in order.tolist():
-            channel_id, sequence, payload = messages[index]
-            ns = int(times[index])
-            writer.add_message(channel_id, ns, payload, ns, sequence)
-        writer.finish()
-
-
-def _without_allocations(log: RunLog) -> RunLog:
-    """The log with no allocation events: an empty /allocation channel."""
-    empty, none = np.zeros(0), np.zeros(0, dtype=np.int64)
-    return replace(
-        log,
-        alloc_t_s=empty,
-        qp_status=none,
-        qp_iterations=none,
-        qp_solve_time_us=empty,
-        qp_failed=np.zeros(0, dtype=bool),
-    )
-
-
-@pytest.mark.parametrize(
-    ("case", "chunk_size", "compression", "n_chunks"),
-    [
-        ("n3_10s", container.CHUNK_SIZE, CompressionType.ZSTD, 3),
-        ("n3_10s", container.CHUNK_SIZE, CompressionType.LZ4, 3),
-        ("n3_10s", 64 * 1024, CompressionType.NONE, 34),  # uncompressed
-        ("tilted_n6", 256 * 1024, CompressionType.ZSTD, 5),
-        ("no_allocations", container.CHUNK_SIZE, CompressionType.ZSTD, 1),
-        ("one_quadrotor", container.CHUNK_SIZE, CompressionType.ZSTD, 1),
-    ],
-)
-def test_file_equals_mcap_writer_output(
-    make_runlog: Any,
-    tmp_path: Path,
-    monkeypatch: pytest.MonkeyPatch,
-    case: str,
-    chunk_size: int,
-    compression: CompressionType,
-    n_chunks: int,
-) -> None:
-    """Byte for byte: the same records, chunk boundaries, indexes and summary as the Writer
-    (whose zstd compresses at its default level 3: it is given ours)."""
-    monkeypatch.setattr(container, "CHUNK_SIZE", chunk_size)
-    monkeypatch.setattr(container, "COMPRESSION", compression)
-    zstd = zstandard.ZstdCompressor(level=container.ZSTD_LEVEL)
-    monkeypatch.setattr(mcap.writer, "zstandard", SimpleNamespace(compress=zstd.compress))
-    log, scene_rate_hz = {
-        "n3_10s": lambda: (make_runlog(n=3, duration_s=10.0), 10.0),
-        "tilted_n6": lambda: (_tilted_runlog(make_runlog, 6), 10.0),
-        "no_allocations": lambda: (_without_allocations(make_runlog(n=3)), 10.0),
-        "one_quadrotor": lambda: (_first_quadrotor_only(make_runlog(n=2, duration_s=0.5)), 25.0),
-    }[case]()
-    ours, reference = tmp_path / "ours.mcap", tmp_path / "writer.mcap"
-    write_run_mcap(
-        ours,
-        log,
-        config_yaml=CONFIG_YAML,
-        run_metadata=RUN_METADATA,
-        scene_rate_hz=scene_rate_hz,
-    )
-    _write_with_mcap_writer(reference, log, scene_rate_hz)
-    with open(ours, "rb") as stream:
-        summary = make_reader(stream, validate_crcs=True).get_summary()
-    assert summary is not None and summary.statistics is not None
-    assert summary.statistics.chunk_count == n_chunks
-    if case == "no_allocations":
-        assert 5 not in summary.statistics.channel_message_counts  # /allocation: no messages
-    assert ours.read_bytes() == reference.read_bytes()
 
 
 # --- the fixed-layout encoder against a one-value-at-a-time encoder ---

@@ -25,7 +25,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
-from slcli.model.frames import BOX_FACES, box_corners, quat_to_rotmat  # noqa: E402
+from slcli.model.frames import BOX_FACES, box_corners, cable_ends  # noqa: E402
 from slcli.outputs.figures.common import (  # noqa: E402
     BAD_COLOR,
     XYZ_COLORS,
@@ -46,13 +46,6 @@ _N_SNAPSHOTS = 5  # start, three intermediate times, end (Fig. 5)
 # --------------------------------------------------------------------------------------------
 # geometry helpers
 # --------------------------------------------------------------------------------------------
-
-
-def _body_points_world(
-    position_m: FloatArray, q_wxyz: FloatArray, body_points_m: FloatArray
-) -> FloatArray:
-    """``p + R(q) r`` for body points; position (..., 3), q (..., 4), points broadcast (..., 3)."""
-    return position_m + np.einsum("...ij,...j->...i", quat_to_rotmat(q_wxyz), body_points_m)
 
 
 def _wrap_pi(angle_rad: FloatArray) -> FloatArray:
@@ -303,14 +296,17 @@ def _figure_trajectory_3d(log: RunLog) -> Figure:
             Poly3DCollection(faces, facecolor="tan", edgecolor="saddlebrown", lw=0.6, alpha=0.35)
         )
         # cables: load attachment p_L + R_L rho_i  ->  quad attachment p_q + R_q r_i
-        load_att = _body_points_world(
-            p_load[idx][:, None, :], q_load[:, None, :], log.load_attachment_m[None]
-        )  # (K, n, 3)
         p_quad = log.quad_position_m[idx]
-        quad_att = _body_points_world(
-            p_quad, log.quad_quaternion_wxyz[idx], log.quad_attachment_m[None]
-        )
-        segments = np.stack([load_att, quad_att], axis=2).reshape(-1, 2, 3)
+        ends = cable_ends(
+            p_load[idx],
+            q_load,
+            p_quad,
+            log.quad_quaternion_wxyz[idx],
+            log.load_attachment_m,
+            log.quad_attachment_m,
+        )  # (K, n, 2, 3)
+        quad_att = ends[..., 1, :]
+        segments = ends.reshape(-1, 2, 3)
         ax.add_collection3d(Line3DCollection(segments, colors="0.25", linewidths=0.9))
         for i in range(n):
             ax.scatter(*p_quad[:, i].T, color=quad_colors[i], marker="X", s=45, depthshade=False)

@@ -34,6 +34,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from numpy.lib.stride_tricks import as_strided
 from numpy.typing import ArrayLike, NDArray
 
+from slcli.model.frames import cable_ends
 from slcli.outputs.mcap.channels import Channel
 from slcli.outputs.mcap.encoder import (
     LEN,
@@ -54,14 +55,6 @@ from slcli.sim.runlog import RunLog
 #: Length of the quadrotor and load path trails in the scene (points at the scene rate; early
 #: frames repeat the first point so that every frame has the same layout).
 TRAIL_S = 5.0
-
-
-def _rotate(q_wxyz: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Rotate body vectors ``v`` into the world frame by unit quaternions ``(w, x, y, z)``."""
-    w = q_wxyz[..., :1]
-    u = q_wxyz[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return np.asarray(v + w * t + np.cross(u, t), dtype=np.float64)
 
 
 def scene_sample_indices(t_s: ArrayLike, rate_hz: float) -> NDArray[np.intp]:
@@ -91,6 +84,10 @@ _QUAD_COLOR = Color(r=0.2, g=0.35, b=0.8, a=1.0)
 _ROTOR_COLOR = Color(r=0.6, g=0.7, b=0.95, a=0.6)
 _LOAD_TRAIL_COLOR = Color(r=0.95, g=0.6, b=0.1, a=0.8)
 _QUAD_TRAIL_COLOR = Color(r=0.3, g=0.6, b=1.0, a=0.6)
+#: The lines of the cables (their points and colour set per frame) and of the path trails.
+CABLE_LINE = LinePrimitive(type=LinePrimitive.LINE_STRIP, pose=_IDENTITY, thickness=0.015)
+LOAD_TRAIL_LINE = LinePrimitive(pose=_IDENTITY, thickness=0.01, color=_LOAD_TRAIL_COLOR)
+QUAD_TRAIL_LINE = LinePrimitive(pose=_IDENTITY, thickness=0.01, color=_QUAD_TRAIL_COLOR)
 _SLACK_RGBA = np.array([0.55, 0.55, 0.55, 1.0])  # a cable without tension
 _TAUT_LOW_RGBA = np.array([1.0, 0.85, 0.1, 1.0])  # a cable at low tension ...
 _TAUT_HIGH_RGBA = np.array([0.9, 0.1, 0.1, 1.0])  # ... fading to this at the run's highest
@@ -127,7 +124,7 @@ def _line_entity(entity_id: str, line: LinePrimitive, dynamic: Sequence[Piece]) 
     return [header, *nested_field(_number(SceneEntity, "lines"), line_body)]
 
 
-def _load_entity(log: RunLog) -> SceneEntity:
+def load_entity(log: RunLog) -> SceneEntity:
     """The load box and its cable attachment points, in the "load" frame."""
     size = Vector3(
         x=float(log.load_size_m[0]), y=float(log.load_size_m[1]), z=float(log.load_size_m[2])
@@ -147,7 +144,7 @@ def _load_entity(log: RunLog) -> SceneEntity:
     return SceneEntity(frame_id="load", id="load", frame_locked=True, cubes=[cube], spheres=spheres)
 
 
-def _quadrotor_entity(index: int, arm_m: float) -> SceneEntity:
+def quadrotor_entity(index: int, arm_m: float) -> SceneEntity:
     """An X-configuration quadrotor in its own frame: hub, two crossed arms, four rotor discs."""
     diagonal = np.sqrt(0.5)
     arms = [
@@ -185,7 +182,7 @@ def _quadrotor_entity(index: int, arm_m: float) -> SceneEntity:
     )
 
 
-def _cable_colors(tension_N: NDArray[np.float64]) -> NDArray[np.float64]:
+def cable_colors(tension_N: NDArray[np.float64]) -> NDArray[np.float64]:
     """Grey for slack cables, yellow to red with tension relative to the run's highest."""
     top = float(np.max(tension_N)) if tension_N.size else 0.0
     fraction = np.clip(tension_N / top, 0.0, 1.0) if top > 0.0 else np.zeros_like(tension_N)
@@ -267,39 +264,37 @@ def _scene_messages(
     load_q = log.load_quaternion_wxyz[frames]
     quad_p = log.quad_position_m[frames]
     quad_q = log.quad_quaternion_wxyz[frames]
-    load_attach = load_p[:, None, :] + _rotate(load_q[:, None, :], log.load_attachment_m[None])
-    quad_attach = quad_p + _rotate(quad_q, np.asarray(log.quad_attachment_m)[None])
-    trail = max(2, int(round(TRAIL_S * _frame_rate(log, frames))) + 1)  # points per trail
+    cables = cable_ends(
+        load_p, load_q, quad_p, quad_q, log.load_attachment_m, log.quad_attachment_m
+    )  # (F, n, 2 ends, 3)
+    trail = trail_length(log, frames)
     trail_bytes = trail * _TRAIL_POINT.size
     values: dict[str, NDArray[Any]] = {
         "load_p": load_p,
         "load_q": load_q[..., _XYZW],  # foxglove order
         "quad_p": quad_p,
         "quad_q": quad_q[..., _XYZW],
-        "cable": np.stack([load_attach, quad_attach], axis=2),  # (F, n, 2 ends, 3)
-        "cable_rgba": _cable_colors(log.cable_tension_N[frames]),  # (F, n, 4)
+        "cable": cables,
+        "cable_rgba": cable_colors(log.cable_tension_N[frames]),  # (F, n, 4)
         "load_trail": _trail_points(load_p, trail),  # (F, trail_bytes)
         "quad_trail": _trail_points(quad_p, trail),  # (F, n, trail_bytes)
     }
 
-    cable_line = LinePrimitive(type=LinePrimitive.LINE_STRIP, pose=_IDENTITY, thickness=0.015)
     color_number = _number(LinePrimitive, "color")
-    entities: list[list[Piece]] = [[_load_entity(log).SerializeToString()]]
+    entities: list[list[Piece]] = [[load_entity(log).SerializeToString()]]
     entities += [
-        [_quadrotor_entity(i, float(log.rotor_arm_m)).SerializeToString()] for i in range(n)
+        [quadrotor_entity(i, float(log.rotor_arm_m)).SerializeToString()] for i in range(n)
     ]
     for i in range(n):
         dynamic = _point_list("cable", 2, i) + nested_field(
             color_number, _fields_of(Color, "cable_rgba", "rgba", i)
         )
-        entities.append(_line_entity(f"cable_{i}", cable_line, dynamic))
-    load_line = LinePrimitive(pose=_IDENTITY, thickness=0.01, color=_LOAD_TRAIL_COLOR)
+        entities.append(_line_entity(f"cable_{i}", CABLE_LINE, dynamic))
     load_trail = [Encoded("load_trail", trail_bytes)]
-    entities.append(_line_entity("trail_load", load_line, load_trail))
-    quad_line = LinePrimitive(pose=_IDENTITY, thickness=0.01, color=_QUAD_TRAIL_COLOR)
+    entities.append(_line_entity("trail_load", LOAD_TRAIL_LINE, load_trail))
     for i in range(n):
         quad_trail = [Encoded("quad_trail", trail_bytes, (i,))]
-        entities.append(_line_entity(f"trail_quad_{i}", quad_line, quad_trail))
+        entities.append(_line_entity(f"trail_quad_{i}", QUAD_TRAIL_LINE, quad_trail))
 
     translation, rotation = (
         _number(FrameTransform, "translation"),
@@ -323,12 +318,14 @@ def _scene_messages(
     return scene, tf
 
 
-def _frame_rate(log: RunLog, frames: NDArray[np.intp]) -> float:
-    """Mean rate of the scene frames (1 Hz if there is a single frame)."""
-    if frames.size < 2:
-        return 1.0
-    span = float(log.t_s[frames[-1]] - log.t_s[frames[0]])
-    return (frames.size - 1) / span if span > 0.0 else 1.0
+def trail_length(log: RunLog, frames: NDArray[np.intp]) -> int:
+    """Points per path trail: ``TRAIL_S`` at the mean rate of the scene frames (1 Hz for a
+    single frame), at least two."""
+    rate_hz = 1.0
+    if frames.size >= 2:
+        span = float(log.t_s[frames[-1]] - log.t_s[frames[0]])
+        rate_hz = (frames.size - 1) / span if span > 0.0 else 1.0
+    return max(2, int(round(TRAIL_S * rate_hz)) + 1)
 
 
 def scene_channels(
