@@ -13,14 +13,13 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
+from slcli.app.experiment import Experiment, run_experiment
+from slcli.app.hydra_app import prevalidate
 from slcli.errors import fail
-
-if TYPE_CHECKING:
-    from slcli.app.experiment import Experiment
 
 COLD_START_SNIPPET = (
     "from slcli.app.experiment import run_experiment; "
@@ -40,8 +39,6 @@ def warm_runs(
 ) -> tuple[Experiment, list[float], list[float]]:
     """One warm-up run (JIT and caches), then ``repeat`` timed runs without figures or table:
     (the last run, the wall times, each run's median QP time [us])."""
-    from slcli.app.experiment import run_experiment
-
     overrides = [*overrides, "logging.figures=false", "logging.table=false"]
     run_experiment(overrides, out_dir / "warmup")
     walls, qp_medians = [], []
@@ -89,8 +86,6 @@ def bench_command(args: list[str]) -> int:
             overrides.append(arg)
     if not any(o.startswith("scenario=") for o in overrides):
         overrides.insert(0, "scenario=nominal")
-    from slcli.app.hydra_app import prevalidate
-
     problem = prevalidate(overrides)
     if problem is not None:
         return fail(problem)

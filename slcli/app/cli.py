@@ -37,15 +37,15 @@ def main(argv: list[str] | None = None) -> int:
     command, rest = args[0], args[1:]
     try:
         if command == "run":
-            from slcli.app.hydra_app import run_command
+            from slcli.app.hydra_app import run_command  # lazy: start-up time
 
             return run_command(rest)
         if command == "report":
-            from slcli.app.report import report_command
+            from slcli.app.report import report_command  # lazy: start-up time
 
             return report_command(rest)
         if command == "bench":
-            from slcli.app.bench import bench_command
+            from slcli.app.bench import bench_command  # lazy: start-up time
 
             return bench_command(rest)
     except KeyboardInterrupt:

@@ -83,7 +83,7 @@ def write_outputs(
         )
     if cfg.logging.figures:
         from slcli.outputs.figures.run import plot_run  # lazy: matplotlib only when drawing
-        from slcli.outputs.figures.terrain import plot_terrain_figures
+        from slcli.outputs.figures.terrain import plot_terrain_figures  # lazy: start-up time
 
         plot_run(outcome.log, out_dir / "figures")
         plot_terrain_figures(outcome.log, out_dir / "figures")  # terrain runs only

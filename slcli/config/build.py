@@ -22,6 +22,7 @@ from slcli.model.params import PlantParams, rotor_set_max_thrust_N
 from slcli.model.quadrotor import mixer_matrices
 from slcli.model.rotation import euler_to_matrix, matrix_to_quaternion
 from slcli.scenario.terrain.surfaces import TerrainValueError
+from slcli.scenario.trajectory import Trajectory
 from slcli.scenario.uncertainty import ParameterUncertainty
 from slcli.sim.kernel import DivergenceLimits
 from slcli.sim.system import SimSettings, System
@@ -219,14 +220,15 @@ def terrain_setup(cfg: DictConfig, surface: Any) -> TerrainSetup | None:
 START_TOLERANCE_M = 0.01
 
 
-def check_start(initial_position_m: np.ndarray, trajectory: Any) -> None:
+def check_start(initial_position_m: np.ndarray, trajectory: Trajectory) -> None:
     """A terrain-following run must start where its reference starts (terrain + h_AGL), to
     within ``START_TOLERANCE_M`` (the hover trim starts at ``scenario.initial_position_m``)."""
-    if getattr(trajectory, "height_agl_m", None) is None:
+    height_agl_m = trajectory.height_agl_m
+    if height_agl_m is None:
         return
     start = trajectory.sample(np.zeros(1)).position_m[0]
     if np.max(np.abs(start - initial_position_m)) > START_TOLERANCE_M:
-        ground = start[2] - float(trajectory.height_agl_m)
+        ground = start[2] - float(height_agl_m)
         raise ConfigError(
             f"scenario.initial_position_m={np.round(initial_position_m, 6).tolist()}: must be "
             f"the reference start {np.round(start, 6).tolist()} (terrain {ground:.4g} m + "

@@ -266,6 +266,11 @@ class ExtraRows(Protocol):
 class Allocator(Protocol):
     """Allocation plugin interface."""
 
+    @property
+    def safety_distance_m(self) -> float:
+        """d_s, the separation the allocation keeps between quadrotors [m] (0: none)."""
+        ...
+
     def reset(self, geometry: AllocationGeometry) -> None: ...
 
     def allocate(
@@ -282,6 +287,11 @@ class Allocator(Protocol):
 @dataclass
 class LeastNormAllocator:
     """Eq. 20 only: no constraints (quadrotors may collide; a baseline)."""
+
+    @property
+    def safety_distance_m(self) -> float:
+        """No separation is kept."""
+        return 0.0
 
     def reset(self, geometry: AllocationGeometry) -> None:
         self._geometry = geometry
@@ -614,7 +624,7 @@ class SlsqpAllocator(_ConstrainedAllocatorBase):
             self._evaluate(f_ln, c, offsets)
             return -self._nullspace_jacobian.copy()
 
-        import scipy.optimize  # only this reference allocator needs it
+        import scipy.optimize  # lazy: start-up time (only this allocator needs it)
 
         best: np.ndarray | None = None
         iterations = 0

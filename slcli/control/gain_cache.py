@@ -31,7 +31,7 @@ def lqr_gain(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.n
             cached = np.load(path)
             if cached.shape == (b.shape[1], a.shape[0]) and np.isfinite(cached).all():
                 return cached
-    import control
+    import control  # lazy: start-up time (python-control is slow to import)
 
     gain = np.asarray(control.lqr(a, b, q, r)[0], dtype=float)
     if path is not None:

@@ -87,6 +87,12 @@ class ReferencePoint:
 class Trajectory(Protocol):
     """Trajectory plugin interface: the desired load motion at given times."""
 
+    @property
+    def height_agl_m(self) -> float | None:
+        """The load's target height above the terrain [m] if the reference follows the terrain
+        (the run then starts on it, and its AGL error is measured against it), else None."""
+        ...
+
     def sample(self, t_s: np.ndarray) -> Reference: ...
 
 
@@ -149,6 +155,11 @@ class PoseTrajectory:
         value = profiles[0] @ deltas
         value += self._start
         return value, profiles[1] @ deltas, profiles[2] @ deltas
+
+    @property
+    def height_agl_m(self) -> None:
+        """An absolute reference: no target height above the terrain."""
+        return None
 
     def sample(self, t_s: np.ndarray) -> Reference:
         t = np.asarray(t_s, dtype=float)

@@ -317,10 +317,10 @@ def build_runlog(
         quad_attachment_m=p.quad_attachment_m,
         cable_length_m=p.cable_length_m,
         rotor_arm_m=system.rotor_arm_m,
-        safety_distance_m=float(getattr(system.allocator, "safety_distance_m", 0.0)),
+        safety_distance_m=float(system.allocator.safety_distance_m),
         scenario=system.scenario,
         terrain=system.terrain,
-        height_agl_m=getattr(system.trajectory, "height_agl_m", None),
+        height_agl_m=system.trajectory.height_agl_m,
         clearance_binding=np.array([r.extra_active for r in alloc_results], dtype=np.int64),
         wind_velocity_mps=wind_mps,
     )

@@ -407,7 +407,7 @@ class HeightMapTerrain:
     height_scale: float = 1.0
 
     def __post_init__(self) -> None:
-        from scipy.interpolate import RectBivariateSpline
+        from scipy.interpolate import RectBivariateSpline  # lazy: start-up time
 
         if (self.path is None) == (self.heights is None):
             raise TerrainValueError("path", self.path, "give exactly one of path or heights")
