@@ -33,16 +33,24 @@ if TYPE_CHECKING:
 
 
 def _plugin(cfg: DictConfig, key: str, share: dict[str, Any] | None = None) -> Any:
-    """The plugin at ``key``; ``share`` passes these built objects to its constructor as they are
-    (instantiate's own keyword arguments would be deep-copied)."""
+    """The plugin built from the config node at ``key`` (its ``_target_`` and parameters);
+    ``share`` passes these built objects to its constructor as they are (instantiate's own
+    keyword arguments would be deep-copied).
+
+    Hydra wraps the constructor's errors; the cause is reported in one line naming the key: a
+    :class:`~slcli.scenario.terrain.surfaces.TerrainValueError` by its parameter
+    (``terrain.surface.spacing_m=...: ...``), any other error with the plugin's target.
+    """
     node = OmegaConf.select(cfg, key)
     try:
         if share:
             factory = instantiate(node, _convert_="all", _partial_=True, **dict.fromkeys(share))
             return factory(**share)
         return instantiate(node, _convert_="all")
-    except Exception as error:  # Hydra wraps constructor errors; report the cause in one line
+    except Exception as error:
         cause = error.__cause__ or error
+        if isinstance(cause, TerrainValueError):
+            raise ConfigError(f"{key}.{cause}") from error
         target = node.get("_target_", "?") if isinstance(node, DictConfig) else "?"
         raise ConfigError(f"{key} ({target}): {str(cause).splitlines()[0]}") from error
 
@@ -152,27 +160,15 @@ def build_surface(cfg: DictConfig) -> Any:
                 f"scenario.trajectory.height_agl_m={show_value(h_agl)}: must be >= {least:.3g} m "
                 f"(terrain.load_margin_m + half the load's diagonal)"
             )
-    surface_node = node.get("surface")
-    if surface_node is None:
+    if node.get("surface") is None:
         return None
-    try:
-        surface = instantiate(surface_node, _convert_="all")
-    except Exception as error:  # Hydra wraps constructor errors: report the cause by its key
-        raise _surface_error(surface_node, error) from error
+    surface = _plugin(cfg, "terrain.surface")
     for method in ("height", "gradient", "hessian"):
         if not callable(getattr(surface, method, None)):
             raise ConfigError(
                 f"terrain.surface={type(surface).__name__}: a terrain needs a {method}(x, y) method"
             )
     return surface
-
-
-def _surface_error(surface_node: Any, error: Exception) -> ConfigError:
-    cause = error.__cause__ or error
-    if isinstance(cause, TerrainValueError):
-        return ConfigError(f"terrain.surface.{cause}")
-    target = surface_node.get("_target_", "?") if isinstance(surface_node, DictConfig) else "?"
-    return ConfigError(f"terrain.surface ({target}): {str(cause).splitlines()[0]}")
 
 
 TRACK_STEP_S = 0.1  # sampling of the horizontal track a DEM is read around
