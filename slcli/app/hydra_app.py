@@ -59,13 +59,14 @@ def prevalidate(args: list[str]) -> str | None:
         return first_line(error)
     if sweep or "+sweep=" in " ".join(args):
         return None  # each job validates its own values and reports them in its row
-    from slcli.config.build import assemble  # lazy: the plugins' imports only when validating
+    from slcli.config.build import (  # lazy: the plugins' imports only when validating
+        assemble,
+        build_study,
+    )
 
     try:
         assemble(cfg)
         if cfg.get("study") is not None:  # issue 16
-            from slcli.config.build import build_study
-
             build_study(cfg)
     except ConfigError as error:
         return str(error)
@@ -74,10 +75,12 @@ def prevalidate(args: list[str]) -> str | None:
 
 def _job(cfg: DictConfig) -> int:
     from slcli.app.run import run_config  # lazy: the simulation's imports only inside a job
+    from slcli.app.study import run_study  # lazy: the simulation's imports only inside a job
 
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
-        code = run_config(cfg, out_dir)
+        study = cfg.get("study") is not None  # issue 16: a Monte-Carlo study in this one job
+        code = run_study(cfg, out_dir) if study else run_config(cfg, out_dir)
     except Exception as error:  # the job fails alone: its summary says why
         traceback.print_exc()
         write_json_atomic(

@@ -126,10 +126,6 @@ def run_config(cfg: DictConfig, out_dir: Path) -> int:
 
     With ``resume=true`` a run whose summary.json exists with the same config_hash is not rerun.
     """
-    if cfg.get("study") is not None:  # issue 16: a Monte-Carlo study in this one job
-        from slcli.app.study import run_study
-
-        return run_study(cfg, out_dir)
     if cfg.resume:
         previous = finished_summary(cfg, out_dir)
         if previous is not None:

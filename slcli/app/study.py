@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from slcli.analysis.study import (
@@ -75,8 +76,6 @@ def run_study(cfg: DictConfig, out_dir: Path) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     cfg_hash = config_hash(cfg)
     if settings.only is not None:
-        import pandas as pd
-
         row = rerun_sample(cfg, base, uncertainty, settings, settings.only, out_dir)
         write_study_outputs(pd.DataFrame([row]), settings, out_dir, {"config_hash": cfg_hash})
         print(f"study: sample {settings.only}: {row['status']}, failed={row['failed']} "
