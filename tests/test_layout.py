@@ -25,8 +25,8 @@ def _function_imports(tree: ast.AST) -> list[ast.Import | ast.ImportFrom]:
 
 
 def test_every_import_inside_a_function_says_it_is_lazy() -> None:
-    """An import inside a function is there to keep start-up fast, and its line says so
-    (``# lazy: <what it spares>``); any other import belongs at the top of its module."""
+    """An import inside a function is there to keep start-up fast (or reaches an optional
+    extra), and its line says so (``# lazy: <why>``); any other belongs at the top."""
     missing = []
     for path in sorted((ROOT / "slcli").rglob("*.py")):
         lines = path.read_text().splitlines()
@@ -54,9 +54,6 @@ def test_plugins_declare_what_the_loop_reads(
     """The loop reads the allocator's d_s and the trajectory's target AGL through their
     interfaces (``Allocator.safety_distance_m``, ``Trajectory.height_agl_m``): every shipped
     plugin has them."""
-    cfg = compose(*overrides)
-    if "scenario=terrain_following" in overrides:
-        cfg.scenario.initial_position_m[2] = 4.0  # the reference's start over level ground
-    system = assemble(cfg)
+    system = assemble(compose(*overrides))
     assert system.allocator.safety_distance_m == safety_distance_m
     assert system.trajectory.height_agl_m == height_agl_m

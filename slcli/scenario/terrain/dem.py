@@ -67,8 +67,8 @@ WGS84 = "EPSG:4326"
 def _rasterio(target: str) -> Any:
     """The rasterio module, or a TerrainValueError naming the extra that brings it."""
     try:
-        import rasterio
-        import rasterio.warp  # noqa: F401  (the transform used below)
+        import rasterio  # lazy: an optional extra, slow to import (GDAL, PROJ)
+        import rasterio.warp  # noqa: F401  # lazy: the transform used below
     except ImportError as error:
         raise TerrainValueError(
             "_target_", target, f"needs rasterio, not installed: pip install '{EXTRA}'"
@@ -77,7 +77,7 @@ def _rasterio(target: str) -> Any:
 
 
 def _transform(src: Any, dst: Any, xs: ArrayLike, ys: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    from rasterio.warp import transform
+    from rasterio.warp import transform  # lazy: optional extra, slow to import
 
     x = np.asarray(xs, dtype=float)
     y = np.asarray(ys, dtype=float)
@@ -94,7 +94,7 @@ class LocalFrame:
     origin: tuple[float, float]
 
     def __post_init__(self) -> None:
-        from rasterio.crs import CRS
+        from rasterio.crs import CRS  # lazy: optional extra, slow to import
 
         self.geographic = bool(self.crs.is_geographic)
         if self.geographic:
@@ -224,7 +224,7 @@ class RasterTerrain(ABC):
         Raises TerrainValueError when the track leaves the raster or crosses a nodata hole
         farther than ``max_fill_m`` from valid data.
         """
-        from rasterio.windows import Window
+        from rasterio.windows import Window  # lazy: optional extra, slow to import
 
         track = np.asarray(track_m, dtype=float).reshape(-1, 2)
         track = track[np.all(np.isfinite(track), axis=1)]
@@ -391,9 +391,9 @@ class JacksboroTerrain(RasterTerrain):
 
     @contextmanager
     def _open(self) -> Iterator[Any]:
-        from matplotlib import cbook
-        from rasterio.io import MemoryFile
-        from rasterio.transform import from_origin
+        from matplotlib import cbook  # lazy: start-up time
+        from rasterio.io import MemoryFile  # lazy: optional extra, slow to import
+        from rasterio.transform import from_origin  # lazy: optional extra
 
         sample: Any = cbook.get_sample_data(JACKSBORO_FILE)  # numpy's NpzFile
         with sample as dem:
