@@ -7,7 +7,6 @@ constraints), linearised with the terrain gradient like the other non-convex row
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -15,6 +14,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from slcli.control.reach import predicted_position
 from slcli.scenario.terrain.surfaces import Terrain, height_gradient
 
 if TYPE_CHECKING:
@@ -36,17 +36,22 @@ def _predicted_world(
     unit: np.ndarray,
     magnitude: np.ndarray,
 ) -> None:
-    """p_i = x_L + R_L (rho_i + (l_i + |F_i| / K) F_i / |F_i| - o_i), with unit F_i and |F_i|."""
+    """p_i = x_L + R_L P_i (P_i of :func:`~slcli.control.reach.predicted_position` in the load
+    frame), with unit F_i and |F_i|."""
     for i in range(rho.shape[0]):
-        f0, f1, f2 = forces[3 * i], forces[3 * i + 1], forces[3 * i + 2]
-        mag = max(math.sqrt(f0 * f0 + f1 * f1 + f2 * f2), 1e-9)
+        body, direction, mag = predicted_position(
+            (rho[i, 0], rho[i, 1], rho[i, 2]),
+            (forces[3 * i], forces[3 * i + 1], forces[3 * i + 2]),
+            (offsets[i, 0], offsets[i, 1], offsets[i, 2]),
+            cable_length[i],
+            stiffness,
+        )
         magnitude[i] = mag
-        unit[i, 0], unit[i, 1], unit[i, 2] = f0 / mag, f1 / mag, f2 / mag
-        reach = cable_length[i] + mag / stiffness
+        unit[i, 0], unit[i, 1], unit[i, 2] = direction
         for a in range(3):
             s = load_position[a]
             for b in range(3):
-                s += load_rotation[a, b] * (rho[i, b] + reach * unit[i, b] - offsets[i, b])
+                s += load_rotation[a, b] * body[b]
             world[i, a] = s
 
 
