@@ -8,3 +8,4 @@ cone_faces: 8
 initial_splay_deg: 15.0
 initial_starts: 4        # first solve: splayed guess + seeded perturbations, best kept
 seed: 0
+model_offsets: true       # predict P_i and trim with the cable offsets | false: as at the c.g. (report)

@@ -7,3 +7,4 @@ integral: report         # report (eq. 16) | augmented (LQI) | none
 integral_gain: 0.075
 integral_weights: [10.0, 10.0, 10.0]
 integral_limit_ms: 40.0      # anti-windup |int e_p| [m s]: K_pI * 40 = 3 N of integral force
+feedforward: full        # full: m_l (g e_z + a_des) + A_l v_des | gravity: eq. 16 + m_l g e_z only

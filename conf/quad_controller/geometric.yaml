@@ -6,3 +6,4 @@ integral_gain: 0.5
 integral_limit: 1.0
 reference_x: [1.0, 0.0, 0.0]
 feedforward: load_desired   # eq. 23 with the load's desired velocity/acceleration | none
+trim_integral: true         # e_RI trimmed to the offset moment at start | false: zero (report)

@@ -17,8 +17,9 @@ and N an orthonormal basis of null(G), so ||F||^2 = ||F_LN||^2 + ||c||^2 and eq.
 
 The predicted position of quadrotor i relative to the load c.g. is
 P_i = rho_i + (l_i + |F_i| / K_s) F_i / |F_i| - o_i, with o_i its cable offset R_q,i rotated into
-the load frame. The non-convex rows are linearised and solved as a sequence of QPs with PIQP,
-with a trust region and a warm start from the previous period.
+the load frame (:func:`slcli.control.reach.predicted_position`). The non-convex rows are
+linearised and solved as a sequence of QPs with PIQP, with a trust region and a warm start from
+the previous period.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ import piqp
 import scipy.linalg
 from numba import njit
 
+from slcli.control.reach import predicted_position
 from slcli.rules import NON_NEGATIVE, POSITIVE, Range
 
 
@@ -104,9 +106,20 @@ class AllocationGeometry:
         self, forces_body: np.ndarray, quad_offsets_body: np.ndarray
     ) -> np.ndarray:
         """P_i of the module docstring for forces (n, 3): quadrotor c.g. relative to the load."""
-        magnitude = np.linalg.norm(forces_body, axis=1, keepdims=True)
-        reach = self.cable_length_m[:, None] + magnitude / self.cable_stiffness_Npm
-        return self.load_attachment_m + reach * forces_body / magnitude - quad_offsets_body
+        return np.array(
+            [
+                predicted_position(
+                    tuple(rho), tuple(force), tuple(offset), length, self.cable_stiffness_Npm
+                )[0]
+                for rho, force, offset, length in zip(
+                    self.load_attachment_m,
+                    forces_body,
+                    quad_offsets_body,
+                    self.cable_length_m,
+                    strict=True,
+                )
+            ]
+        )
 
 
 @dataclass(frozen=True)
@@ -163,15 +176,18 @@ def constraint_rows(
     unit = np.empty((n, 3))
     magnitude = np.empty(n)
     for i in range(n):
-        f = forces[3 * i : 3 * i + 3]
-        mag = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
-        mag = max(mag, 1e-9)
+        position, direction, mag = predicted_position(
+            (rho[i, 0], rho[i, 1], rho[i, 2]),
+            (forces[3 * i], forces[3 * i + 1], forces[3 * i + 2]),
+            (offsets[i, 0], offsets[i, 1], offsets[i, 2]),
+            cable_length[i],
+            stiffness,
+        )
         magnitude[i] = mag
         for a in range(3):
-            unit[i, a] = f[a] / mag
-        reach = cable_length[i] + mag / stiffness
+            unit[i, a] = direction[a]
+            positions[i, a] = position[a]
         for a in range(3):
-            positions[i, a] = rho[i, a] + reach * unit[i, a] - offsets[i, a]
             for b in range(3):
                 eye = 1.0 if a == b else 0.0
                 reach_jac[i, a, b] = cable_length[i] * (eye - unit[i, a] * unit[i, b]) / mag + (
@@ -264,7 +280,15 @@ class ExtraRows(Protocol):
 
 
 class Allocator(Protocol):
-    """Allocation plugin interface."""
+    """Allocation plugin interface.
+
+    ``model_offsets``: the allocation predicts the quadrotor positions P_i with the cable
+    offsets o_i, and the hover trim places each quadrotor and balances its offset moment; with
+    ``false`` both treat the cables as attached at the quadrotors' c.g. (o_i = 0), as the report
+    did. The plant always has the offsets.
+    """
+
+    model_offsets: bool
 
     @property
     def safety_distance_m(self) -> float:
@@ -288,6 +312,8 @@ class Allocator(Protocol):
 class LeastNormAllocator:
     """Eq. 20 only: no constraints (quadrotors may collide; a baseline)."""
 
+    model_offsets: bool = True  # (the split ignores them; the hover trim reads the switch)
+
     @property
     def safety_distance_m(self) -> float:
         """No separation is kept."""
@@ -308,7 +334,7 @@ class LeastNormAllocator:
 
 
 @dataclass
-class _ConstrainedAllocatorBase:
+class ConstrainedAllocatorBase:
     """Shared settings and state of the eq. 22 allocators."""
 
     safety_distance_m: Annotated[float, NON_NEGATIVE] = 1.45
@@ -320,6 +346,7 @@ class _ConstrainedAllocatorBase:
     initial_starts: Annotated[int, Range(1)] = 4  # first solve: splayed guess + perturbed copies
     seed: Annotated[int, NON_NEGATIVE] = 0
     feasibility_tolerance: Annotated[float, POSITIVE] = 1e-4
+    model_offsets: bool = True
     _c: np.ndarray = field(init=False, repr=False, default_factory=lambda: np.zeros(0))
 
     def _limits(self) -> ConstraintLimits:
@@ -352,6 +379,7 @@ class _ConstrainedAllocatorBase:
         )
         self._started = False
         self._extra: ExtraRows | None = None
+        self._no_offsets = np.zeros((geometry.n, 3))
 
     def _evaluate(self, f_ln: np.ndarray, c: np.ndarray, offsets: np.ndarray) -> float:
         """The rows h at F = F_LN + N c with dh/dF and dh/dc (into ``_values``, ``_jacobian``,
@@ -392,6 +420,10 @@ class _ConstrainedAllocatorBase:
             self._extra.evaluate(forces, offsets, self._geometry, values, jacobian)
         np.matmul(jacobian, self._geometry.null_basis, out=nullspace_jacobian)
 
+    def reset(self, geometry: AllocationGeometry) -> None:
+        """Set up for a team (:meth:`_setup_common` plus the allocator's own solver state)."""
+        raise NotImplementedError
+
     def _solve(self, f_ln: np.ndarray, offsets: np.ndarray) -> tuple[SolveStatus, np.ndarray, int]:
         """(status, null-space coordinates c, iterations) for the least-norm split ``f_ln``."""
         raise NotImplementedError
@@ -406,6 +438,8 @@ class _ConstrainedAllocatorBase:
         term is kept (the least-norm split before any feasible solve)."""
         start = time.perf_counter()
         self._extra = extra
+        if not self.model_offsets:
+            quad_offsets_body = self._no_offsets
         f_ln = self._geometry.least_norm(wrench_body)
         if not math.isfinite(float(f_ln.sum())):  # a sum is finite only if every entry is
             forces = np.full((self._geometry.n, 3), np.nan)
@@ -456,6 +490,13 @@ class _ConstrainedAllocatorBase:
     def forces_from(self, f_ln: np.ndarray, c: np.ndarray) -> np.ndarray:
         return f_ln + self._geometry.null_basis @ c
 
+    def constraint_values(
+        self, f_ln: np.ndarray, c: np.ndarray, offsets: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of the exact rows h(F_LN + N c) and of dh/dc (after :meth:`reset`)."""
+        self._evaluate(f_ln, c, offsets)
+        return self._values.copy(), np.array(self._nullspace_jacobian)
+
     def max_violation(self, forces: np.ndarray, offsets: np.ndarray) -> float:
         """Largest h(F) of the exact (non-linearised) constraints at flat forces F."""
         return self._evaluate(forces, np.zeros_like(self._c), offsets)
@@ -496,7 +537,7 @@ class DenseQp:
 
 
 @dataclass
-class NullspaceQpAllocator(_ConstrainedAllocatorBase):
+class NullspaceQpAllocator(ConstrainedAllocatorBase):
     """Eq. 21-22 as sequential QPs solved by PIQP (the production allocator).
 
     When the linearised constraints cannot all be met inside the trust region, an elastic QP
@@ -604,7 +645,7 @@ class NullspaceQpAllocator(_ConstrainedAllocatorBase):
 
 
 @dataclass
-class SlsqpAllocator(_ConstrainedAllocatorBase):
+class SlsqpAllocator(ConstrainedAllocatorBase):
     """Reference allocator: eq. 22 with exact non-linear constraints, scipy SLSQP (slow)."""
 
     max_iterations: Annotated[int, Range(1)] = 200

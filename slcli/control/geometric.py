@@ -51,7 +51,12 @@ class GeometricGains(NamedTuple):
 
 @dataclass(frozen=True)
 class GeometricForceController:
-    """Quadrotor controller plugin (eq. 23-34) with Table 4 gains."""
+    """Quadrotor controller plugin (eq. 23-34) with Table 4 gains.
+
+    ``trim_integral``: the hover trim starts e_RI (eq. 34) at the value that balances the cable
+    offset's moment; ``false`` starts it at zero, as the report states.
+    ``integral_limit`` clamps each component of e_RI (anti-windup; not in the report).
+    """
 
     attitude_gain: Annotated[float, POSITIVE] = 1.1
     rate_gain: Annotated[float, POSITIVE] = 0.2
@@ -59,6 +64,7 @@ class GeometricForceController:
     integral_limit: Annotated[float, NON_NEGATIVE] = 1.0
     reference_x: tuple[float, float, float] = (1.0, 0.0, 0.0)
     feedforward: Annotated[str, OneOf(*FEEDFORWARD_MODES)] = "load_desired"
+    trim_integral: bool = True
 
     def gains(self) -> GeometricGains:
         return GeometricGains(

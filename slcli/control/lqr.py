@@ -22,6 +22,9 @@ from slcli.scenario.trajectory import ReferencePoint
 DESIGN_MODELS = ("report", "physical")
 INTEGRAL_MODES = ("report", "augmented", "none")  # codes 0, 1, 2 of lqr_wrench
 REPORT_INTEGRAL, AUGMENTED_INTEGRAL = 0, 1
+#: Feed-forward of the force command: ``full`` = m_l (g e_z + a_des) + A_l v_des; ``gravity`` =
+#: eq. 16 as printed plus only the m_l g e_z that the printed equation needs to hover.
+FEEDFORWARD_MODES = ("full", "gravity")
 
 
 @dataclass
@@ -80,7 +83,8 @@ def augment_with_position_integral(a: np.ndarray, b: np.ndarray) -> tuple[np.nda
 class LqrLoadController:
     """LQR wrench controller with position-error integral (eq. 16) and feed-forward.
 
-    F = m_l (g e_z + a_des) + A_l v_des + K_p e_p + K_v e_v [+ K_I int e_p]
+    F = m_l (g e_z + a_des) + A_l v_des + K_p e_p + K_v e_v [+ K_I int e_p]   (feedforward: full)
+    F = m_l g e_z + K_p e_p + K_v e_v [+ K_I int e_p]                   (feedforward: gravity)
     M = K_att e_att + K_rate (omega_des - omega), e_att = log(R^T R_des) (body frame),
     so large yaw and angle wrapping are handled by the rotation error, not Euler differences.
     """
@@ -94,6 +98,7 @@ class LqrLoadController:
     integral_gain: Annotated[float, NON_NEGATIVE] = 0.075  # K_pI of Table 4
     integral_weights: Annotated[Sequence[float], Length(3), NON_NEGATIVE] = (10.0, 10.0, 10.0)
     integral_limit_ms: Annotated[float, NON_NEGATIVE] = 40.0  # anti-windup |int e_p| [m s]
+    feedforward: Annotated[str, OneOf(*FEEDFORWARD_MODES)] = "full"
 
     def __post_init__(self) -> None:
         self.gain = np.zeros((6, 12))
@@ -127,6 +132,7 @@ class LqrLoadController:
             self.gain, self._integral, INTEGRAL_MODES.index(self.integral), self.integral_gain,
             self.integral_limit_ms, dt_s, self._mass, self._drag, self._gravity,
             self.error_vector(state, ref), ref.velocity_mps, ref.acceleration_mps2,
+            self.feedforward == "full",
         )  # fmt: skip
 
 
@@ -174,9 +180,11 @@ def lqr_wrench(
     error: np.ndarray,
     ref_velocity: np.ndarray,
     ref_acceleration: np.ndarray,
+    motion_feedforward: bool,
 ) -> np.ndarray:
     """Eq. 15-16 for the eq. 13 ``error``: feed-forward plus K e, with the clipped
-    position-error integral (updated in place) as K_pI int e_p, or as LQI states."""
+    position-error integral (updated in place) as K_pI int e_p, or as LQI states. The
+    feed-forward is m_l g e_z, plus m_l a_des + A_l v_des with ``motion_feedforward``."""
     for a in range(3):
         integral[a] = min(max(integral[a] + error[a] * dt_s, -integral_limit_ms), integral_limit_ms)
     wrench = np.zeros(6)
@@ -189,6 +197,7 @@ def lqr_wrench(
     for a in range(3):
         if integral_mode == REPORT_INTEGRAL:
             wrench[a] += integral_gain * integral[a]
-        wrench[a] += mass_kg * ref_acceleration[a] + drag_Nspm[a] * ref_velocity[a]
+        if motion_feedforward:
+            wrench[a] += mass_kg * ref_acceleration[a] + drag_Nspm[a] * ref_velocity[a]
     wrench[2] += mass_kg * gravity_mps2
     return wrench

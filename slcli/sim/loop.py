@@ -128,8 +128,9 @@ def simulate(
     for _ in range(3):  # the cable offsets depend on the trimmed attitudes: allocate, trim, again
         _, wrench, result, forces_world = control_period(system, x, reference.at(0), 0.0)
         x, attitude_integral = hover_trim(
-            p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world
-        )
+            p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world,
+            system.allocator.model_offsets, system.quad_controller.trim_integral,
+        )  # fmt: skip
 
     log_steps = log_sample_steps(n_steps, s.dt_s, s.log_rate_hz)
     n_samples = log_steps.size

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from slcli.control.geometric import GeometricGains, desired_attitude
+from slcli.control.reach import predicted_position
 from slcli.model.params import PlantParams
 from slcli.model.rotation import matrix_to_quaternion, quaternions_to_matrices
 from slcli.model.state import LOAD_SIZE, POS, QUAD_SIZE, QUAT, ROTORS, state_size
@@ -21,11 +22,16 @@ def hover_trim(
     load_position_m: np.ndarray,
     load_quaternion_wxyz: np.ndarray,
     cable_forces_world_N: np.ndarray,
+    model_offsets: bool = True,
+    trim_integral: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(state x0, attitude-error integral e_RI of every quadrotor) of the hover equilibrium.
 
     The integral is trimmed so that eq. 34 produces the cable-offset moment at zero attitude
-    error; with K_RI = 0 it stays zero and an offset quadrotor starts with a small transient.
+    error; with K_RI = 0 or ``trim_integral`` false it starts at zero (as the report states) and
+    an offset quadrotor starts with a small transient. ``model_offsets`` false places each
+    quadrotor as if its cable were attached at its c.g. (no offset, no offset moment), as the
+    report's allocation did: the real attachment point is then off the cable's trimmed end.
     """
     n = p.n_quadrotors
     x = np.zeros(state_size(n))
@@ -34,21 +40,23 @@ def hover_trim(
     load_rot = quaternions_to_matrices(np.asarray(load_quaternion_wxyz, dtype=float))
     integral = np.zeros((n, 3))
     weight = np.array([0.0, 0.0, p.quad_mass_kg * p.gravity_mps2])
+    offsets = p.quad_attachment_m if model_offsets else np.zeros_like(p.quad_attachment_m)
     for i in range(n):
-        force = cable_forces_world_N[i]
-        tension = float(np.linalg.norm(force))
+        force, offset = cable_forces_world_N[i], offsets[i]
         force_des = force + weight
         attitude = np.array(desired_attitude(tuple(force_des), tuple(gains.reference_x)))
-        cable_end = (
-            load_position_m
-            + load_rot @ p.load_attachment_m[i]
-            + (p.cable_length_m[i] + tension / p.cable_stiffness_Npm) * force / tension
+        position, _, _ = predicted_position(
+            tuple(load_position_m + load_rot @ p.load_attachment_m[i]),
+            tuple(force),
+            tuple(attitude @ offset),
+            p.cable_length_m[i],
+            p.cable_stiffness_Npm,
         )
         b = LOAD_SIZE + QUAD_SIZE * i
-        x[b + POS : b + POS + 3] = cable_end - attitude @ p.quad_attachment_m[i]
+        x[b + POS : b + POS + 3] = position
         x[b + QUAT : b + QUAT + 4] = matrix_to_quaternion(attitude)
-        moment = np.cross(p.quad_attachment_m[i], attitude.T @ force)
-        if gains.integral_gain > 0:
+        moment = np.cross(offset, attitude.T @ force)
+        if gains.integral_gain > 0 and trim_integral:
             integral[i] = -moment / gains.integral_gain
         thrust = float(np.linalg.norm(force_des))
         speeds_sq = p.mixer_inverse @ np.concatenate([moment, [thrust]])
