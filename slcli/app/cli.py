@@ -18,6 +18,8 @@ commands:
   report [out=DIR]           rerun the report's scenarios, write fig02..fig13.png + report.md
   bench [scenario=NAME] [repeat=N] [key=value ...]
                              benchmark a scenario; prints one JSON object
+  feasibility [out=DIR] [step_deg=2.5] [sweep=DIR] [key=value ...]
+                             static attitude-feasibility map (beside a sweep's map)
   run --help                 config groups and options (Hydra help)
 
 scenarios: hover, nominal, offset_attachment, constant_velocity_disturbance
@@ -48,12 +50,16 @@ def main(argv: list[str] | None = None) -> int:
             from slcli.app.bench import bench_command  # lazy: start-up time
 
             return bench_command(rest)
+        if command == "feasibility":
+            from slcli.app.feasibility import feasibility_command
+
+            return feasibility_command(rest)
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
     except Exception as error:  # an internal error: say so plainly, keep the trace for a report
         traceback.print_exc()
         return fail(f"internal error: {error}", EXIT_INTERNAL)
-    return fail(f"unknown command {command!r}; allowed: run, report, bench")
+    return fail(f"unknown command {command!r}; allowed: run, report, bench, feasibility")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""``slcli report``: rerun the report's three scenarios, write its Figures 2-13 and report.md."""
+"""``slcli report``: rerun the report's three scenarios with slcli's defaults and with the
+report-faithful settings, run the probes and side analyses, write Figures 2-13 and report.md."""
 
 from __future__ import annotations
 
@@ -6,37 +7,138 @@ import shutil
 import sys
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
-from slcli.analysis.report import SCENARIOS, figure_names, render_markdown
+from slcli.analysis.feasibility import largest_feasible, static_map
+from slcli.analysis.report import (
+    COLUMNS,
+    DISTURBANCE,
+    DISTURBANCE_N,
+    PROBES,
+    SCENARIOS,
+    Evidence,
+    Run,
+    figure_names,
+    point_mass_peak_m,
+    render_markdown,
+)
 from slcli.app.experiment import Experiment, run_experiment
-from slcli.errors import fail
+from slcli.config.build import assemble
+from slcli.config.compose import compose_config
+from slcli.control.allocation import ConstrainedAllocatorBase
+from slcli.errors import ConfigError, fail
 from slcli.files import write_text_atomic
 
+#: Rays of the static attitude map: (roll, pitch) directions, in 2.5° steps up to 45°.
+RAYS = {"roll": (1.0, 0.0), "pitch+": (0.0, 1.0), "pitch-": (0.0, -1.0),
+        "both+": (1.0, 1.0), "both-": (1.0, -1.0)}  # fmt: skip
+RAY_STEPS_DEG = np.arange(0.0, 45.1, 2.5)
 
-def write_report(out_dir: Path) -> dict[str, Experiment]:
+
+def static_attitude_limits(overrides: list[str]) -> tuple[dict[str, float], float, float]:
+    """(largest statically feasible angle along each ray, F_max, cone face half-angle [deg])."""
+    system = assemble(compose_config([*overrides, "sim.progress=false"]))
+    allocator = system.allocator
+    if not isinstance(allocator, ConstrainedAllocatorBase):
+        raise ValueError("slcli report needs a constrained allocation (nullspace_qp or slsqp)")
+    limits: dict[str, float] = {}
+    for name, (dr, dp) in RAYS.items():
+        points = []
+        for step in RAY_STEPS_DEG:
+            points += static_map(
+                system.plant, allocator, np.array([dr * step]), np.array([dp * step]), starts=8
+            )
+            if not points[-1].feasible:
+                break
+        limits[name] = largest_feasible(points, (dr, dp))
+    half_angle = np.radians(allocator.cone_half_angle_deg)
+    face = np.degrees(np.arctan(np.tan(half_angle) * np.cos(np.pi / allocator.cone_faces)))
+    return limits, allocator.max_force_N, float(face)
+
+
+def point_mass_peaks(experiment: Experiment) -> dict[str, float]:
+    """Ideal point-mass peak excursion in y and z for the §5.3 step, under the run's own gains."""
+    gain = np.asarray(experiment.outcome.lqr_gain)
+    plant = experiment.cfg.plant
+    ki = float(experiment.cfg.load_controller.get("integral_gain", 0.0))
+    peaks = {}
+    for axis, name in ((1, "y"), (2, "z")):
+        peaks[name] = point_mass_peak_m(
+            float(plant.load.mass_kg), float(plant.load.drag_Nspm[axis]),
+            float(gain[axis, axis]), float(gain[axis, 6 + axis]), ki, DISTURBANCE_N[axis],
+        )  # fmt: skip
+    return peaks
+
+
+def write_report(out_dir: Path, overrides: list[str] | None = None) -> Evidence:
+    """Run everything into ``out_dir`` and write report.md; ``overrides`` apply to every run
+    (e.g. ``logging.mcap=false`` or a shorter ``scenario.duration_s`` for a quick look)."""
+    extra = list(overrides or [])
     out_dir.mkdir(parents=True, exist_ok=True)
-    results: dict[str, Experiment] = {}
-    for scenario, _, first in tqdm(SCENARIOS, desc="report", unit="scenario"):
-        run_dir = out_dir / scenario
-        experiment = run_experiment([f"scenario={scenario}", "logging.table=false"], run_dir)
-        results[scenario] = experiment
-        for name, file in figure_names(first).items():
-            shutil.copyfile(run_dir / "figures" / f"{name}.png", out_dir / file)
-    write_text_atomic(
-        out_dir / "report.md",
-        render_markdown({k: (e.outcome.log, e.summary) for k, e in results.items()}),
+    jobs = [(column, scenario, first) for column in COLUMNS for scenario, _, first in SCENARIOS]
+    columns: dict[str, dict[str, Run]] = {column: {} for column in COLUMNS}
+    experiments: dict[tuple[str, str], Experiment] = {}
+    bar = tqdm(total=len(jobs) + len(PROBES) + 1, desc="report", unit="run")
+    for column, scenario, first in jobs:
+        run_dir = out_dir / column / scenario
+        logging = [] if column == "default" else ["logging.mcap=false"]
+        experiment = run_experiment(
+            [f"scenario={scenario}", "logging.table=false", *COLUMNS[column], *logging, *extra],
+            run_dir,
+        )
+        experiments[column, scenario] = experiment
+        columns[column][scenario] = (experiment.outcome.log, experiment.summary)
+        if column == "default":
+            for name, file in figure_names(first).items():
+                shutil.copyfile(run_dir / "figures" / f"{name}.png", out_dir / file)
+        bar.update(1)
+    probes: dict[str, Run] = {}
+    for probe in PROBES:
+        quiet = ["logging.table=false", "logging.mcap=false", "logging.figures=false"]
+        experiment = run_experiment(
+            [f"scenario={probe.scenario}", *probe.overrides, *quiet, *extra], None
+        )
+        probes[probe.name] = (experiment.outcome.log, experiment.summary)
+        experiments["probe", probe.name] = experiment
+        bar.update(1)
+    limits, max_force, face = static_attitude_limits(extra)
+    bar.update(1)
+    bar.close()
+    cfg = experiments["default", DISTURBANCE].cfg
+    evidence = Evidence(
+        columns=columns,
+        probes=probes,
+        attitude_limits_deg=limits,
+        point_mass_peak_m=point_mass_peaks(experiments["default", DISTURBANCE]),
+        max_force_N=max_force,
+        cone_face_deg=face,
+        extra={
+            "load_drag_Nspm": float(cfg.plant.load.drag_Nspm[0]),
+            "integral_gain": float(cfg.load_controller.get("integral_gain", 0.0)),
+            "physical_velocity_gain": float(
+                experiments["probe", "physical design"].outcome.lqr_gain[1, 7]
+            ),
+        },
     )
-    return results
+    write_text_atomic(out_dir / "report.md", render_markdown(evidence))
+    return evidence
 
 
 def report_command(args: list[str]) -> int:
     out = Path("results/report")
+    overrides = []
     for arg in args:
         key, _, value = arg.partition("=")
-        if key != "out" or not value:
-            return fail(f"{arg!r}: slcli report takes only out=DIR")
-        out = Path(value)
-    write_report(out)
+        if not value:
+            return fail(f"{arg!r}: slcli report takes out=DIR and key=value overrides")
+        if key == "out":
+            out = Path(value)
+        else:
+            overrides.append(arg)
+    try:
+        write_report(out, overrides)
+    except ConfigError as error:
+        return fail(str(error))
     print(f"report written to {out / 'report.md'}", file=sys.stderr)
     return 0

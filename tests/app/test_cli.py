@@ -242,14 +242,34 @@ def test_help_commands(slcli: Any) -> None:
 
 
 @pytest.mark.slow
-def test_report_writes_twelve_figures_and_markdown(slcli: Any, tmp_path: Path) -> None:
-    result = slcli("report", f"out={tmp_path}", timeout=900)
+def test_report_writes_twelve_figures_and_both_columns(slcli: Any, tmp_path: Path) -> None:
+    """The real report runs (without MCAP logs): Figures 2-13, every claim in the default and
+    the report-faithful column, a note for every row that disagrees, the probes run."""
+    result = slcli("report", f"out={tmp_path}", "logging.mcap=false", timeout=1800)
     assert result.returncode == 0, result.stderr
     for number in range(2, 14):
         png = tmp_path / f"fig{number:02d}.png"
         assert png.read_bytes()[:8] == PNG_SIGNATURE
     text = (tmp_path / "report.md").read_text()
-    assert "separation violation" in text and "fig13.png" in text
+    assert "| default | agrees | faithful | agrees |" in text and "fig13.png" in text
+    rows = [line for line in text.splitlines() if line.startswith("| §5")]
+    assert len(rows) >= 20
+    for row in rows:
+        cells = [cell.strip() for cell in row.split("|")]
+        assert cells[5] in ("yes", "**no**") and cells[7] in ("yes", "**no**"), row
+        if "**no**" in (cells[5], cells[7]):
+            note = cells[8].split("(#")[-1].rstrip(")")
+            assert f'<a id="{note}"></a>' in text, row
+    assert "probe: load_controller.design_model=physical" in text
+    for column in ("default", "faithful"):
+        summary = json.loads((tmp_path / column / "offset_attachment" / "summary.json").read_text())
+        assert summary["status"] == "ok"
+
+
+def test_report_rejects_a_bad_override_with_exit_2(slcli: Any, tmp_path: Path) -> None:
+    result = slcli("report", f"out={tmp_path}", "load_controller.feedforward=eq16")
+    assert result.returncode == 2
+    assert "load_controller.feedforward=eq16: allowed: full, gravity" in result.stderr
 
 
 def test_submitit_local_launcher_runs_a_sweep(
