@@ -87,7 +87,8 @@ def _config_group_options() -> list[str]:
 def test_every_shipped_option_passes(option: str) -> None:
     group = option.split("=")[0].lstrip("+")
     extra = ["scenario=terrain_following"] if group == "terrain" else []
-    assert prevalidate([*extra, option]) is None
+    added = "+" if group == "experiment" else ""  # an overlay, not in the defaults list
+    assert prevalidate([*extra, added + option]) is None
 
 
 def test_valid_edge_values_pass() -> None:
