@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 import scipy.signal
 
+from slcli.control.reach import predicted_position
+from slcli.model.rotation import quaternions_to_matrices
 from slcli.outputs.figures.run import RUN_FIGURES
 from slcli.outputs.metrics import separation_violation_pct, settling_time
 from slcli.sim.runlog import RunLog
@@ -71,7 +73,7 @@ class Evidence:
     point_mass_peak_m: dict[str, float]  # ideal point mass under the run's gains, §5.3 step
     max_force_N: float
     cone_face_deg: float  # half-angle of the cone polygon's faces (inscribed in the cone)
-    # load_drag_Nspm, integral_gain, physical_velocity_gain
+    # load_drag_Nspm, integral_gain, physical_velocity_gain, cable_stiffness_Npm
     extra: dict[str, float] = field(default_factory=dict)
 
 
@@ -358,13 +360,38 @@ def _both(evidence: Evidence, scenario: str, f: Callable[[RunLog], float], fmt: 
     )
 
 
+def predicted_separation_m(log: RunLog, row: int, stiffness_Npm: float) -> float:
+    """Closest pair of the quadrotor positions P_i that the allocation held at log row ``row``
+    predicted from its forces (world frame, with the quadrotors' offsets as they were)."""
+    load_rot = quaternions_to_matrices(log.load_quaternion_wxyz[row])
+    quad_rot = quaternions_to_matrices(log.quad_quaternion_wxyz[row])
+    positions = [
+        np.asarray(
+            predicted_position(
+                tuple(log.load_position_m[row] + load_rot @ log.load_attachment_m[i]),
+                tuple(log.allocated_force_N[row, i]),
+                tuple(quad_rot[i] @ log.quad_attachment_m[i]),
+                float(log.cable_length_m[i]),
+                stiffness_Npm,
+            )[0]
+        )
+        for i in range(log.n_quadrotors)
+    ]
+    return min(float(np.linalg.norm(positions[i] - positions[j])) for i, j in log.pairs)
+
+
 def _note_nominal_violation(evidence: Evidence) -> str:
     values = _both(evidence, NOMINAL, violation_pct, "{:.2f} %")
+    log = evidence.columns["default"][NOMINAL][0]
+    row = int(np.argmin(log.separation_m.min(axis=1)))
+    predicted = predicted_separation_m(log, row, evidence.extra["cable_stiffness_Npm"])
     return (
-        f"§5.1 violation: {values}. The closest pair dips below d_s during the 20-s maneuver, "
-        "when the load accelerates and tilts; the report's number depends on constraint values "
-        "it does not give (cone angle, minimum tension, force limit) and on fmincon's handling "
-        "of the non-convex separation rows."
+        f"§5.1 violation: {values}. The allocation keeps its own predicted positions apart: at "
+        f"the closest moment (default, t = {log.t_s[row]:.2f} s) the P_i it held were "
+        f"{predicted:.3f} m apart (d_s = {log.safety_distance_m:g} m), the quadrotors "
+        f"{float(log.separation_m[row].min()):.3f} m: during the maneuver they lag the ends of "
+        "their cables. The report's margin depends on how its simulation let the quadrotors "
+        "track them (and on constraint values it does not give)."
     )
 
 

@@ -116,6 +116,7 @@ def write_report(out_dir: Path, overrides: list[str] | None = None) -> Evidence:
         extra={
             "load_drag_Nspm": float(cfg.plant.load.drag_Nspm[0]),
             "integral_gain": float(cfg.load_controller.get("integral_gain", 0.0)),
+            "cable_stiffness_Npm": float(cfg.plant.cable.stiffness_Npm),
             "physical_velocity_gain": float(
                 experiments["probe", "physical design"].outcome.lqr_gain[1, 7]
             ),

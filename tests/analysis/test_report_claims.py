@@ -20,8 +20,10 @@ from slcli.analysis.report import (
     Run,
     evaluate,
     point_mass_peak_m,
+    predicted_separation_m,
     render_markdown,
 )
+from slcli.model.rotation import quaternions_to_matrices
 from slcli.outputs.metrics import summarize
 from slcli.sim.runlog import RunLog
 
@@ -57,7 +59,8 @@ def evidence(make_runlog: Callable[..., RunLog]) -> Evidence:
     probes = {p.name: _run(_quiet(make_runlog(duration_s=70.0))) for p in PROBES}
     return Evidence(
         columns, probes, dict(LIMITS), {"y": 2.9, "z": 1.4}, 6.0, 42.7,
-        {"load_drag_Nspm": 0.3, "integral_gain": 0.075, "physical_velocity_gain": 0.4071},
+        {"load_drag_Nspm": 0.3, "integral_gain": 0.075, "physical_velocity_gain": 0.4071,
+         "cable_stiffness_Npm": 100.0},
     )  # fmt: skip
 
 
@@ -219,3 +222,21 @@ def test_every_claim_is_measured_in_both_columns(evidence: Evidence) -> None:
     for claim, measured in evaluate(evidence):
         assert set(measured) == {"default", "faithful"}, claim.statement
         assert all(m.text for m in measured.values())
+
+
+def test_predicted_separation_is_that_of_the_allocated_cable_ends(
+    make_runlog: Callable[..., RunLog],
+) -> None:
+    """Forces along each cable, stretching it to the quadrotor: the predicted P_i are the
+    logged quadrotor positions (load yawing), so the separations agree."""
+    log = make_runlog(duration_s=2.0)
+    attach = log.load_position_m[:, None, :] + np.einsum(
+        "nij,kj->nki", quaternions_to_matrices(log.load_quaternion_wxyz), log.load_attachment_m
+    )
+    chord = log.quad_position_m - attach
+    length = np.linalg.norm(chord, axis=2, keepdims=True)
+    log.allocated_force_N[:] = 100.0 * (length - 3.0) * chord / length
+    for row in (0, 100, 200):
+        assert predicted_separation_m(log, row, 100.0) == pytest.approx(
+            float(log.separation_m[row].min()), abs=1e-9
+        )
