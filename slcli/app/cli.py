@@ -15,7 +15,9 @@ USAGE = """usage: slcli <command> [overrides...]
 
 commands:
   run [-m] [key=value ...]   simulate one scenario (or sweep with -m / +sweep=NAME)
-  report [out=DIR]           rerun the report's scenarios, write fig02..fig13.png + report.md
+  report [out=DIR] [key=value ...]
+                             rerun the report's scenarios (defaults and report-faithful),
+                             write fig02..fig13.png + report.md with the claim table
   bench [scenario=NAME] [repeat=N] [key=value ...]
                              benchmark a scenario; prints one JSON object
   feasibility [out=DIR] [step_deg=2.5] [sweep=DIR] [key=value ...]
