@@ -73,7 +73,8 @@ class Evidence:
     point_mass_peak_m: dict[str, float]  # ideal point mass under the run's gains, §5.3 step
     max_force_N: float
     cone_face_deg: float  # half-angle of the cone polygon's faces (inscribed in the cone)
-    # load_drag_Nspm, integral_gain, physical_velocity_gain, cable_stiffness_Npm
+    # load_drag_Nspm, integral_gain, physical_velocity_gain, cable_stiffness_Npm,
+    # cone_half_angle_deg, min_tension_N
     extra: dict[str, float] = field(default_factory=dict)
 
 
@@ -484,13 +485,15 @@ def _note_taut(evidence: Evidence) -> str:
 
 
 def _note_attitude(evidence: Evidence) -> str:
+    cone, tension = evidence.extra["cone_half_angle_deg"], evidence.extra["min_tension_N"]
     return (
         "Static feasibility (load at rest, exact constraints, multi-start SLSQP phase 1, "
         "`slcli feasibility`) admits larger angles than the report's ≈ 30° / ≈ 20°: the "
-        "geometry limit depends on the cone angle (45°), force limit (6 N) and minimum tension "
-        "(0.2 N), which the report does not give. Where a maneuver fails inside the static "
-        "region it is dynamics or the solver (README: static beside the `+sweep=attitude_limits` "
-        "map)."
+        f"geometry limit depends on the cone angle ({cone:g}°), force limit "
+        f"({evidence.max_force_N:g} N) and minimum tension ({tension:g} N), which the report "
+        "does not give; nothing can be held at rest beyond the cone angle. Where a maneuver "
+        "fails inside the static region it is the maneuver or the solver (README: static beside "
+        "the `+sweep=attitude_limits` map)."
     )
 
 

@@ -36,8 +36,10 @@ RAYS = {"roll": (1.0, 0.0), "pitch+": (0.0, 1.0), "pitch-": (0.0, -1.0),
 RAY_STEPS_DEG = np.arange(0.0, 45.1, 2.5)
 
 
-def static_attitude_limits(overrides: list[str]) -> tuple[dict[str, float], float, float]:
-    """(largest statically feasible angle along each ray, F_max, cone face half-angle [deg])."""
+def static_attitude_limits(
+    overrides: list[str],
+) -> tuple[dict[str, float], ConstrainedAllocatorBase, float]:
+    """(largest statically feasible angle along each ray, the allocator, cone face half-angle)."""
     system = assemble(compose_config([*overrides, "sim.progress=false"]))
     allocator = system.allocator
     if not isinstance(allocator, ConstrainedAllocatorBase):
@@ -54,7 +56,7 @@ def static_attitude_limits(overrides: list[str]) -> tuple[dict[str, float], floa
         limits[name] = largest_feasible(points, (dr, dp))
     half_angle = np.radians(allocator.cone_half_angle_deg)
     face = np.degrees(np.arctan(np.tan(half_angle) * np.cos(np.pi / allocator.cone_faces)))
-    return limits, allocator.max_force_N, float(face)
+    return limits, allocator, float(face)
 
 
 def point_mass_peaks(experiment: Experiment) -> dict[str, float]:
@@ -102,7 +104,7 @@ def write_report(out_dir: Path, overrides: list[str] | None = None) -> Evidence:
         probes[probe.name] = (experiment.outcome.log, experiment.summary)
         experiments["probe", probe.name] = experiment
         bar.update(1)
-    limits, max_force, face = static_attitude_limits(extra)
+    limits, allocator, face = static_attitude_limits(extra)
     bar.update(1)
     bar.close()
     cfg = experiments["default", DISTURBANCE].cfg
@@ -111,12 +113,14 @@ def write_report(out_dir: Path, overrides: list[str] | None = None) -> Evidence:
         probes=probes,
         attitude_limits_deg=limits,
         point_mass_peak_m=point_mass_peaks(experiments["default", DISTURBANCE]),
-        max_force_N=max_force,
+        max_force_N=allocator.max_force_N,
         cone_face_deg=face,
         extra={
             "load_drag_Nspm": float(cfg.plant.load.drag_Nspm[0]),
             "integral_gain": float(cfg.load_controller.get("integral_gain", 0.0)),
             "cable_stiffness_Npm": float(cfg.plant.cable.stiffness_Npm),
+            "cone_half_angle_deg": allocator.cone_half_angle_deg,
+            "min_tension_N": allocator.min_tension_N,
             "physical_velocity_gain": float(
                 experiments["probe", "physical design"].outcome.lqr_gain[1, 7]
             ),

@@ -60,7 +60,8 @@ def evidence(make_runlog: Callable[..., RunLog]) -> Evidence:
     return Evidence(
         columns, probes, dict(LIMITS), {"y": 2.9, "z": 1.4}, 6.0, 42.7,
         {"load_drag_Nspm": 0.3, "integral_gain": 0.075, "physical_velocity_gain": 0.4071,
-         "cable_stiffness_Npm": 100.0},
+         "cable_stiffness_Npm": 100.0,
+         "cone_half_angle_deg": 45.0, "min_tension_N": 0.2},
     )  # fmt: skip
 
 
