@@ -74,10 +74,11 @@ def test_disturbance_vector_length() -> None:
 
 
 def _config_group_options() -> list[str]:
-    """Every shipped option of every config group except the sweeps (they need -m); studies are
-    added to the defaults with ``+``."""
+    """Every shipped option of every config group except the sweeps (they need -m); studies and
+    experiments are added to the defaults with ``+``."""
+    added = ("study", "experiment")
     return sorted(
-        f"{'+' if path.parent.name == 'study' else ''}{path.parent.name}={path.stem}"
+        f"{'+' if path.parent.name in added else ''}{path.parent.name}={path.stem}"
         for path in conf_dir().glob("*/*.yaml")
         if path.parent.name not in ("sweep", "hydra")
     )
@@ -87,8 +88,7 @@ def _config_group_options() -> list[str]:
 def test_every_shipped_option_passes(option: str) -> None:
     group = option.split("=")[0].lstrip("+")
     extra = ["scenario=terrain_following"] if group == "terrain" else []
-    added = "+" if group == "experiment" else ""  # an overlay, not in the defaults list
-    assert prevalidate([*extra, added + option]) is None
+    assert prevalidate([*extra, option]) is None
 
 
 def test_valid_edge_values_pass() -> None:
