@@ -53,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
 
             return bench_command(rest)
         if command == "feasibility":
-            from slcli.app.feasibility import feasibility_command
+            from slcli.app.feasibility import feasibility_command  # lazy: start-up time
 
             return feasibility_command(rest)
     except KeyboardInterrupt:
