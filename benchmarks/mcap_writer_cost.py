@@ -76,11 +76,12 @@ from slcli.outputs.mcap.scene import (
 from slcli.sim.runlog import RunLog
 
 
-def _message_class(spec: MessageSpec, name: str = "") -> Any:
+def _message_class(spec: MessageSpec) -> Any:
+    """The protobuf class of ``spec``, from the schema slcli stores."""
     pool = descriptor_pool.DescriptorPool()
     for file in FileDescriptorSet.FromString(spec.file_descriptor_set()).file:
         pool.Add(file)
-    return message_factory.GetMessageClass(pool.FindMessageTypeByName(name or spec.full_name))
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(spec.full_name))
 
 
 def _rows(spec: MessageSpec, values: dict[str, np.ndarray], *prefix: int) -> list[dict[str, float]]:
@@ -114,10 +115,8 @@ def library_write(stream: io.BytesIO, log: RunLog, config_yaml: str, scene_rate_
     add("/load", LOAD_STATE, sample_ns.tolist(), [
         load(**row).SerializeToString() for row in _rows(LOAD_STATE, values)
     ])  # fmt: skip
-    array, quad = (
-        _message_class(QUADROTOR_ARRAY),
-        _message_class(QUADROTOR_ARRAY, "slcli.Quadrotor"),
-    )
+    array = _message_class(QUADROTOR_ARRAY)
+    quad = array().quadrotors.add().__class__  # the nested class of the same pool
     per_quad = [_rows(QUADROTOR, values, i) for i in range(n)]
     add("/quadrotors", QUADROTOR_ARRAY, sample_ns.tolist(), [
         array(timestamp_s=t[r], quadrotors=[quad(**per_quad[i][r]) for i in range(n)])
