@@ -23,10 +23,8 @@ from slcli.control.allocation import (
     NullspaceQpAllocator,
     SlsqpAllocator,
     SolveStatus,
-    cone_polygon,
-    constraint_count,
-    constraint_rows,
 )
+from slcli.control.constraints import cone_polygon, constraint_count, constraint_rows
 from slcli.control.gain_cache import lqr_gain
 from slcli.control.geometric import (
     GeometricGains,

@@ -13,11 +13,9 @@ from slcli.config.build import assemble
 from slcli.control.allocation import (
     AllocationGeometry,
     NullspaceQpAllocator,
-    cone_polygon,
-    constraint_count,
-    constraint_rows,
 )
 from slcli.control.clearance import ClearanceRows
+from slcli.control.constraints import cone_polygon, constraint_count, constraint_rows
 from slcli.control.geometric import GeometricForceController, GeometricGains
 from slcli.control.lqr import LoadState, LqrLoadController
 from slcli.control.reach import predicted_position
