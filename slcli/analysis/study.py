@@ -172,13 +172,16 @@ _WORKER: _Worker | None = None
 
 
 def run_sample(index: int) -> dict[str, Any]:
-    """Simulate sample ``index`` in this process and return its table row (plus wall time)."""
+    """Simulate sample ``index`` in this process and return its table row (plus wall and CPU
+    time, which the table does not keep)."""
     assert _WORKER is not None, "run_sample runs inside run_study"
+    cpu_start = time.process_time()
     system, drawn = sample_system(_WORKER.base, _WORKER.uncertainty, _WORKER.settings.seed, index)
     outcome = simulate(system)
     summary = summary_for(outcome, system, outcome.wall_time_s, _WORKER.config_hash)
     row = table_row(index, drawn, summary, _WORKER.settings)
     row["_wall_time_s"] = outcome.wall_time_s
+    row["_cpu_time_s"] = time.process_time() - cpu_start
     return row
 
 
@@ -218,6 +221,7 @@ def run_samples(
         _WORKER = None
     wall = time.perf_counter() - start
     sample_walls = np.array([row.pop("_wall_time_s") for row in rows])
+    sample_cpus = np.array([row.pop("_cpu_time_s") for row in rows])
     table = pd.DataFrame(rows).sort_values("sample", kind="stable").reset_index(drop=True)
     timing = {
         "wall_time_s": wall,
@@ -225,6 +229,9 @@ def run_samples(
         "samples": float(len(rows)),
         "wall_per_sample_s": wall / max(len(rows), 1),
         "sample_wall_median_s": float(np.median(sample_walls)) if rows else 0.0,
+        # CPU seconds of one sample in its worker: what a sample costs on an idle core
+        "sample_cpu_median_s": float(np.median(sample_cpus)) if rows else 0.0,
+        "sample_cpu_total_s": float(sample_cpus.sum()),
     }
     return table, timing
 
