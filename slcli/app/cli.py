@@ -29,6 +29,7 @@ examples:
   slcli run scenario=offset_attachment
   slcli run scenario=nominal allocation=least_norm sim.dt_s=0.0005
   slcli run -m +sweep=attitude_limits
+  slcli run +study=monte_carlo study.samples=1000 study.seed=1   (Monte-Carlo study)
 exit codes: 0 ok, 1 diverged or infeasible, 2 bad configuration, 3 internal error, 130 interrupted
 """
 
