@@ -95,9 +95,14 @@ def summarize(
         "lqr_gain": np.asarray(lqr_gain).tolist(),
         "config_hash": cfg_hash,
     }
-    return {k: (_finite(v) if isinstance(v, float) else v) for k, v in summary.items()}
+    return {k: _finite(v) for k, v in summary.items()}
 
 
-def _finite(value: float) -> float | None:
-    """Non-finite metrics (a run that diverged to NaN) become JSON null, never NaN."""
-    return value if math.isfinite(value) else None
+def _finite(value: Any) -> Any:
+    """Non-finite metrics (a run that diverged to NaN) become JSON null, never NaN; in lists too
+    (the final cable forces, the gain), which would otherwise make summary.json unwritable."""
+    if isinstance(value, list):
+        return [_finite(v) for v in value]
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    return value

@@ -1,0 +1,235 @@
+"""Every way a run can end, with its exit code, its summary and its log.
+
+The rows run ``slcli run`` in-process through the console entry point (``slcli.app.cli.main``:
+the same Hydra app, validation and exit-code mapping as the installed command, without a fresh
+interpreter per row); the signal rows need a real process to signal. Each row checks the exit
+code, summary.json's status and reason (with the time it states) and that log.mcap is complete
+up to that time, with the same status in its metadata.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from mcap.reader import make_reader
+
+from slcli.app.cli import main
+from slcli.outputs.mcap.log import read_topic_messages
+
+QUIET = ["sim.progress=false", "logging.figures=false", "logging.table=false"]
+HOVER = ["scenario=hover"]
+#: A filtered step disturbance (eq. 38) on the hover, from t = 0.2 s.
+STEP = [
+    "scenario.disturbance._target_=slcli.scenario.disturbance.FilteredStep",
+    "+scenario.disturbance.start_time_s=0.2",
+]
+
+#: (name, overrides, exit code, status, reason fragment)
+ROWS = [
+    ("ok", [*HOVER, "scenario.duration_s=0.5"], 0, "ok", ""),
+    (
+        "quadrotor_tilt",
+        [*HOVER, "scenario.duration_s=3", "quad_controller.rate_gain=-0.5"],
+        1, "diverged", "quadrotor tilt beyond limit (quadrotor",
+    ),
+    (
+        "load_tilt",  # the §5.1 maneuver rolls the load 10 degrees: past a 4-degree limit
+        ["scenario=nominal", "scenario.duration_s=20", "sim.max_load_tilt_deg=4"],
+        1, "diverged", "load tilt beyond limit (load)",
+    ),
+    (
+        "cable_overstretch",  # the hover stretches the cables by 1-2 cm
+        [*HOVER, "scenario.duration_s=1", "sim.max_cable_stretch_m=0.005"],
+        1, "diverged", "cable stretch beyond limit (quadrotor",
+    ),
+    (
+        "below_ground",  # 30 N down on a 0.4-kg load 0.1 m above the "ground"
+        [*HOVER, "scenario.duration_s=3", "sim.ground_height_m=0.9", *STEP,
+         "+scenario.disturbance.force_N=[0,0,-30]"],
+        1, "diverged", "body below the ground (load)",
+    ),
+    (
+        "non_finite",  # 1e308 N / 0.4 kg overflows to inf in the first step it acts
+        [*HOVER, "scenario.duration_s=1", *STEP, "+scenario.disturbance.force_N=[0,0,1e308]"],
+        1, "diverged", "non-finite state (load)",
+    ),
+    (
+        "position_error",  # the §5.3 speed-up: the load lags 0.1 m at t = 2.7 s
+        ["scenario=constant_velocity_disturbance", "scenario.duration_s=6",
+         "sim.max_position_error_m=0.1"],
+        1, "diverged", "position error 0.1",
+    ),
+    (
+        "infeasible",  # the rear cable must carry half the weight, 1.96 N, over a 1.5-N limit
+        [*HOVER, "scenario.duration_s=3", "allocation.max_force_N=1.5",
+         "sim.infeasible_after_s=0.2", "allocation.initial_starts=1"],
+        1, "infeasible", "allocation failed or relaxed its constraints continuously since",
+    ),
+]  # fmt: skip
+
+
+def stated_time(reason: str) -> float:
+    found = re.search(r"at t=([0-9.]+) s", reason) or re.search(r"since t=([0-9.]+) s", reason)
+    assert found is not None, reason
+    return float(found.group(1))
+
+
+def check_log(out: Path, summary: dict[str, Any]) -> None:
+    """log.mcap is complete (CRCs, summary section), ends at the run's end and records its
+    status; every sample before a non-finite end is finite."""
+    load = read_topic_messages(out / "log.mcap", "/load")
+    assert load[-1][0] == pytest.approx(summary["sim_time_s"] * 1e9, abs=1e6)
+    assert len(read_topic_messages(out / "log.mcap", "/quadrotors")) == len(load)
+    assert all(math.isfinite(m.position_z_m) for _, m in load[:-1])
+    with open(out / "log.mcap", "rb") as stream:
+        reader = make_reader(stream, validate_crcs=True)
+        run = next(r for r in reader.iter_metadata() if r.name == "run").metadata
+    assert run["status"] == summary["status"]
+    assert run["config_hash"] == summary["config_hash"]
+
+
+@pytest.mark.parametrize(("name", "overrides", "code", "status", "reason"), ROWS)
+def test_status_row(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    name: str,
+    overrides: list[str],
+    code: int,
+    status: str,
+    reason: str,
+) -> None:
+    out = tmp_path / name
+    assert main(["run", *overrides, *QUIET, f"hydra.run.dir={out}"]) == code
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == status
+    assert reason in summary["status_reason"], summary["status_reason"]
+    if status == "ok":
+        assert summary["status_reason"] == "" and summary["sim_time_s"] == 0.5
+    else:
+        end = stated_time(summary["status_reason"])
+        if status == "diverged":  # the divergence is stated at the last simulated step
+            assert end == pytest.approx(summary["sim_time_s"], abs=1e-3)
+        else:  # failing since `end`, ended sim.infeasible_after_s later
+            assert summary["sim_time_s"] == pytest.approx(end + 0.2, abs=1e-9)
+            assert summary["qp_failures"] + summary["qp_relaxed"] == summary["qp_solves"]
+    check_log(out, summary)
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_internal_error_exits_3_with_its_reason_in_the_summary(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A bug inside the run (injected: the simulation raises) exits 3, with the traceback on
+    stderr for a report and the reason in summary.json."""
+    import slcli.app.run
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise RuntimeError("injected failure")
+
+    monkeypatch.setattr(slcli.app.run, "simulate", broken)
+    out = tmp_path / "internal"
+    assert main(["run", *HOVER, "scenario.duration_s=0.5", *QUIET, f"hydra.run.dir={out}"]) == 3
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary == {"status": "error", "status_reason": "internal error: injected failure"}
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "RuntimeError: injected failure" in err
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("plant.load.mass_kg=-1", "plant.load.mass_kg"),
+        ("scenario=nope", "scenario"),
+        ("sim.dt_s=0.5", "sim.dt_s"),
+        ("sim.dt_s=0.00298", "sim.dt_s"),  # just above the bound (below)
+        ("plant.team.cable_length_m=[3,3]", "plant.team.cable_length_m"),
+        ("plant.quadrotor.rotor_speed_max_radps=300", "plant.quadrotor.rotor_speed_max_radps"),
+        ("sim.allocation_period_s=0.0505", "sim.allocation_period_s"),
+        ("plant.load.mas_kg=1", "mas_kg"),
+    ],
+)
+def test_bad_configuration_exits_2_with_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], override: str, key: str
+) -> None:
+    """Through the entry point in-process (the validator runs before Hydra starts): exit 2, one
+    line on stderr naming the key, no run directory."""
+    out = tmp_path / "bad"
+    assert main(["run", override, f"hydra.run.dir={out}"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and key in lines[0] and lines[0].startswith("slcli: error: "), lines
+    assert not out.exists()
+
+
+def test_time_step_just_inside_the_bound_is_accepted(tmp_path: Path) -> None:
+    """The step bound by hand: the fastest mode of the report's team is the load pitching
+    against the cables' damping, C_d sum(x_i^2) / I_yy = 10 x 0.48 / 0.0057 = 842.1 1/s (the motor
+    lag is 100, the yaw 835.8), so |lambda dt| <= 2.5 allows 2.969 ms: 2.95 ms runs, 2.98 ms is
+    rejected (above)."""
+    out = tmp_path / "fine"
+    overrides = [*HOVER, "scenario.duration_s=0.295", "sim.dt_s=0.00295",
+                 "sim.allocation_period_s=0.0295", *QUIET, "logging.mcap=false"]  # fmt: skip
+    assert main(["run", *overrides, f"hydra.run.dir={out}"]) == 0
+
+
+# ---------------------------------------------------------------------------------------------
+# Interrupted: a real process, signalled mid-loop
+# ---------------------------------------------------------------------------------------------
+
+#: 600 s with the SLSQP reference allocator (milliseconds per period): at least ~20 s of loop on
+#: a quiet machine, proportionally more on a busy one, so the run is still looping when the
+#: signal lands however slow the machine (the progress bar appears after 2 s of loop).
+LONG_RUN = ("scenario=nominal", "scenario.duration_s=600", "allocation=slsqp")
+
+
+def start_long_run(out: Path) -> tuple[subprocess.Popen[str], list[str]]:
+    """Start a long run; returns the process and a list collecting its stderr as it comes."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "slcli", "run", *LONG_RUN, "logging.figures=false",
+         f"hydra.run.dir={out}"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    chunks: list[str] = []
+    assert process.stderr is not None
+    stream = process.stderr
+    threading.Thread(
+        target=lambda: chunks.extend(iter(lambda: stream.read(1), "")), daemon=True
+    ).start()
+    return process, chunks
+
+
+def wait_until_looping(process: subprocess.Popen[str], chunks: list[str]) -> None:
+    """The progress bar appears once the loop has run for 2 s: then the run is mid-loop."""
+    deadline = time.time() + 300
+    while "period" not in "".join(chunks) and time.time() < deadline:
+        assert process.poll() is None, "".join(chunks)
+        time.sleep(0.1)
+    assert "period" in "".join(chunks), "no progress bar within 300 s"
+
+
+def test_sigint_and_sigterm_finish_the_log_and_summary(tmp_path: Path) -> None:
+    """Both runs side by side, one signalled with SIGINT and one with SIGTERM once looping: each
+    exits 130 with status interrupted, the time it stopped in its reason and a complete log up
+    to it."""
+    runs = {sig: start_long_run(tmp_path / sig.name) for sig in (signal.SIGINT, signal.SIGTERM)}
+    for sig, (process, chunks) in runs.items():
+        wait_until_looping(process, chunks)
+        process.send_signal(sig)
+    for sig, (process, chunks) in runs.items():
+        process.wait(timeout=300)
+        assert process.returncode == 130, (sig.name, process.returncode, "".join(chunks)[-2000:])
+        out = tmp_path / sig.name
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["status"] == "interrupted"
+        assert 0 < summary["sim_time_s"] < 600
+        assert stated_time(summary["status_reason"]) == pytest.approx(summary["sim_time_s"])
+        check_log(out, summary)
