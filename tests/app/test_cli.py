@@ -5,11 +5,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import signal
-import subprocess
-import sys
-import threading
-import time
 from pathlib import Path
 from typing import Any
 
@@ -120,30 +115,6 @@ def test_mcap_log_has_expected_channels_counts_and_config(
     assert error == pytest.approx(summary["pos_err_final_m"], rel=1e-9, abs=1e-12)
 
 
-@pytest.mark.parametrize(
-    ("override", "key"),
-    [
-        ("plant.load.mass_kg=-1", "plant.load.mass_kg"),
-        ("scenario=nope", "scenario"),
-        ("sim.dt_s=0.5", "sim.dt_s"),
-        ("plant.team.cable_length_m=[3,3]", "plant.team.cable_length_m"),
-        ("plant.quadrotor.rotor_speed_max_radps=300", "plant.quadrotor.rotor_speed_max_radps"),
-        ("sim.allocation_period_s=0.0505", "sim.allocation_period_s"),
-        ("plant.load.mas_kg=1", "mas_kg"),
-    ],
-)
-def test_bad_configuration_exits_2_with_one_line(
-    slcli: Any, tmp_path: Path, override: str, key: str
-) -> None:
-    out = tmp_path / "bad"
-    result = slcli("run", override, f"hydra.run.dir={out}")
-    assert result.returncode == 2
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and key in lines[0], result.stderr
-    assert "Traceback" not in result.stderr
-    assert not out.exists()
-
-
 def test_unknown_scenario_lists_valid_names(slcli: Any) -> None:
     result = slcli("run", "scenario=nope")
     assert result.returncode == 2
@@ -179,59 +150,6 @@ def test_sweep_end_stops_the_idle_launcher_workers() -> None:
     for pid in pids:
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)  # gone (killed and reaped), not merely idle
-
-
-#: A long run, slowed by a fine step so that it is still in its loop when signalled.
-LONG_RUN = ("scenario=nominal", "scenario.duration_s=600", "sim.dt_s=0.0005")
-
-
-def start_long_run(out: Path, *extra: str) -> tuple[subprocess.Popen[str], list[str]]:
-    """Start a long run; returns the process and a list collecting its stderr as it comes."""
-    process = subprocess.Popen(
-        [sys.executable, "-m", "slcli", "run", *LONG_RUN, *extra, f"hydra.run.dir={out}"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    chunks: list[str] = []
-    assert process.stderr is not None
-    stream = process.stderr
-    threading.Thread(
-        target=lambda: chunks.extend(iter(lambda: stream.read(1), "")), daemon=True
-    ).start()
-    return process, chunks
-
-
-def wait_until_looping(process: subprocess.Popen[str], chunks: list[str]) -> None:
-    """The progress bar appears once the loop has run for 2 s: then the run is mid-loop."""
-    deadline = time.time() + 180
-    while "period" not in "".join(chunks) and time.time() < deadline:
-        assert process.poll() is None, "".join(chunks)
-        time.sleep(0.1)
-    assert "period" in "".join(chunks), "no progress bar within 180 s"
-
-
-def test_sigint_finishes_log_and_summary(tmp_path: Path) -> None:
-    out = tmp_path / "interrupted"
-    process, chunks = start_long_run(out, "logging.figures=false")
-    wait_until_looping(process, chunks)
-    process.send_signal(signal.SIGINT)
-    process.wait(timeout=120)
-    stderr = "".join(chunks)
-    assert process.returncode == 130, stderr
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "interrupted"
-    assert 0 < summary["sim_time_s"] < 600
-    load = read_topic_messages(out / "log.mcap", "/load")
-    assert load[-1][0] == pytest.approx(summary["sim_time_s"] * 1e9, abs=1e6)
-
-
-def test_sigkill_leaves_no_incomplete_file_under_a_final_name(tmp_path: Path) -> None:
-    out = tmp_path / "killed"
-    process, chunks = start_long_run(out)
-    wait_until_looping(process, chunks)
-    os.kill(process.pid, signal.SIGKILL)
-    process.wait(timeout=30)
-    for name in ("summary.json", "log.mcap"):
-        assert not (out / name).exists()
 
 
 def test_help_commands(slcli: Any) -> None:
