@@ -1,4 +1,4 @@
-"""Sessions: tests and boundscheck (the CI gate), lint, typecheck, bench."""
+"""Sessions: tests and boundscheck (the CI gate), lint, typecheck, bench, mutants."""
 
 import shutil
 from pathlib import Path
@@ -13,7 +13,17 @@ nox.options.reuse_existing_virtualenvs = True
 def tests(session: nox.Session) -> None:
     """All tests, the slow report scenarios too (skip them: nox -s tests -- -m 'not slow')."""
     session.install("-e", ".[test]")
+    fresh_numba_cache(session)
     session.run("pytest", "-q", *session.posargs)
+
+
+def fresh_numba_cache(session: nox.Session) -> None:
+    """An empty NUMBA_CACHE_DIR of the session's own: numba's cache=True keys a function on its
+    own file only, so a warm cache can hold machine code built from an older version of a helper
+    inlined from another file (README "Testing")."""
+    cache = Path(session.create_tmp()) / "numba-cache"
+    shutil.rmtree(cache, ignore_errors=True)
+    session.env["NUMBA_CACHE_DIR"] = str(cache)
 
 
 #: The tests that drive the compiled kernel: physics, control, the loop's log, and CLI runs of
@@ -23,6 +33,8 @@ COMPILED_CODE_TESTS = [
     "tests/control",
     "tests/sim",
     "tests/app/test_cli.py::test_run_each_scenario_writes_complete_outputs",
+    "tests/app/test_shipped_configs.py",  # every plugin variant and scenario, in-process
+    "tests/app/test_status_matrix.py::test_status_row",  # every way a run ends
     "tests/app/test_cli.py::test_mcap_log_has_expected_channels_counts_and_config",
 ]
 
@@ -58,3 +70,12 @@ def typecheck(session: nox.Session) -> None:
 def bench(session: nox.Session) -> None:
     session.install("-e", ".")
     session.run("python", "benchmarks/run_benchmarks.py", *session.posargs)
+
+
+@nox.session
+def mutants(session: nox.Session) -> None:
+    """Mutation score of the suite: curated one-line bugs (tools/mutants.py), each with only the
+    tests that could kill it and a numba cache without anything the edit reaches. About an hour on
+    two busy cores: run it sparingly (``-- --only NAME,...`` for a few)."""
+    session.install("-e", ".[test]")
+    session.run("python", "tools/mutants.py", *session.posargs)

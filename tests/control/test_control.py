@@ -250,15 +250,15 @@ def test_lqr_feedback_signs_and_position_integral(plant: PlantParams) -> None:
 def test_nullspace_qp_hover_spreads_quadrotors_to_safety_distance(
     geometry: AllocationGeometry,
 ) -> None:
-    """Eq. 22 at the hover wrench: every pair of predicted positions ends >= d_s = 1.45 m
-    (within 1%), and the separation constraint is active at the optimum (not far beyond)."""
+    """Eq. 22 at the hover wrench: the closest pair of predicted positions is at d_s = 1.45 m
+    (the separation row binds at the optimum; within the SQP's 1e-5-m convergence, where 1 %
+    was 14 mm)."""
     allocator = NullspaceQpAllocator()
     allocator.reset(geometry)
     result = allocator.allocate(HOVER_WRENCH, NO_OFFSETS)
     assert result.status == SolveStatus.SOLVED
     separations = _separations(geometry.predicted_positions(result.forces_body_N, NO_OFFSETS))
-    assert separations.min() >= 0.99 * SAFETY_DISTANCE_M
-    assert separations.min() <= 1.01 * SAFETY_DISTANCE_M
+    assert separations.min() == pytest.approx(SAFETY_DISTANCE_M, abs=1e-5)
 
 
 def test_nullspace_qp_hover_rear_quadrotor_carries_twice_the_front_share(
@@ -673,9 +673,10 @@ def test_geometric_control_feedforward_of_eq23(hover_system: System, trimmed: Tr
 # ---------------------------------------------------------------------------------------------
 
 
-def test_closed_loop_hover_from_trim_stays_within_1mm() -> None:
-    """§5 initial condition: from the hover trim of one allocation the load stays within 1 mm
-    of (0, 0, 1 m) for 30 s and no allocation fails."""
+def test_closed_loop_hover_from_trim_stays_put() -> None:
+    """§5 initial condition: from the hover trim of one allocation the load stays at (0, 0, 1 m)
+    for 30 s (measured 1.4e-15 m: the trim is exact; 1e-9 m leaves rounding growth over 30 000
+    steps, a 1-mm bound would pass a trim 10^12 times worse) and no allocation fails."""
     system = assemble(
         compose_config(["scenario=hover", "scenario.duration_s=30", "sim.progress=false"])
     )
@@ -684,7 +685,7 @@ def test_closed_loop_hover_from_trim_stays_within_1mm() -> None:
     assert outcome.status == "ok", outcome.status_reason
     assert log.t_s[-1] == pytest.approx(30.0)
     deviation = np.linalg.norm(log.load_position_m - np.array([0.0, 0.0, 1.0]), axis=1)
-    assert deviation.max() < 1e-3
+    assert deviation.max() < 1e-9
     assert int(log.qp_failed.sum()) == 0
     assert log.qp_failed.size == 600  # one allocation per T_opt = 0.05 s
 
@@ -697,16 +698,17 @@ def nominal() -> tuple[Outcome, System]:
 
 @pytest.mark.slow
 def test_nominal_maneuver_converges_at_60s(nominal: tuple[Outcome, System]) -> None:
-    """§5.1: (0,0,1) -> (5,3,8) m, (10,-10,70) deg in 20 s; at 60 s position error < 5 cm,
-    attitude error < 1 deg, status ok, no allocation failure."""
+    """§5.1: (0,0,1) -> (5,3,8) m, (10,-10,70) deg in 20 s; at 60 s status ok, no allocation
+    failure, position error < 1 mm and attitude error < 0.01 deg (measured 0.23 mm, 0.0029 deg:
+    ~4x, room for other BLAS/CPU rounding in PIQP's iterates, not for a real change)."""
     outcome, _ = nominal
     log = outcome.log
     assert outcome.status == "ok", outcome.status_reason
     assert log.t_s[-1] == pytest.approx(60.0)
-    assert np.linalg.norm(log.position_error_m[-1]) < 0.05
-    assert math.degrees(log.attitude_error_rad[-1]) < 1.0
-    np.testing.assert_allclose(log.load_position_m[-1], [5.0, 3.0, 8.0], atol=0.05)
-    np.testing.assert_allclose(np.degrees(log.load_euler_rad[-1]), [10.0, -10.0, 70.0], atol=1.0)
+    assert np.linalg.norm(log.position_error_m[-1]) < 1e-3
+    assert math.degrees(log.attitude_error_rad[-1]) < 0.01
+    np.testing.assert_allclose(log.load_position_m[-1], [5.0, 3.0, 8.0], atol=1e-3)
+    np.testing.assert_allclose(np.degrees(log.load_euler_rad[-1]), [10.0, -10.0, 70.0], atol=0.01)
     assert int(log.qp_failed.sum()) == 0
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -26,6 +27,7 @@ from slcli.control.allocation import (
 )
 from slcli.control.clearance import ClearanceRows
 from slcli.model.dynamics import system_rhs
+from slcli.model.params import PlantParams
 from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, VEL, state_size
 from slcli.scenario.disturbance import FilteredStep
 from slcli.scenario.terrain.surfaces import AnalyticTerrain
@@ -213,7 +215,7 @@ def test_each_constraint_family_binds_and_holds(
     by PIQP and by the SLSQP reference, meets every row and holds the family's row at its bound,
     checked by the numpy rows and the numpy G."""
     offsets = np.zeros((3, 3))
-    kwargs = dict(
+    kwargs: dict[str, Any] = dict(
         safety=settings.get("safety_distance_m", 1.45), t_min=settings.get("min_tension_N", 0.2),
         f_max=settings.get("max_force_N", 6.0), cone_deg=settings.get("cone_half_angle_deg", 45.0),
     )  # fmt: skip
@@ -302,14 +304,16 @@ def test_clearance_binds_on_a_rotated_load_and_is_met_in_the_world(
 
 
 @pytest.fixture(scope="module")
-def plant(compose):  # type: ignore[no-untyped-def]
+def plant(compose: Any) -> PlantParams:
     from slcli.config.build import assemble
 
     return assemble(compose("scenario=hover")).plant
 
 
 @pytest.mark.parametrize("which", ["force", "moment"])
-def test_disturbance_sets_the_initial_acceleration_of_a_rotated_load(plant, which: str) -> None:  # type: ignore[no-untyped-def]
+def test_disturbance_sets_the_initial_acceleration_of_a_rotated_load(
+    plant: PlantParams, which: str
+) -> None:
     """A load at rest, rotated, on slack cables (each quadrotor at its attachment point) under the
     eq. 38 step at full strength: a = F/m - g e_z and, with omega = 0, I omega_dot = R^T M (the
     moment is given in the world frame). Tolerance: rounding of values of order 10."""
@@ -339,3 +343,45 @@ def test_disturbance_sets_the_initial_acceleration_of_a_rotated_load(plant, whic
     np.testing.assert_allclose(dx[OMEGA : OMEGA + 3], expected_alpha, rtol=1e-12, atol=1e-12)
     if which == "moment":
         assert np.abs(expected_alpha).max() > 1.0  # a moment large enough to be seen
+
+
+def test_position_integral_is_clipped_at_its_anti_windup_limit() -> None:
+    """Eq. 16's K_pI int e_p with |int e_p| <= 40 m s per axis: a 1-m error held for 10 s gives
+    0.075 x 10 = 0.75 N, held for 100 s the clipped 0.075 x 40 = 3 N (not 7.5 N); the other sign
+    alike. No feedback gain or drag, so only the integral and the weight remain (by hand)."""
+    from slcli.control.lqr import lqr_wrench
+
+    for sign in (1.0, -1.0):
+        integral, error = np.zeros(3), np.zeros(12)
+        error[0] = sign
+        forces = []
+        for _ in range(100):
+            wrench = lqr_wrench(
+                np.zeros((6, 12)), integral, 0, 0.075, 40.0, 1.0, 0.4, np.zeros(3), 9.81,
+                error, np.zeros(3), np.zeros(3),
+            )  # fmt: skip
+            forces.append(wrench[0])
+        assert forces[9] == pytest.approx(sign * 0.75, abs=1e-12)
+        assert forces[-1] == pytest.approx(sign * 3.0, abs=1e-12)
+        assert integral[0] == sign * 40.0
+        assert wrench[2] == pytest.approx(0.4 * 9.81, abs=1e-12)
+
+
+def test_gain_cache_tells_designs_apart(
+    plant: PlantParams, tmp_path: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Two designs that differ only in R read back their own gains from a warm cache, each equal
+    to python-control's for that design (not the first one cached)."""
+    import control
+
+    from slcli.control.gain_cache import lqr_gain
+    from slcli.control.lqr import simplified_model
+
+    monkeypatch.setenv("SLCLI_CACHE_DIR", str(tmp_path))
+    a, b = simplified_model(plant)
+    q = np.diag([100.0] * 3 + [400.0] * 3 + [4.0] * 6)
+    designs = [np.diag([400.0] * 3 + [625.0] * 3), np.diag([100.0] * 3 + [625.0] * 3)]
+    for r in designs:
+        lqr_gain(a, b, q, r)  # computed and cached
+    for r in designs:  # read back
+        np.testing.assert_allclose(lqr_gain(a, b, q, r), control.lqr(a, b, q, r)[0], atol=1e-9)

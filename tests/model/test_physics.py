@@ -641,17 +641,18 @@ DISTURBED_HOVER = (
 )
 
 
-def test_halving_dt_changes_disturbed_hover_by_less_than_1mm():
+def test_halving_dt_changes_disturbed_hover_by_less_than_01mm():
     """The closed loop converges in dt: 10 s of hover with an eq. 38 filtered step of
-    (0.3, 0.2, -0.2) N from t = 1 s ends within 1 mm at dt = 1 ms and 0.5 ms."""
+    (0.3, 0.2, -0.2) N from t = 1 s ends within 0.1 mm (load) and 0.4 mm (quadrotors) at
+    dt = 1 ms and 0.5 ms (measured 0.017 mm and 0.076 mm, ~5x; the step moves the load 0.45 m)."""
     logs = [simulate(_system(*DISTURBED_HOVER, f"sim.dt_s={dt}")).log for dt in (0.001, 0.0005)]
     coarse, fine = logs
     assert coarse.t_s[-1] == fine.t_s[-1] == pytest.approx(10.0)
     moved = np.abs(coarse.load_position_m - coarse.load_position_m[0]).max()
     assert moved > 0.1  # the disturbance really pushed the load
-    assert np.linalg.norm(coarse.load_position_m[-1] - fine.load_position_m[-1]) < 1e-3
+    assert np.linalg.norm(coarse.load_position_m[-1] - fine.load_position_m[-1]) < 1e-4
     quad_gap = np.linalg.norm(coarse.quad_position_m[-1] - fine.quad_position_m[-1], axis=1)
-    assert quad_gap.max() < 1e-3
+    assert quad_gap.max() < 4e-4
 
 
 @pytest.mark.parametrize(
