@@ -528,7 +528,7 @@ MUTANTS: tuple[Mutant, ...] = (
     # --- outputs -----------------------------------------------------------------------------
     Mutant(
         "config_missing_from_mcap",
-        "slcli/outputs/mcap/log.py",
+        "slcli/outputs/mcap/container.py",
         'metadata = {"config": {"yaml": config_yaml}, "run": dict(run_metadata)}',
         'metadata = {"run": dict(run_metadata)}',
         (OUTS, REL, MCAP),
@@ -682,8 +682,9 @@ def main() -> int:
             raise SystemExit(f"{m.name}: pattern found {count} times in {m.file}")
 
     base = scratch_root / "base"
-    shutil.rmtree(base, ignore_errors=True)
-    base.mkdir(parents=True)
+    if not opts.skip_baseline:  # (skipped: reuse the caches an earlier baseline left in base/)
+        shutil.rmtree(base, ignore_errors=True)
+    base.mkdir(parents=True, exist_ok=True)
     if not opts.skip_baseline:
         union = sorted({t for m in chosen for t in existing(tree, m.tests)})
         start = time.perf_counter()

@@ -53,15 +53,9 @@ def _finite_tree(value: object) -> bool:
     return True
 
 
-@pytest.mark.parametrize(
-    ("scenario", "duration_s"),
-    [
-        ("hover", 2.0),
-        ("nominal", 3.0),
-        ("offset_attachment", 3.0),
-        ("constant_velocity_disturbance", 3.0),
-    ],
-)
+# One scenario through a fresh interpreter with every output; the others run in-process in
+# tests/app/test_shipped_configs.py and test_status_matrix.py (a subprocess costs ~7 s here).
+@pytest.mark.parametrize(("scenario", "duration_s"), [("offset_attachment", 3.0)])
 def test_run_each_scenario_writes_complete_outputs(
     slcli: Any, tmp_path: Path, scenario: str, duration_s: float
 ) -> None:

@@ -24,7 +24,7 @@ import pytest
 from mcap.reader import make_reader
 
 from slcli.app.cli import main
-from slcli.outputs.mcap.log import read_topic_messages
+from slcli.outputs.mcap import read_topic_messages
 
 QUIET = ["sim.progress=false", "logging.figures=false", "logging.table=false"]
 HOVER = ["scenario=hover"]

@@ -24,7 +24,7 @@ from omegaconf import OmegaConf
 
 from slcli.app.run import run_config
 from slcli.config.hashing import config_hash
-from slcli.outputs.mcap.log import read_topic_messages
+from slcli.outputs.mcap import read_topic_messages
 
 LAYOUT = Path(__file__).resolve().parents[2] / "slcli/outputs/mcap/foxglove_layout.json"
 HOVER = ["scenario=hover", "scenario.duration_s=0.5", "logging.table=false"]
