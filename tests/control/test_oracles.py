@@ -385,3 +385,26 @@ def test_gain_cache_tells_designs_apart(
         lqr_gain(a, b, q, r)  # computed and cached
     for r in designs:  # read back
         np.testing.assert_allclose(lqr_gain(a, b, q, r), control.lqr(a, b, q, r)[0], atol=1e-9)
+
+
+@pytest.mark.parametrize("poison", ["nan", "shape"])
+def test_gain_cache_replaces_an_unusable_entry(
+    plant: PlantParams, tmp_path: Any, monkeypatch: pytest.MonkeyPatch, poison: str
+) -> None:
+    """A cached gain with a NaN (or of the wrong shape) is never used: the design is recomputed
+    (python-control's gain) and the entry replaced by a finite one."""
+    import control
+
+    from slcli.control.gain_cache import lqr_gain
+    from slcli.control.lqr import simplified_model
+
+    monkeypatch.setenv("SLCLI_CACHE_DIR", str(tmp_path))
+    a, b = simplified_model(plant)
+    q, r = np.diag([100.0] * 3 + [400.0] * 3 + [4.0] * 6), np.diag([400.0] * 3 + [625.0] * 3)
+    expected = control.lqr(a, b, q, r)[0]
+    lqr_gain(a, b, q, r)
+    (entry,) = tmp_path.rglob("*.npy")
+    bad = np.full((6, 12), np.nan) if poison == "nan" else np.zeros((6, 11))
+    np.save(entry, bad)
+    np.testing.assert_allclose(lqr_gain(a, b, q, r), expected, atol=1e-9)
+    np.testing.assert_allclose(np.load(entry), expected, atol=1e-9)
