@@ -38,8 +38,8 @@ STEP = [
 ROWS = [
     ("ok", [*HOVER, "scenario.duration_s=0.5"], 0, "ok", ""),
     (
-        "quadrotor_tilt",
-        [*HOVER, "scenario.duration_s=3", "quad_controller.rate_gain=-0.5"],
+        "quadrotor_tilt",  # at hover the quadrotors lean a little against the splayed cables
+        [*HOVER, "scenario.duration_s=1", "sim.max_quad_tilt_deg=1"],
         1, "diverged", "quadrotor tilt beyond limit (quadrotor",
     ),
     (
