@@ -616,6 +616,27 @@ def prune_cache(cache: Path, sources: set[Path]) -> int:
     return removed
 
 
+def seed_cache(source_work: Path, work: Path) -> None:
+    """Copy another work dir's base caches (a second worker over the same sources), moving each
+    numba folder to the name this tree's path gives it (numba names folders by a hash of the
+    source folder's path; the index inside checks the source file's time stamp and size, which
+    the copies keep)."""
+    from numba.core.caching import _CacheLocator
+
+    source, target = source_work / "scratch" / "base", work / "scratch" / "base"
+    shutil.copytree(source / "gains", target / "gains", dirs_exist_ok=True)
+    for py in (work / "tree" / "slcli").rglob("*.py"):
+        rel = py.relative_to(work / "tree")
+        old = (
+            source
+            / "numba"
+            / _CacheLocator.get_suitable_cache_subpath(str(source_work / "tree" / rel))
+        )
+        new = target / "numba" / _CacheLocator.get_suitable_cache_subpath(str(py))
+        if old.is_dir() and not new.exists():
+            shutil.copytree(old, new)
+
+
 def environment(work: Path, scratch: Path) -> dict[str, str]:
     env = dict(os.environ)
     env.update(
@@ -664,6 +685,9 @@ def main() -> int:
     parser.add_argument("--root", type=Path, default=ROOT, help="checkout whose tests to use")
     parser.add_argument("--list", action="store_true")
     parser.add_argument("--skip-baseline", action="store_true")
+    parser.add_argument(
+        "--seed-cache", type=Path, help="start base/ from another --work's base caches"
+    )
     opts = parser.parse_args()
     chosen = [m for m in MUTANTS if not opts.only or m.name in opts.only.split(",")]
     if opts.list:
@@ -685,6 +709,8 @@ def main() -> int:
     if not opts.skip_baseline:  # (skipped: reuse the caches an earlier baseline left in base/)
         shutil.rmtree(base, ignore_errors=True)
     base.mkdir(parents=True, exist_ok=True)
+    if opts.seed_cache:
+        seed_cache(opts.seed_cache.resolve(), work)
     if not opts.skip_baseline:
         union = sorted({t for m in chosen for t in existing(tree, m.tests)})
         start = time.perf_counter()
