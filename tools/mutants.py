@@ -457,7 +457,7 @@ MUTANTS: tuple[Mutant, ...] = (
         'return fail(f"internal error: {error}", EXIT_INTERNAL)',
         'return fail(f"internal error: {error}", 1)',
         (STATUS, CLI),
-        "internal",
+        "internal or escaping",
         "an internal error exits like a diverged run",
     ),
     Mutant(
@@ -466,7 +466,7 @@ MUTANTS: tuple[Mutant, ...] = (
         "return min(2.5 / max(rates), 0.005)",
         "return min(5.0 / max(rates), 0.005)",
         (STATUS, CLI, REL),
-        "bad or dt or inside",
+        "bad or bound",
         "the time-step bound doubled",
     ),
     Mutant(

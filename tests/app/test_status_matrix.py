@@ -145,13 +145,29 @@ def test_internal_error_exits_3_with_its_reason_in_the_summary(
     assert "Traceback" in err and "RuntimeError: injected failure" in err
 
 
+def test_error_escaping_the_command_exits_3(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An exception outside any run (injected into the run command itself) is still an internal
+    error: exit 3, one ``slcli: error: internal error`` line after the traceback."""
+    import slcli.app.hydra_app
+
+    def broken(args: list[str]) -> int:
+        raise RuntimeError("injected failure")
+
+    monkeypatch.setattr(slcli.app.hydra_app, "run_command", broken)
+    assert main(["run", "scenario=hover"]) == 3
+    err = capsys.readouterr().err
+    assert "Traceback" in err
+    assert err.strip().splitlines()[-1] == "slcli: error: internal error: injected failure"
+
+
 @pytest.mark.parametrize(
     ("override", "key"),
     [
         ("plant.load.mass_kg=-1", "plant.load.mass_kg"),
         ("scenario=nope", "scenario"),
         ("sim.dt_s=0.5", "sim.dt_s"),
-        ("sim.dt_s=0.00298", "sim.dt_s"),  # just above the bound (below)
         ("plant.team.cable_length_m=[3,3]", "plant.team.cable_length_m"),
         ("plant.quadrotor.rotor_speed_max_radps=300", "plant.quadrotor.rotor_speed_max_radps"),
         ("sim.allocation_period_s=0.0505", "sim.allocation_period_s"),
@@ -170,11 +186,14 @@ def test_bad_configuration_exits_2_with_one_line(
     assert not out.exists()
 
 
-def test_time_step_just_inside_the_bound_is_accepted(tmp_path: Path) -> None:
+def test_time_step_bound_by_hand(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """The step bound by hand: the fastest mode of the report's team is the load pitching
     against the cables' damping, C_d sum(x_i^2) / I_yy = 10 x 0.48 / 0.0057 = 842.1 1/s (the motor
-    lag is 100, the yaw 835.8), so |lambda dt| <= 2.5 allows 2.969 ms: 2.95 ms runs, 2.98 ms is
-    rejected (above)."""
+    lag is 100, the yaw 835.8), so |lambda dt| <= 2.5 allows 2.969 ms: 3 ms is rejected with
+    that bound (T_opt a whole multiple of it, so only the bound can object), 2.95 ms runs."""
+    too_coarse = ["sim.dt_s=0.003", "sim.allocation_period_s=0.03"]
+    assert main(["run", *too_coarse, f"hydra.run.dir={tmp_path / 'coarse'}"]) == 2
+    assert "sim.dt_s=0.003: must be <= 0.002969 s" in capsys.readouterr().err
     out = tmp_path / "fine"
     overrides = [*HOVER, "scenario.duration_s=0.295", "sim.dt_s=0.00295",
                  "sim.allocation_period_s=0.0295", *QUIET, "logging.mcap=false"]  # fmt: skip
