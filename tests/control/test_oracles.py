@@ -408,3 +408,17 @@ def test_gain_cache_replaces_an_unusable_entry(
     np.save(entry, bad)
     np.testing.assert_allclose(lqr_gain(a, b, q, r), expected, atol=1e-9)
     np.testing.assert_allclose(np.load(entry), expected, atol=1e-9)
+
+
+def test_rotor_speed_commands_saturate_at_the_maximum(plant: PlantParams) -> None:
+    """Eq. 4 inverted and clipped to [0, w_max]: four times the rotor set's maximum thrust asks
+    w^2 = 4 w_max^2 of each rotor and gets w_max; a negative thrust gets 0 (by hand)."""
+    from slcli.model.quadrotor import rotor_speed_command
+
+    w_max = plant.rotor_speed_max_radps
+    out = np.zeros((1, 4))
+    max_thrust = 4 * float(plant.mixer[3, 0]) * w_max**2  # T = k sum w^2 (eq. 4's last row)
+    rotor_speed_command(plant.mixer_inverse, (0.0, 0.0, 0.0), 4 * max_thrust, w_max, 0, out)
+    np.testing.assert_allclose(out[0], w_max, rtol=1e-12)
+    rotor_speed_command(plant.mixer_inverse, (0.0, 0.0, 0.0), -1.0, w_max, 0, out)
+    np.testing.assert_allclose(out[0], 0.0, atol=0.0)
