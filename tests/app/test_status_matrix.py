@@ -75,6 +75,13 @@ ROWS = [
          "sim.infeasible_after_s=0.2", "allocation.initial_starts=1"],
         1, "infeasible", "allocation failed or relaxed its constraints continuously since",
     ),
+    (
+        "infeasible_relaxed",  # feasible until 3 N more push down from 0.2 s: the rear cable
+        # then needs ~3.5 N over a 2.5-N limit and the elastic QP relaxes, period after period
+        [*HOVER, "scenario.duration_s=2", "allocation.max_force_N=2.5",
+         "sim.infeasible_after_s=0.2", *STEP, "+scenario.disturbance.force_N=[0,0,-3]"],
+        1, "infeasible", "allocation failed or relaxed its constraints continuously since",
+    ),
 ]  # fmt: skip
 
 
@@ -121,7 +128,9 @@ def test_status_row(
             assert end == pytest.approx(summary["sim_time_s"], abs=1e-3)
         else:  # failing since `end`, ended sim.infeasible_after_s later
             assert summary["sim_time_s"] == pytest.approx(end + 0.2, abs=1e-9)
-            assert summary["qp_failures"] + summary["qp_relaxed"] == summary["qp_solves"]
+            assert summary["qp_failures"] + summary["qp_relaxed"] >= 4  # 0.2 s of T_opt periods
+            if name == "infeasible_relaxed":  # relaxed steps, never an outright failure
+                assert summary["qp_failures"] == 0 and summary["qp_relaxed"] >= 4
     check_log(out, summary)
     assert "Traceback" not in capsys.readouterr().err
 
