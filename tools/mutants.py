@@ -10,8 +10,8 @@ off, a wrong constant. For every mutant the script
    ``-x`` and ``-m "not slow"``, a fresh ``NUMBA_CACHE_DIR`` and bytecode prefix and its own LQR
    gain cache, then restores the file (with its time stamp);
 3. counts it *killed* when pytest fails (exit 1) or exceeds ``--timeout``, *survived* when the
-   selected tests pass, and stops with an error on any other pytest outcome (collection errors
-   must not count as kills).
+   selected tests pass, and reports any other pytest outcome as an error (the session exits 1):
+   a collection error must not count as a kill.
 
 Fresh compiled caches: numba's ``cache=True`` keys a cached function on its own file's stamp
 only, so a function that inlines a helper from an edited file would load stale machine code.
