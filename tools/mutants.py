@@ -197,7 +197,7 @@ MUTANTS: tuple[Mutant, ...] = (
     # --- allocation --------------------------------------------------------------------------
     Mutant(
         "cone_loosened",
-        "slcli/control/allocation.py",
+        "slcli/control/constraints.py",
         "            values[row] = s\n",
         "            values[row] = s - 1.0\n",
         (CTRL, ORACLE),
@@ -206,7 +206,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     Mutant(
         "min_tension_dropped",
-        "slcli/control/allocation.py",
+        "slcli/control/constraints.py",
         "values[row] = min_tension - magnitude[i]",
         "values[row] = 0.0 - magnitude[i]",
         (CTRL, ORACLE),
@@ -215,7 +215,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     Mutant(
         "force_limit_dropped",
-        "slcli/control/allocation.py",
+        "slcli/control/constraints.py",
         "values[row] = magnitude[i] - max_force",
         "values[row] = magnitude[i] - 10.0 * max_force",
         (CTRL, ORACLE),
@@ -224,7 +224,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     Mutant(
         "separation_shrunk",
-        "slcli/control/allocation.py",
+        "slcli/control/constraints.py",
         "values[row] = safety_distance - dist",
         "values[row] = 0.9 * safety_distance - dist",
         (CTRL, ORACLE),
@@ -233,16 +233,16 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     Mutant(
         "stretch_ignored_in_prediction",
-        "slcli/control/allocation.py",
-        "        reach = cable_length[i] + mag / stiffness\n",
-        "        reach = cable_length[i]\n",
-        (CTRL, ORACLE),
+        "slcli/control/reach.py",
+        "reach = cable_length_m + magnitude / stiffness_Npm",
+        "reach = cable_length_m",
+        (CTRL, ORACLE, TERRAIN),
         "alloc or constraint or separation or bind",
         "predicted quadrotor positions without the cable stretch",
     ),
     Mutant(
         "no_crossing_off",
-        "slcli/control/allocation.py",
+        "slcli/control/constraints.py",
         "values[row] = -(e[0] * (positions[i, 0] - positions[j, 0])) - e[1] * (",
         "values[row] = -1.0 + 0.0 * (positions[i, 0] - positions[j, 0]) - 0.0 * (",
         (CTRL, ORACLE),
@@ -251,7 +251,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     Mutant(
         "nan_rows_reported_finite",
-        "slcli/control/allocation.py",
+        "slcli/control/constraints.py",
         "return worst if finite else math.nan",
         "return worst",
         (CTRL, ORACLE),
@@ -280,22 +280,12 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "clearance_rotation_transposed",
         "slcli/control/clearance.py",
-        "s += load_rotation[a, b] * (rho[i, b] + reach * unit[i, b] - offsets[i, b])",
-        "s += load_rotation[b, a] * (rho[i, b] + reach * unit[i, b] - offsets[i, b])",
+        "s += load_rotation[a, b] * body[b]",
+        "s += load_rotation[b, a] * body[b]",
         (TERRAIN, ORACLE),
         "clearance",
         "predicted positions rotated by R^T instead of R",
     ),
-    Mutant(
-        "clearance_stretch_ignored",
-        "slcli/control/clearance.py",
-        "        reach = cable_length[i] + mag / stiffness\n",
-        "        reach = cable_length[i]\n",
-        (TERRAIN, ORACLE),
-        "clearance",
-        "clearance prediction without the cable stretch",
-    ),
-    # --- quadrotor controller --------------------------------------------------------------
     Mutant(
         "feedforward_none_is_load_desired",
         "slcli/control/geometric.py",

@@ -358,7 +358,7 @@ def test_position_integral_is_clipped_at_its_anti_windup_limit() -> None:
         for _ in range(100):
             wrench = lqr_wrench(
                 np.zeros((6, 12)), integral, 0, 0.075, 40.0, 1.0, 0.4, np.zeros(3), 9.81,
-                error, np.zeros(3), np.zeros(3),
+                error, np.zeros(3), np.zeros(3), True,
             )  # fmt: skip
             forces.append(wrench[0])
         assert forces[9] == pytest.approx(sign * 0.75, abs=1e-12)
