@@ -1,4 +1,5 @@
-"""Console entry point: ``slcli run | report | bench``; a thin dispatcher in front of Hydra.
+"""Console entry point: ``slcli run | analyze | report | bench``; a thin dispatcher in front of
+Hydra.
 
 Configuration errors are caught before Hydra starts (one line, exit 2); the run's own exit code
 (0 ok, 1 diverged/infeasible, 130 interrupted, 3 internal error) becomes the process's.
@@ -15,6 +16,9 @@ USAGE = """usage: slcli <command> [overrides...]
 
 commands:
   run [-m] [key=value ...]   simulate one scenario (or sweep with -m / +sweep=NAME)
+  analyze [-m] [key=value ...] [out=DIR]
+                             closed-loop modes about a trim (hover, or the steady end of a
+                             scenario): modes.json, modes.csv, pole_map.png; -m: root locus
   report [out=DIR] [key=value ...]
                              rerun the report's scenarios (defaults and report-faithful),
                              write fig02..fig13.png + report.md with the claim table
@@ -30,6 +34,9 @@ examples:
   slcli run scenario=nominal allocation=least_norm sim.dt_s=0.0005
   slcli run -m +sweep=attitude_limits
   slcli run +study=monte_carlo study.samples=1000 study.seed=1   (Monte-Carlo study)
+  slcli analyze scenario=hover load_controller.design_model=physical
+  slcli analyze -m scenario=hover load_controller.integral_gain=0.05,0.1,0.2
+  slcli run +sweep=tune_lqr hydra.sweeper.n_trials=40
 exit codes: 0 ok, 1 diverged or infeasible, 2 bad configuration, 3 internal error, 130 interrupted
 """
 
@@ -45,6 +52,10 @@ def main(argv: list[str] | None = None) -> int:
             from slcli.app.hydra_app import run_command  # lazy: start-up time
 
             return run_command(rest)
+        if command == "analyze":
+            from slcli.app.analyze import analyze_command
+
+            return analyze_command(rest)
         if command == "report":
             from slcli.app.report import report_command  # lazy: start-up time
 
@@ -62,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as error:  # an internal error: say so plainly, keep the trace for a report
         traceback.print_exc()
         return fail(f"internal error: {error}", EXIT_INTERNAL)
-    return fail(f"unknown command {command!r}; allowed: run, report, bench, feasibility")
+    return fail(f"unknown command {command!r}; allowed: run, analyze, report, bench, feasibility")
 
 
 if __name__ == "__main__":

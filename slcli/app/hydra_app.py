@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 import traceback
+from collections.abc import Callable
 from pathlib import Path
 
 import hydra
@@ -73,32 +74,47 @@ def prevalidate(args: list[str]) -> str | None:
     return None
 
 
-def _job(cfg: DictConfig) -> int:
+JobResult = int | list[float]  # an exit code, or an Optuna trial's objective values
+
+
+def hydra_job(work: Callable[[DictConfig, Path], JobResult]) -> Callable[[DictConfig], JobResult]:
+    """The Hydra task around ``work(cfg, out_dir)``: a job that raises fails alone (its
+    summary.json says why) and its exit code becomes the process's."""
+
+    def job(cfg: DictConfig) -> JobResult:
+        out_dir = Path(HydraConfig.get().runtime.output_dir)
+        try:
+            result = work(cfg, out_dir)
+        except Exception as error:  # the job fails alone: its summary says why
+            traceback.print_exc()
+            write_json_atomic(
+                out_dir / "summary.json",
+                {"status": "error", "status_reason": f"internal error: {first_line(error)}"},
+            )
+            result = EXIT_INTERNAL
+        _LastRun.code = result if isinstance(result, int) else 0
+        return result
+
+    return job
+
+
+def _run_work(cfg: DictConfig, out_dir: Path) -> JobResult:
     from slcli.app.run import run_config  # lazy: the simulation's imports only inside a job
     from slcli.app.study import run_study  # lazy: the simulation's imports only inside a job
 
-    out_dir = Path(HydraConfig.get().runtime.output_dir)
-    try:
-        study = cfg.get("study") is not None  # issue 16: a Monte-Carlo study in this one job
-        code = run_study(cfg, out_dir) if study else run_config(cfg, out_dir)
-    except Exception as error:  # the job fails alone: its summary says why
-        traceback.print_exc()
-        write_json_atomic(
-            out_dir / "summary.json",
-            {"status": "error", "status_reason": f"internal error: {first_line(error)}"},
-        )
-        code = EXIT_INTERNAL
-    _LastRun.code = code
-    return code
+    if cfg.get("study") is not None:  # issue 16: a Monte-Carlo study in this one job
+        return run_study(cfg, out_dir)
+    return run_config(cfg, out_dir)
 
 
-def run_command(args: list[str]) -> int:
+def run_command(args: list[str], work: Callable[[DictConfig, Path], JobResult] = _run_work) -> int:
     if not any(a in ("--help", "-h", "--hydra-help", "--info", "--cfg", "-c") for a in args):
         problem = prevalidate(args)
         if problem is not None:
             return fail(problem, EXIT_CONFIG)
     register_configs()
-    app = hydra.main(config_path=str(conf_dir()), config_name="config", version_base="1.3")(_job)
+    task = hydra_job(work)
+    app = hydra.main(config_path=str(conf_dir()), config_name="config", version_base="1.3")(task)
     saved = sys.argv
     sys.argv = ["slcli-run", *args]
     try:

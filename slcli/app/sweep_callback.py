@@ -25,6 +25,10 @@ class SweepSummaryCallback(Callback):
             return
         plots = OmegaConf.to_container(config.get("sweep_plots", []), resolve=True)
         table = write_sweep_outputs(sweep_dir, plots if isinstance(plots, list) else [])
+        if not table.empty and any(sweep_dir.glob("*/modes.json")):  # an analyze sweep
+            from slcli.analysis.modes_plots import plot_root_locus  # lazy: matplotlib
+
+            plot_root_locus(sweep_dir, table, sweep_dir / "root_locus.png")
         ok = int((table["status"] == "ok").sum()) if "status" in table else 0
         print(f"sweep: {len(table)} jobs, {ok} ok; table in {sweep_dir / 'sweep_summary.csv'}")
         if config.get("study") is not None:  # issue 16: study shards -> one study table

@@ -10,8 +10,11 @@ from typing import Any
 import yaml
 from omegaconf import DictConfig, OmegaConf
 
-#: Keys that do not change the result and so stay out of the config hash.
-NON_PHYSICAL_KEYS = ("resume", "sim.progress", "logging.figures", "logging.table")
+#: Keys that do not change the result and so stay out of the config hash (``analyze`` and
+#: ``tune`` configure other commands, not the run).
+NON_PHYSICAL_KEYS = (
+    "resume", "sim.progress", "logging.figures", "logging.table", "analyze", "tune",
+)  # fmt: skip
 
 
 def config_hash(cfg: DictConfig) -> str:

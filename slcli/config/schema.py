@@ -147,6 +147,17 @@ class TerrainConfig:
 
 
 @dataclass
+class AnalyzeConfig:
+    """``slcli analyze`` (issue 14): where the loop is trimmed and how the modes are checked."""
+
+    time_s: NonNegFloat | None = None  # reference time of the trim; null: the scenario's end
+    relative_step: Annotated[float, Range(0.0, 1e-2, low_open=True)] = 1e-6  # x max(1, |value|)
+    kick_size: PosFloat = 0.01  # largest body position [m] / rotation [rad] of the kick
+    kick_cycles: PosFloat = 4.0  # the kicked run lasts this many periods of the mode
+    validate: bool = True
+
+
+@dataclass
 class Config:
     plant: PlantConfig = field(default_factory=PlantConfig)
     load_controller: Any = MISSING
@@ -162,6 +173,8 @@ class Config:
     params: dict[str, Any] = field(default_factory=dict)  # free values for sweeps to interpolate
     sweep_plots: list[Any] = field(default_factory=list)
     resume: bool = False
+    analyze: AnalyzeConfig = field(default_factory=AnalyzeConfig)
+    tune: Any = None  # +sweep=tune_lqr: the objectives of one Optuna trial (slcli.app.tune)
 
 
 def register_configs() -> None:

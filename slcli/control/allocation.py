@@ -357,6 +357,11 @@ class ConstrainedAllocatorBase:
         guess = np.linalg.norm(forces, axis=1, keepdims=True) * direction
         return geo.null_basis.T @ (guess.ravel() - f_ln)
 
+    @property
+    def solution(self) -> np.ndarray:
+        """The null-space coordinates c of the last allocation (the next solve's warm start)."""
+        return self._c.copy()
+
     def forces_from(self, f_ln: np.ndarray, c: np.ndarray) -> np.ndarray:
         return f_ln + self._geometry.null_basis @ c
 

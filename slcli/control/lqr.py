@@ -120,6 +120,16 @@ class LqrLoadController:
         self._drag = np.asarray(plant.load_drag_Nspm, dtype=float)
         self._gravity = plant.gravity_mps2
 
+    @property
+    def integral_state(self) -> np.ndarray:
+        """The position-error integral int e_p [m s] (eq. 16, or the LQI states): the
+        controller's only memory, read and set by the closed-loop analysis."""
+        return self._integral
+
+    @integral_state.setter
+    def integral_state(self, value: np.ndarray) -> None:
+        self._integral = np.array(value, dtype=float)
+
     def error_vector(self, state: LoadState, ref: ReferencePoint) -> np.ndarray:
         """Tracking error (desired - actual) in the eq. 13 order (pos, att, vel, rates)."""
         return tracking_error(
