@@ -99,6 +99,10 @@ def hydra_job(work: Callable[[DictConfig, Path], JobResult]) -> Callable[[DictCo
 
 
 def _run_work(cfg: DictConfig, out_dir: Path) -> JobResult:
+    if cfg.tune is not None:  # an Optuna trial of +sweep=tune_lqr: objectives, not an exit code
+        from slcli.app.tune import tune_trial
+
+        return tune_trial(cfg, out_dir)
     from slcli.app.run import run_config  # lazy: the simulation's imports only inside a job
     from slcli.app.study import run_study  # lazy: the simulation's imports only inside a job
 

@@ -29,6 +29,10 @@ class SweepSummaryCallback(Callback):
             from slcli.analysis.modes_plots import plot_root_locus  # lazy: matplotlib
 
             plot_root_locus(sweep_dir, table, sweep_dir / "root_locus.png")
+        if config.get("tune") is not None:  # +sweep=tune_lqr: the Pareto front
+            from slcli.app.tune import write_tuning_outputs
+
+            write_tuning_outputs(sweep_dir, table)
         ok = int((table["status"] == "ok").sum()) if "status" in table else 0
         print(f"sweep: {len(table)} jobs, {ok} ok; table in {sweep_dir / 'sweep_summary.csv'}")
         if config.get("study") is not None:  # issue 16: study shards -> one study table

@@ -68,3 +68,21 @@ class FilteredStep:
             self.damping_ratio,
         )
         return np.outer(response, wrench)
+
+
+@dataclass(frozen=True)
+class Pulse:
+    """A constant wrench from ``start_time_s`` for ``duration_s`` (a kick), zero otherwise."""
+
+    start_time_s: float = 1.0
+    duration_s: float = 0.5
+    force_N: Sequence[float] = (0.0, 0.6, 0.0)
+    moment_Nm: Sequence[float] = (0.0, 0.0, 0.0)
+
+    def sample(self, t_s: np.ndarray) -> np.ndarray:
+        t = np.asarray(t_s, dtype=float)
+        on = (t >= self.start_time_s) & (t < self.start_time_s + self.duration_s)
+        wrench = np.concatenate(
+            [np.asarray(self.force_N, float), np.asarray(self.moment_Nm, float)]
+        )
+        return np.outer(on.astype(float), wrench)
