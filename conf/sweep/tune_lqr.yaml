@@ -4,8 +4,11 @@
 # and returns three objectives, all minimised (slcli.analysis.tuning): the §5.3 attitude error
 # RMS over 60-70 s [deg], the §5.3 separation violation after the disturbance [%] and the §5.1
 # separation violation [%]. The sweep dir gets sweep_summary.csv, pareto.png (the report's design
-# starred), report_design.json and tuning_targets.csv.
-#   slcli run +sweep=tune_lqr hydra.sweeper.n_trials=64   (serially: hydra/launcher=basic)
+# starred), report_design.json and tuning_targets.csv (which of the issue's targets each meets).
+# This search space is the second study's: a first, 64-trial study over both design models and
+# K_pI in [0.02, 0.3] found no trial meeting every target (the report's +A_l/m_l model never
+# settled after the §5.3 step, slow integrals left the position off by > 5 cm) and led to it.
+#   slcli run +sweep=tune_lqr                     (32 trials; serially: hydra/launcher=basic)
 defaults:
   - override /hydra/sweeper: optuna
   - override /hydra/sweeper/sampler: motpe
@@ -17,6 +20,7 @@ params:  # the trial's weights; Q = diag(position x3, attitude x3, velocity x3, 
   r_force: 400.0
   r_moment: 625.0
 load_controller:
+  design_model: physical
   state_weights:
     - ${params.q_position}
     - ${params.q_position}
@@ -51,16 +55,16 @@ hydra:
     direction: [minimize, minimize, minimize]
     study_name: tune_lqr
     storage: null
-    n_trials: 64
+    n_trials: 32
     n_jobs: 4
     sampler:
-      seed: 14
-      n_startup_trials: 16
+      seed: 15
+      n_startup_trials: 8
     params:  # R's force weight stays at the report's 400: only the ratios Q/R shape the gains
-      params.q_position: tag(log, interval(10, 1000))
-      params.q_attitude: tag(log, interval(40, 4000))
-      params.q_velocity: tag(log, interval(0.4, 400))
+      params.q_position: tag(log, interval(30, 1000))
+      params.q_attitude: tag(log, interval(100, 3000))
+      params.q_velocity: tag(log, interval(5, 400))
       params.q_rate: tag(log, interval(0.04, 40))
-      params.r_moment: tag(log, interval(60, 6000))
-      load_controller.integral_gain: tag(log, interval(0.02, 0.3))
-      load_controller.design_model: choice(report, physical)
+      params.r_moment: tag(log, interval(100, 3000))
+      load_controller.integral_gain: tag(log, interval(0.05, 0.4))
+      load_controller.design_model: choice(physical)  # as the study ran it (one choice)

@@ -339,6 +339,7 @@ class PeriodMap:
         self._log = LogBuffers(
             np.zeros((1, nx)), np.zeros((1, n, 5)), np.zeros((1, n)), np.zeros((1, 3))
         )
+        self._no_log = np.zeros(0, dtype=np.int64)  # no step is recorded
         self._scratch = Scratch(np.zeros((6, nx)), np.zeros(nx), np.zeros((n, 4)))
 
     def split(self, full: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -371,7 +372,7 @@ class PeriodMap:
         code, _, body = advance(
             x, self.plant, self.gains, self.system.settings.limits, forces_world,
             attitude_integral, self._v_des, self._a_des, self._disturbance,
-            self.system.settings.dt_s, 0, self.steps + 1, self._log, self._scratch,
+            self.system.settings.dt_s, 0, self._no_log, 0, self._log, self._scratch,
         )  # fmt: skip
         if code != OK:
             raise AnalysisError(

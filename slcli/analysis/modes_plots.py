@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-from matplotlib.colors import Normalize
+from matplotlib.colors import LogNorm, Normalize
 
 from slcli.outputs.figures.common import BAD_COLOR, new_figure, save_figure
 
@@ -112,7 +112,9 @@ def plot_root_locus(
     values = [v for v, _ in jobs]
     numeric = all(isinstance(v, int | float) for v in values)
     positions = np.asarray(values, float) if numeric else np.arange(len(values), dtype=float)
-    norm = Normalize(float(positions.min()), float(max(positions.max(), positions.min() + 1e-12)))
+    low, high = float(positions.min()), float(max(positions.max(), positions.min() + 1e-12))
+    logarithmic = numeric and low > 0 and high / low > 20  # values over decades
+    norm = LogNorm(low, high) if logarithmic else Normalize(low, high)
     fig = new_figure(4.6, 12.0)
     ax, ax_zeta = fig.subplots(1, 2, width_ratios=[1.6, 1.0])
     radius = 2 * math.pi * SLOW_MODES_HZ
@@ -144,6 +146,8 @@ def plot_root_locus(
     ax_zeta.plot(positions, zeta, "o-")
     ax_zeta.axhline(0.0, color=BAD_COLOR, lw=0.8)
     ax_zeta.set_xlabel(key)
+    if logarithmic:
+        ax_zeta.set_xscale("log")
     ax_zeta.set_ylabel("least damping ratio ζ")
     if not numeric:
         ax_zeta.set_xticks(positions, [str(v) for v in values])

@@ -103,39 +103,51 @@ def pareto_mask(values: np.ndarray) -> np.ndarray:
 
 
 def plot_pareto(
-    table: pd.DataFrame, reference: dict[str, Any], out_path: Path, *, dpi: int = 110
+    table: pd.DataFrame,
+    reference: dict[str, Any],
+    out_path: Path,
+    *,
+    chosen: dict[str, Any] | None = None,
+    dpi: int = 110,
 ) -> Path:
     """§5.3 attitude RMS against the post-disturbance violation, coloured by the §5.1
-    violation; Pareto-optimal trials ringed; the report's design (``reference``) starred."""
-    from matplotlib.colors import LogNorm
+    violation; Pareto-optimal trials ringed, penalised ones grey; the report's design
+    (``reference``) starred and a ``chosen`` design's metrics as a diamond."""
+    from matplotlib.colors import Normalize
 
     from slcli.outputs.figures.common import new_figure, save_figure
 
-    ok = table[list(OBJECTIVES)].apply(pd.to_numeric, errors="coerce").dropna()
-    ok = ok[(ok[OBJECTIVES[0]] < PENALTY[0])]
-    values = ok.to_numpy(dtype=float)
+    numbers = table[list(OBJECTIVES)].apply(pd.to_numeric, errors="coerce")
+    valid = numbers.notna().all(axis=1) & (numbers[OBJECTIVES[0]] < PENALTY[0])
+    ok = valid & (table["status"] == "ok")
+    values = numbers[ok].to_numpy(dtype=float)
     front = pareto_mask(values) if len(values) else np.zeros(0, dtype=bool)
     fig = new_figure(4.8, 8.5)
     ax = fig.subplots()
-    colour = np.maximum(values[:, 2], 1e-3) if len(values) else np.zeros(0)
-    norm = LogNorm(
-        max(float(colour.min(initial=1e-3)), 1e-3), max(float(colour.max(initial=1)), 1.0)
-    )
-    points = ax.scatter(values[:, 1], values[:, 0], c=colour, cmap="viridis", norm=norm, s=22)
+    bad = numbers[valid & ~ok].to_numpy(dtype=float)
+    ax.scatter(bad[:, 1], bad[:, 0], marker="x", color="0.6", s=18, label="penalised")
+    norm = Normalize(1.0, max(2.0, float(values[:, 2].max(initial=2.0))))
+    points = ax.scatter(values[:, 1], values[:, 0], c=values[:, 2], cmap="viridis", norm=norm, s=22)
     ax.scatter(
         values[front, 1], values[front, 0], facecolors="none", edgecolors="k", s=90,
         label="Pareto-optimal (3 objectives)",
     )  # fmt: skip
-    ax.scatter(
-        [reference["cv_post_violation_pct"]], [reference["cv_att_rms_60_70_deg"]], marker="*",
-        s=260, color="tab:red", edgecolors="k", label="report design (Table 4, eq. 36)",
-    )  # fmt: skip
+    for design, marker, colour, label in (
+        (reference, "*", "tab:red", "report design (Table 4, eq. 36)"),
+        (chosen, "D", "tab:orange", "load_controller=lqr_tuned"),
+    ):
+        if design is not None:
+            ax.scatter(
+                [design["cv_post_violation_pct"]], [design["cv_att_rms_60_70_deg"]],
+                marker=marker, s=200 if marker == "*" else 90, color=colour, edgecolors="k",
+                label=label, zorder=5,
+            )  # fmt: skip
     ax.axhline(0.5, color="tab:red", lw=0.8, ls="--")
     ax.axvline(reference["cv_post_violation_pct"], color="tab:red", lw=0.8, ls=":")
     ax.set_yscale("log")
     ax.set_xlabel("§5.3 separation violation after the disturbance [%]")
     ax.set_ylabel("§5.3 attitude error RMS over 60-70 s [deg]")
-    ax.set_title(f"LQR weights: {len(table)} trials")
+    ax.set_title(f"LQR weights: {len(table)} trials (dashed: 0.5° target, dotted: report design)")
     ax.grid(True, alpha=0.3, which="both")
     ax.legend(fontsize="small", loc="upper right")
     fig.colorbar(points, ax=ax).set_label("§5.1 separation violation [%]")

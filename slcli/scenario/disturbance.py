@@ -74,10 +74,10 @@ class FilteredStep:
 class Pulse:
     """A constant wrench from ``start_time_s`` for ``duration_s`` (a kick), zero otherwise."""
 
-    start_time_s: float = 1.0
-    duration_s: float = 0.5
-    force_N: Sequence[float] = (0.0, 0.6, 0.0)
-    moment_Nm: Sequence[float] = (0.0, 0.0, 0.0)
+    start_time_s: Annotated[float, NON_NEGATIVE] = 1.0
+    duration_s: Annotated[float, POSITIVE] = 0.5
+    force_N: Annotated[Sequence[float], Length(3)] = (0.0, 0.6, 0.0)
+    moment_Nm: Annotated[Sequence[float], Length(3)] = (0.0, 0.0, 0.0)
 
     def sample(self, t_s: np.ndarray) -> np.ndarray:
         t = np.asarray(t_s, dtype=float)
