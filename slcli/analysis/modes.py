@@ -284,6 +284,7 @@ class SteadyReference:
     time_s: float
     point: ReferencePoint
     disturbance: np.ndarray  # (6,) F, M world
+    wind_mps: np.ndarray  # (3,) air velocity, world
 
 
 def steady_reference(system: System, time_s: float) -> SteadyReference:
@@ -292,16 +293,18 @@ def steady_reference(system: System, time_s: float) -> SteadyReference:
     window = time_s + np.arange(0.0, 1.0 + 1e-12, s.allocation_period_s)
     ref = system.trajectory.sample(window)
     disturbance = system.disturbance.sample(window)
+    ground = None if system.terrain is None else system.terrain.surface.height
+    wind = system.wind.sample(window, ref.position_m, ref.velocity_mps, ground)
     moving = np.abs(ref.velocity_mps - ref.velocity_mps[0]).max()
     accel = max(np.abs(ref.acceleration_mps2).max(), np.abs(ref.body_rate_radps).max())
-    gust = np.abs(disturbance - disturbance[0]).max()
+    gust = max(np.abs(disturbance - disturbance[0]).max(), np.abs(wind - wind[0]).max())
     if max(moving, accel) > 1e-9 or gust > 1e-9:
         raise ConfigError(
             f"analyze.time_s={time_s:g}: the reference or the disturbance is not steady there "
             f"(velocity change {moving:.3g} m/s, acceleration/rate {accel:.3g}, disturbance change "
-            f"{gust:.3g} over the next second); choose a time of constant velocity"
+            f"or wind {gust:.3g} over the next second); choose a time of constant velocity"
         )
-    return SteadyReference(time_s, ref.at(0), disturbance[0].copy())
+    return SteadyReference(time_s, ref.at(0), disturbance[0].copy(), wind[0].copy())
 
 
 class PeriodMap:
@@ -325,9 +328,14 @@ class PeriodMap:
                 "that exposes its integral state (integral_state)"
             )
         self.controller: IntegratingController = controller  # type: ignore[assignment]
-        controller.reset(p)
+        self.model: PlantParams = system.controller_plant  # the controllers' design
+        controller.reset(self.model)
         system.allocator.reset(
-            AllocationGeometry(p.load_attachment_m, p.cable_length_m, p.cable_stiffness_Npm)
+            AllocationGeometry(
+                self.model.load_attachment_m,
+                self.model.cable_length_m,
+                self.model.cable_stiffness_Npm,
+            )  # fmt: skip
         )
         n = p.n_quadrotors
         self.layout = StateLayout(n, int(np.size(self.controller.integral_state)))
@@ -335,6 +343,7 @@ class PeriodMap:
         self._v_des = np.ascontiguousarray(np.tile(point.velocity_mps, (self.steps, 1)))
         self._a_des = np.ascontiguousarray(np.tile(point.acceleration_mps2, (self.steps, 1)))
         self._disturbance = np.ascontiguousarray(np.tile(reference.disturbance, (self.steps, 1)))
+        self._wind = np.ascontiguousarray(np.tile(reference.wind_mps, (self.steps, 1)))
         nx = self.layout.plant_size
         self._log = LogBuffers(
             np.zeros((1, nx)), np.zeros((1, n, 5)), np.zeros((1, n)), np.zeros((1, 3))
@@ -370,8 +379,8 @@ class PeriodMap:
         if result.failed:
             raise AnalysisError(f"the allocation failed ({result.status.name}) in the analysis")
         code, _, body = advance(
-            x, self.plant, self.gains, self.system.settings.limits, forces_world,
-            attitude_integral, self._v_des, self._a_des, self._disturbance,
+            x, self.plant, self.model, self.gains, self.system.settings.limits, forces_world,
+            attitude_integral, self._v_des, self._a_des, self._disturbance, self._wind,
             self.system.settings.dt_s, 0, self._no_log, 0, self._log, self._scratch,
         )  # fmt: skip
         if code != OK:
@@ -458,7 +467,7 @@ def _initial_guess(phi: PeriodMap) -> np.ndarray:
 
 def _integral_for(phi: PeriodMap, x: np.ndarray, wrench: np.ndarray) -> np.ndarray:
     """The LQR integral state whose command (dt = 0) best matches ``wrench`` (affine in it)."""
-    state = load_state(x, load_frame(x, phi.plant.quad_attachment_m)[0])
+    state = load_state(x, load_frame(x, phi.model.quad_attachment_m)[0])
     size = phi.layout.n_integral
 
     def command(integral: np.ndarray) -> np.ndarray:
@@ -476,7 +485,7 @@ def active_rows(phi: PeriodMap, full: np.ndarray) -> np.ndarray:
     for _ in range(30):  # the warm-started SQP, converged at this state
         _, result = phi.forces(full, allocator)
     x = phi.split(full)[0]
-    offsets = load_frame(x, phi.plant.quad_attachment_m)[1]
+    offsets = load_frame(x, phi.model.quad_attachment_m)[1]
     forces = result.forces_body_N.ravel()
     values, _ = allocator.constraint_values(forces, np.zeros_like(allocator.solution), offsets)
     return np.flatnonzero(values > -ACTIVE_TOLERANCE)
