@@ -460,8 +460,10 @@ def _initial_guess(phi: PeriodMap) -> np.ndarray:
         for _ in range(20):  # the warm-started SQP, converged on this wrench
             _, forces_world = allocate_world(system, x, wrench)
         x, attitude_integral = hover_trim(
-            p, phi.gains, point.position_m, quaternion, forces_world, point.velocity_mps
-        )
+            p, phi.gains, point.position_m, quaternion, forces_world,
+            getattr(system.allocator, "model_offsets", True),
+            system.quad_controller.trim_integral, velocity_mps=point.velocity_mps,
+        )  # fmt: skip
     return phi.join(x, _integral_for(phi, x, wrench), attitude_integral)
 
 
