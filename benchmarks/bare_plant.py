@@ -12,6 +12,7 @@ import numpy as np
 from slcli.app.hydra_app import compose_config
 from slcli.config.build import assemble
 from slcli.control.allocation import AllocationGeometry
+from slcli.model.faults import no_faults
 from slcli.model.state import POS, QUAT, state_size
 from slcli.sim.kernel import LogBuffers, Scratch, advance
 from slcli.sim.loop import control_period
@@ -45,7 +46,7 @@ def main(duration_s: float = 60.0, dt_s: float = 0.001, repeat: int = 5) -> dict
         scratch = Scratch(np.zeros((6, x0.size)), np.zeros(x0.size), np.zeros((p.n_quadrotors, 4)))
         start = time.perf_counter()
         advance(x0, p, p, gains, s.limits, forces, integral, zeros3, zeros3, disturbance, zeros3,
-                dt_s, 0, log_steps, 0, log, scratch)  # fmt: skip
+                dt_s, 0, log_steps, 0, log, scratch, no_faults(p.n_quadrotors))  # fmt: skip
         times.append(time.perf_counter() - start)
     wall = statistics.median(times[1:])
     return {"sim_time_s": duration_s, "wall_time_s": wall, "us_per_step": wall / n_steps * 1e6}

@@ -9,6 +9,7 @@ defaults:
   - terrain: none
   - wind: none
   - uncertainty: none
+  - fault: none
   - scenario: nominal
   - sim: default
   - logging: default

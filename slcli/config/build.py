@@ -16,6 +16,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from slcli.config.checks import check_config
+from slcli.config.faults import fault_plan
 from slcli.config.schema import team_geometry, validate
 from slcli.errors import ConfigError, show_value
 from slcli.model.params import PlantParams, rotor_set_max_thrust_N
@@ -130,6 +131,7 @@ def assemble(cfg: DictConfig) -> System:
         ),
         terrain=terrain,
         wind=_plugin(cfg, "wind"),
+        faults=fault_plan(cfg, plant.n_quadrotors, plant.quad_mass_kg),
     )
     check_start(system.initial_position_m, system.trajectory)
     return system

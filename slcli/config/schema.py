@@ -158,6 +158,24 @@ class AnalyzeConfig:
 
 
 @dataclass
+class FaultConfig:
+    """Issue 17 (slcli.scenario.faults): ``kind`` none | quad_loss | cable_break |
+    motor_degradation of quadrotor ``quad`` (0-based) at ``time_s``; ``more``: further faults of
+    the same run, each a mapping of these keys (kind, quad, time_s, release, rotor, efficiency)."""
+
+    kind: str = "none"
+    quad: int = 0
+    time_s: float = 10.0
+    release: bool = True
+    rotor: int = 0
+    efficiency: float = 0.5
+    detection_delay_s: float = 0.1
+    hold_natural_frequency_radps: float = 2.0  # position hold of a cut-loose vehicle (zeta = 1)
+    min_tension_after_N: float = 0.0  # eq. 22 taut bound of the rebuilt team (README "Faults")
+    more: list[Any] = field(default_factory=list)
+
+
+@dataclass
 class Config:
     plant: PlantConfig = field(default_factory=PlantConfig)
     load_controller: Any = MISSING
@@ -170,6 +188,7 @@ class Config:
     wind: Any = MISSING  # issue 16 plugin: slcli.scenario.wind.*
     uncertainty: Any = MISSING  # issue 16 plugin: slcli.scenario.uncertainty.ParameterUncertainty
     study: Any = None  # issue 16: +study=monte_carlo (slcli.analysis.study.StudySettings)
+    fault: FaultConfig = field(default_factory=FaultConfig)
     params: dict[str, Any] = field(default_factory=dict)  # free values for sweeps to interpolate
     sweep_plots: list[Any] = field(default_factory=list)
     resume: bool = False

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import IntEnum
 from itertools import combinations
 from typing import Annotated, Protocol
@@ -85,6 +85,7 @@ class AllocationGeometry:
     cable_length_m: np.ndarray  # (n,)
     cable_stiffness_Npm: float
     extra_rows: int = 0  # size of an optional extra row block (ExtraRows), 0: none
+    min_tension_N: float | None = None  # this team's taut bound T_min; None: the allocator's
 
     def __post_init__(self) -> None:
         self.n = self.load_attachment_m.shape[0]
@@ -167,6 +168,11 @@ class Allocator(Protocol):
 
     def reset(self, geometry: AllocationGeometry) -> None: ...
 
+    def warm_start(self, forces_body_N: np.ndarray) -> None:
+        """Continue from cable forces (n, 3) of the present geometry's team (issue 17: a team
+        rebuilt after a fault starts from the forces its cables carry)."""
+        ...
+
     def allocate(
         self,
         wrench_body: np.ndarray,
@@ -191,6 +197,9 @@ class LeastNormAllocator:
 
     def reset(self, geometry: AllocationGeometry) -> None:
         self._geometry = geometry
+
+    def warm_start(self, forces_body_N: np.ndarray) -> None:
+        """Nothing to continue from: eq. 20 has no state."""
 
     def allocate(
         self,
@@ -230,6 +239,8 @@ class ConstrainedAllocatorBase:
     def _setup_common(self, geometry: AllocationGeometry) -> None:
         self._geometry = geometry
         self._limits_cache = self._limits()
+        if geometry.min_tension_N is not None:  # a team rebuilt after a fault (issue 17)
+            self._limits_cache = replace(self._limits_cache, min_tension_N=geometry.min_tension_N)
         base = constraint_count(geometry.n, self.cone_faces)
         rows = base + geometry.extra_rows
         self._c = np.zeros(geometry.null_basis.shape[1])
@@ -250,6 +261,12 @@ class ConstrainedAllocatorBase:
         self._started = False
         self._extra: ExtraRows | None = None
         self._no_offsets = np.zeros((geometry.n, 3))
+
+    def warm_start(self, forces_body_N: np.ndarray) -> None:
+        """Null-space coordinates of the given forces, c = N^T F (F_LN = G^+ G F lies in the
+        row space of G, orthogonal to null(G)); the next solve starts there."""
+        self._c = self._geometry.null_basis.T @ np.ravel(forces_body_N)
+        self._started = True
 
     def _evaluate(self, f_ln: np.ndarray, c: np.ndarray, offsets: np.ndarray) -> float:
         """The rows h at F = F_LN + N c with dh/dF and dh/dc (into ``_values``, ``_jacobian``,

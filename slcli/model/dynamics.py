@@ -11,13 +11,14 @@ import math
 import numpy as np
 
 from slcli.model.cable import cable_force_on_load, cable_stretch
+from slcli.model.faults import FaultFlags
 from slcli.model.load import load_accelerations
 from slcli.model.params import PlantParams
 from slcli.model.quadrotor import (
     attachment_point,
     attachment_velocity,
+    degraded_rotor_wrench,
     quad_accelerations,
-    rotor_wrench,
 )
 from slcli.model.rotation import (
     Mat3,
@@ -29,12 +30,14 @@ from slcli.model.rotation import (
     matTvec,
     quat_derivative,
     quat_to_matrix,
+    scale,
     sub,
 )
 from slcli.model.state import (
     LOAD_SIZE,
     OMEGA,
     POS,
+    QUAD_SIZE,
     QUAT,
     ROTORS,
     VEL,
@@ -101,11 +104,13 @@ def system_rhs(
     rotor_command: np.ndarray,
     disturbance: np.ndarray,
     wind: np.ndarray,
+    faults: FaultFlags,
     dx: np.ndarray,
 ) -> None:
     """dx/dt of the full system (eq. 1-11). ``disturbance`` = (F world, M world) on the load;
     ``wind`` = the air velocity (world): the drag of eq. 1/6 and eq. 8 acts on the airspeed
-    v - wind (in still air, wind = 0, it is the ground speed v of the report, bit for bit).
+    v - wind (in still air, wind = 0, it is the ground speed v of the report, bit for bit);
+    ``faults`` (slcli.model.faults) scale cable forces and rotor lift, and freeze landed bodies.
 
     Compiled inline into its callers (:func:`rk4_step`, the logger), which then stay free of
     calls to other compiled functions (see ``kernel_jit``); it can still be called from Python.
@@ -120,15 +125,24 @@ def system_rhs(
     air = (wind[0], wind[1], wind[2])
     for i in range(n):
         b = quad_base(i)
+        if faults.landed[i]:  # a released quadrotor resting on the ground
+            for j in range(b, b + QUAD_SIZE):
+                dx[j] = 0.0
+            continue
         q = quat(x, b + QUAT)
         quad_rot = quat_to_matrix(q)
-        force, _, _ = cable_state_oriented(x, p, i, load_rot, quad_rot)
+        force = scale(
+            faults.cable_attached[i], cable_state_oriented(x, p, i, load_rot, quad_rot)[0]
+        )
         rho = (p.load_attachment_m[i, 0], p.load_attachment_m[i, 1], p.load_attachment_m[i, 2])
         total_force = add(total_force, force)
         total_moment = add(total_moment, cross(rho, matTvec(load_rot, force)))
         omega = vec3(x, b + OMEGA)
         w = rotor_speeds(x, b)
-        tau_phi, tau_theta, tau_psi, thrust = rotor_wrench(p.mixer, w[0], w[1], w[2], w[3])
+        e = faults.rotor_efficiency
+        tau_phi, tau_theta, tau_psi, thrust = degraded_rotor_wrench(
+            p.mixer, w, (e[i, 0], e[i, 1], e[i, 2], e[i, 3])
+        )
         offset = (p.quad_attachment_m[i, 0], p.quad_attachment_m[i, 1], p.quad_attachment_m[i, 2])
         accel, alpha = quad_accelerations(
             g,
@@ -182,6 +196,7 @@ def rk4_step(
     rotor_command: np.ndarray,
     disturbance: np.ndarray,
     wind: np.ndarray,
+    faults: FaultFlags,
     dt_s: float,
     work: np.ndarray,
 ) -> None:
@@ -196,7 +211,7 @@ def rk4_step(
         stage[j] = x[j]
     for s in range(4):
         slope = work[s]
-        system_rhs(stage, p, rotor_command, disturbance, wind, slope)
+        system_rhs(stage, p, rotor_command, disturbance, wind, faults, slope)
         if s < 3:
             h = (0.5 * dt_s, 0.5 * dt_s, dt_s)[s]
             for j in range(x.size):

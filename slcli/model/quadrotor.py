@@ -56,12 +56,25 @@ def rotor_wrench(
     mixer: np.ndarray, w1: float, w2: float, w3: float, w4: float
 ) -> tuple[float, float, float, float]:
     """(tau_phi, tau_theta, tau_psi, T) of rotor speeds, eq. 4."""
+    return degraded_rotor_wrench(mixer, (w1, w2, w3, w4), (1.0, 1.0, 1.0, 1.0))
+
+
+@inline_jit
+def degraded_rotor_wrench(
+    mixer: np.ndarray,
+    speeds: tuple[float, float, float, float],
+    efficiency: tuple[float, float, float, float],
+) -> tuple[float, float, float, float]:
+    """Eq. 4 with rotor j's lift constant k scaled by ``efficiency[j]`` (a damaged rotor, issue
+    17): the roll, pitch and thrust rows scale, the yaw row (drag constant b) does not."""
+    w1, w2, w3, w4 = speeds
     s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
+    l1, l2, l3, l4 = s1 * efficiency[0], s2 * efficiency[1], s3 * efficiency[2], s4 * efficiency[3]
     return (
-        mixer[0, 0] * s1 + mixer[0, 1] * s2 + mixer[0, 2] * s3 + mixer[0, 3] * s4,
-        mixer[1, 0] * s1 + mixer[1, 1] * s2 + mixer[1, 2] * s3 + mixer[1, 3] * s4,
+        mixer[0, 0] * l1 + mixer[0, 1] * l2 + mixer[0, 2] * l3 + mixer[0, 3] * l4,
+        mixer[1, 0] * l1 + mixer[1, 1] * l2 + mixer[1, 2] * l3 + mixer[1, 3] * l4,
         mixer[2, 0] * s1 + mixer[2, 1] * s2 + mixer[2, 2] * s3 + mixer[2, 3] * s4,
-        mixer[3, 0] * s1 + mixer[3, 1] * s2 + mixer[3, 2] * s3 + mixer[3, 3] * s4,
+        mixer[3, 0] * l1 + mixer[3, 1] * l2 + mixer[3, 2] * l3 + mixer[3, 3] * l4,
     )
 
 

@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from slcli.control.allocation import SolveStatus
+from slcli.outputs.fault_metrics import fault_metrics
 from slcli.outputs.terrain_track import terrain_metrics
 from slcli.sim.runlog import RunLog
 
@@ -91,6 +92,7 @@ def summarize(
         "qp_solve_time_median_us": float(np.median(solve_times)) if solve_times.size else 0.0,
         **terrain_metrics(log),  # issue 7: agl_err_*, clearance_min_*, clearance_binding_periods
         "wind_speed_rms_mps": wind_speed_rms(log),  # issue 16
+        **fault_metrics(log),  # issue 17: fault_time_s, post_fault_*, fault_clearance_min_m
         "cable_force_final_N": log.cable_force_on_load_N[-1].tolist(),
         "lqr_gain": np.asarray(lqr_gain).tolist(),
         "config_hash": cfg_hash,

@@ -16,12 +16,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from slcli.control.geometric import GeometricGains, geometric_control
+from slcli.control.geometric import FEEDFORWARD_LOAD, GeometricGains, geometric_control
 from slcli.model.dynamics import cable_state_oriented, cable_stretch_oriented, rk4_step, system_rhs
+from slcli.model.faults import FaultFlags
 from slcli.model.params import PlantParams
-from slcli.model.quadrotor import rotor_wrench
+from slcli.model.quadrotor import degraded_rotor_wrench
 from slcli.model.rotation import kernel_jit, quat_to_matrix
-from slcli.model.state import POS, QUAT, VEL, quad_base, quat, rotor_speeds
+from slcli.model.state import OMEGA, POS, QUAT, VEL, quad_base, quat, rotor_speeds
 
 OK = 0
 NONFINITE = 1
@@ -69,11 +70,12 @@ def record_sample(
     log: LogBuffers,
     row: int,
     scratch: Scratch,
+    faults: FaultFlags,
 ) -> None:
     """Store state, cable forces, rotor thrusts and load acceleration in log row ``row``."""
     for j in range(x.size):
         log.state[row, j] = x[j]
-    system_rhs(x, p, scratch.rotor_command, disturbance, wind, scratch.dx)
+    system_rhs(x, p, scratch.rotor_command, disturbance, wind, faults, scratch.dx)
     for k in range(3):
         log.load_accel[row, k] = scratch.dx[VEL + k]
     load_rot = quat_to_matrix(quat(x, QUAT))
@@ -81,18 +83,26 @@ def record_sample(
         b = quad_base(i)
         quad_rot = quat_to_matrix(quat(x, b + QUAT))
         force, tension, stretch = cable_state_oriented(x, p, i, load_rot, quad_rot)
-        log.cable[row, i, 0] = force[0]
-        log.cable[row, i, 1] = force[1]
-        log.cable[row, i, 2] = force[2]
-        log.cable[row, i, 3] = tension
+        attached = faults.cable_attached[i]
+        log.cable[row, i, 0] = attached * force[0]
+        log.cable[row, i, 1] = attached * force[1]
+        log.cable[row, i, 2] = attached * force[2]
+        log.cable[row, i, 3] = attached * tension
         log.cable[row, i, 4] = stretch
-        w = rotor_speeds(x, b)
-        log.thrust_N[row, i] = rotor_wrench(p.mixer, w[0], w[1], w[2], w[3])[3]
+        e = faults.rotor_efficiency
+        efficiency = (e[i, 0], e[i, 1], e[i, 2], e[i, 3])
+        log.thrust_N[row, i] = degraded_rotor_wrench(p.mixer, rotor_speeds(x, b), efficiency)[3]
 
 
 @kernel_jit
-def check_divergence(x: np.ndarray, p: PlantParams, limits: DivergenceLimits) -> tuple[int, int]:
-    """(reason code, body index; -1 for the load) of the first violated limit, or (OK, -1)."""
+def check_divergence(
+    x: np.ndarray, p: PlantParams, limits: DivergenceLimits, faults: FaultFlags
+) -> tuple[int, int]:
+    """(reason code, body index; -1 for the load) of the first violated limit, or (OK, -1).
+
+    A quadrotor whose rotors are off or whose cable is gone (issue 17) is no longer held to the
+    tilt and cable limits; it cannot go below the ground (it lands, :func:`land_free_falls`).
+    """
     finite = True
     for j in range(x.size):
         finite &= math.isfinite(x[j])  # no early exit: this loop vectorises
@@ -108,6 +118,8 @@ def check_divergence(x: np.ndarray, p: PlantParams, limits: DivergenceLimits) ->
         b = quad_base(i)
         if x[b + POS + 2] < limits.ground_height_m:
             return BELOW_GROUND, i
+        if faults.rotors_off[i] or faults.cable_attached[i] == 0.0:
+            continue
         qx, qy = x[b + QUAT + 1], x[b + QUAT + 2]
         if 1.0 - 2.0 * (qx * qx + qy * qy) < limits.max_quad_tilt_cos:
             return QUAD_TILT, i
@@ -115,6 +127,47 @@ def check_divergence(x: np.ndarray, p: PlantParams, limits: DivergenceLimits) ->
         if cable_stretch_oriented(x, p, i, load_rot, quad_rot) > limits.max_cable_stretch_m:
             return CABLE_OVERSTRETCH, i
     return OK, -1
+
+
+@kernel_jit
+def hold_forces(
+    x: np.ndarray,
+    p: PlantParams,
+    gains: GeometricGains,
+    faults: FaultFlags,
+    v_des: tuple[float, float, float],
+    a_des: tuple[float, float, float],
+    allocated_force: np.ndarray,
+) -> None:
+    """Force command of each held quadrotor (cable broken, issue 17): K_p (p_hold - p) - K_d v,
+    less the load-motion feed-forward that eq. 23 adds, so that F_des = m g e_z + PD."""
+    kp, kd = faults.hold_gains[0], faults.hold_gains[1]
+    feedforward = 1.0 if gains.feedforward == FEEDFORWARD_LOAD else 0.0
+    for i in range(faults.hold.size):
+        if not faults.hold[i]:
+            continue
+        b = quad_base(i)
+        for a in range(3):
+            allocated_force[i, a] = (
+                kp * (faults.hold_position_m[i, a] - x[b + POS + a])
+                - kd * x[b + VEL + a]
+                - feedforward * (p.quad_drag_Nspm[a] * v_des[a] + p.quad_mass_kg * a_des[a])
+            )
+
+
+@kernel_jit
+def land_free_falls(x: np.ndarray, faults: FaultFlags) -> None:
+    """A released quadrotor with its rotors off that reaches its landing height stops there."""
+    for i in range(faults.landed.size):
+        if faults.landed[i] or not faults.rotors_off[i] or faults.cable_attached[i] != 0.0:
+            continue
+        b = quad_base(i)
+        if x[b + POS + 2] <= faults.landing_height_m[i]:
+            faults.landed[i] = 1
+            x[b + POS + 2] = faults.landing_height_m[i]
+            for a in range(3):
+                x[b + VEL + a] = 0.0
+                x[b + OMEGA + a] = 0.0
 
 
 @kernel_jit
@@ -136,6 +189,7 @@ def advance(
     log_row: int,
     log: LogBuffers,
     scratch: Scratch,
+    faults: FaultFlags,
 ) -> tuple[int, int, int]:
     """Run ``len(desired_velocity)`` physics steps from global step ``first_step``.
 
@@ -145,6 +199,8 @@ def advance(
     states are recorded; ``log_row`` is the first of its entries >= ``first_step``. Returns
     (status, steps completed, index of the offending body) where status is OK or a divergence
     code.
+    ``faults`` (slcli.model.faults) are read every step; a held quadrotor's row of
+    ``allocated_force`` is overwritten by its position-hold force.
     """
     n_steps = desired_velocity.shape[0]
     row = log_row
@@ -152,6 +208,7 @@ def advance(
         step = first_step + k
         v_des = (desired_velocity[k, 0], desired_velocity[k, 1], desired_velocity[k, 2])
         a_des = (desired_acceleration[k, 0], desired_acceleration[k, 1], desired_acceleration[k, 2])
+        hold_forces(x, model, gains, faults, v_des, a_des, allocated_force)
         geometric_control(
             x,
             model,
@@ -163,11 +220,16 @@ def advance(
             dt_s,
             scratch.rotor_command,
         )
+        for i in range(faults.rotors_off.size):
+            if faults.rotors_off[i]:
+                for j in range(4):
+                    scratch.rotor_command[i, j] = 0.0
         if row < log_steps.shape[0] and log_steps[row] == step:
-            record_sample(x, p, disturbance[k], wind[k], log, row, scratch)
+            record_sample(x, p, disturbance[k], wind[k], log, row, scratch, faults)
             row += 1
-        rk4_step(x, p, scratch.rotor_command, disturbance[k], wind[k], dt_s, scratch.work)
-        status, body = check_divergence(x, p, limits)
+        rk4_step(x, p, scratch.rotor_command, disturbance[k], wind[k], faults, dt_s, scratch.work)
+        land_free_falls(x, faults)
+        status, body = check_divergence(x, p, limits, faults)
         if status != OK:
             return status, k + 1, body
     return OK, n_steps, -1

@@ -23,6 +23,7 @@ from slcli.model.rotation import matrices_to_euler, quaternions_to_matrices, rot
 from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, VEL, state_size
 from slcli.scenario.trajectory import ReferencePoint
 from slcli.scenario.wind import NoWind
+from slcli.sim.faults import FaultRuntime
 from slcli.sim.kernel import DIVERGENCE_REASONS, OK, LogBuffers, Scratch, advance, record_sample
 from slcli.sim.runlog import RunLog, quadrotor_pairs
 from slcli.sim.system import System
@@ -52,14 +53,20 @@ def load_state(x: np.ndarray, rotation: np.ndarray) -> LoadState:
 
 
 def control_period(
-    system: System, x: np.ndarray, ref: ReferencePoint, dt_s: float
+    system: System,
+    x: np.ndarray,
+    ref: ReferencePoint,
+    dt_s: float,
+    team: np.ndarray | None = None,
 ) -> tuple[LoadState, np.ndarray, AllocationResult, np.ndarray]:
     """One allocation period: load state -> wrench F_CG (eq. 12-16) -> allocation in the load
-    frame (eq. 17-22) -> cable forces in the world frame. Returns (state, wrench, result, F)."""
+    frame (eq. 17-22) -> cable forces in the world frame. Returns (state, wrench, result, F).
+
+    ``team``: indices of the cables the allocation may use (all when None; issue 17)."""
     frame = load_frame(x, system.controller_plant.quad_attachment_m)
     state = load_state(x, frame[0])
     wrench = system.load_controller.wrench(state, ref, dt_s)
-    result, forces_world = allocate_world(system, x, wrench, frame)
+    result, forces_world = allocate_world(system, x, wrench, frame, team)
     return state, wrench, result, forces_world
 
 
@@ -68,21 +75,54 @@ def allocate_world(
     x: np.ndarray,
     wrench: np.ndarray,
     frame: tuple[np.ndarray, np.ndarray] | None = None,
+    team: np.ndarray | None = None,
 ) -> tuple[AllocationResult, np.ndarray]:
     """Load wrench (F world, M body) -> allocation in the load frame -> forces in world frame.
 
-    ``frame`` is ``load_frame(x, ...)`` when the caller has it already.
+    ``frame`` is ``load_frame(x, ...)`` when the caller has it already. With ``team`` (cable
+    indices) only those cables are allocated; the others get zero force.
     """
     load_rot, offsets = (
         frame if frame is not None else load_frame(x, system.controller_plant.quad_attachment_m)
     )
     wrench_body = np.concatenate([load_rot.T @ wrench[:3], wrench[3:]])
+    members = offsets if team is None else offsets[team]
     if system.terrain is None:
-        result = system.allocator.allocate(wrench_body, offsets)
+        result = system.allocator.allocate(wrench_body, members)
     else:  # issue 7: quadrotor clearance rows over the terrain (slcli.control.clearance)
-        rows = system.terrain.clearance_rows(x[POS : POS + 3], load_rot, system.plant.n_quadrotors)
-        result = system.allocator.allocate(wrench_body, offsets, rows)
+        rows = system.terrain.clearance_rows(x[POS : POS + 3], load_rot, members.shape[0])
+        result = system.allocator.allocate(wrench_body, members, rows)
+    if team is not None:
+        forces = np.zeros_like(offsets)
+        forces[team] = result.forces_body_N
+        result.forces_body_N = forces
     return result, result.forces_body_N @ load_rot.T
+
+
+def rebuild_team(system: System, x: np.ndarray, team: np.ndarray, forces_world: np.ndarray) -> None:
+    """Issue 17: G (eq. 18-19), its null space, the separation pairs and the constraint rows
+    for the cables in ``team`` (indices), warm-started from the forces they carry now."""
+    p = system.plant
+    extra_rows = 0 if system.terrain is None else team.size
+    system.allocator.reset(
+        AllocationGeometry(
+            p.load_attachment_m[team],
+            p.cable_length_m[team],
+            p.cable_stiffness_Npm,
+            extra_rows,
+            None if system.faults is None else system.faults.min_tension_after_N,
+        )
+    )
+    load_rot = load_frame(x, p.quad_attachment_m)[0]
+    system.allocator.warm_start(forces_world[team] @ load_rot)
+
+
+def ground_height(system: System) -> Callable[[float, float], float]:
+    """The ground z(x, y) a falling vehicle lands on: the terrain, or flat ground at z = 0."""
+    if system.terrain is None:
+        return lambda x_m, y_m: 0.0
+    surface = system.terrain.surface
+    return lambda x_m, y_m: float(np.asarray(surface.height(np.array([x_m]), np.array([y_m])))[0])
 
 
 def simulate(
@@ -141,6 +181,9 @@ def simulate(
         np.zeros((n_samples, 3)),
     )
     scratch = Scratch(np.zeros((6, x.size)), np.zeros(x.size), np.zeros((n, 4)))
+    runtime = FaultRuntime(system.faults, n, s.dt_s, ground_height(system))
+    faults = runtime.flags
+    team: np.ndarray | None = None  # cable indices the allocation uses; None: all (no fault yet)
     wrenches = np.zeros((n_periods, 6))
     allocated = np.zeros((n_periods, n, 3))
     alloc_results: list[AllocationResult] = []
@@ -158,9 +201,17 @@ def simulate(
     for period in range(n_periods):
         first = period * steps_per_period
         t_s = first * s.dt_s
+        detected = runtime.detect(t_s, x)
+        if detected:  # issue 17: the allocation learns which cables are gone
+            reason = runtime.team_reason(p.load_attachment_m, detected)
+            if reason:
+                status, reason, end_step = "infeasible", f"{reason} at t={t_s:.3f} s", first
+                break
+            team = np.flatnonzero(runtime.team)
+            rebuild_team(system, x, team, forces_world)
         if period > 0:
             state, wrench, result, candidate = control_period(
-                system, x, reference.at(period), s.allocation_period_s
+                system, x, reference.at(period), s.allocation_period_s, team
             )
             if not result.failed:
                 forces_world = candidate
@@ -192,15 +243,20 @@ def simulate(
             status, reason, end_step = "interrupted", f"interrupted at t={t_s:.3f} s", first
             break
         last = min(first + steps_per_period, n_steps)
-        code, done, body = advance(
-            x, p, model, gains, s.limits, forces_world, attitude_integral,
-            desired_velocity[first:last], desired_acceleration[first:last],
-            disturbance[first:last], wind[first:last], s.dt_s, first, log_steps,
-            int(np.searchsorted(log_steps, first)), log, scratch,
-        )  # fmt: skip
+        for start, stop in runtime.segments(first, last):  # split at fault onsets (issue 17)
+            runtime.begin(start, x)
+            code, done, body = advance(
+                x, p, model, gains, s.limits, forces_world, attitude_integral,
+                desired_velocity[start:stop], desired_acceleration[start:stop],
+                disturbance[start:stop], wind[start:stop], s.dt_s, start, log_steps,
+                int(np.searchsorted(log_steps, start)), log, scratch, faults,
+            )  # fmt: skip
+            if code != OK:
+                break
+        runtime.update_landing(x)
         bar.update(1)
         if code != OK:
-            end_step = first + done
+            end_step = start + done
             who = "load" if body < 0 else f"quadrotor {body}"
             status = "diverged"
             reason = f"{DIVERGENCE_REASONS[code]} ({who}) at t={end_step * s.dt_s:.3f} s"
@@ -214,7 +270,7 @@ def simulate(
     # log_steps ends with n_steps >= end_step, so the row exists).
     final_row = int(np.searchsorted(log_steps, end_step))
     last_step = min(end_step, n_steps - 1)
-    record_sample(x, p, disturbance[last_step], wind[last_step], log, final_row, scratch)
+    record_sample(x, p, disturbance[last_step], wind[last_step], log, final_row, scratch, faults)
     sample_steps = log_steps[: final_row + 1].copy()
     sample_steps[-1] = end_step
     still_air = isinstance(system.wind, NoWind)
@@ -222,6 +278,7 @@ def simulate(
         system, log, final_row + 1, sample_steps, steps_per_period, wrenches, allocated,
         alloc_results, None if still_air else wind[np.minimum(sample_steps, n_steps - 1)],
     )  # fmt: skip
+    runlog.faults, runlog.reconfigured_time_s = runtime.events, runtime.reconfigured_time_s
     return Outcome(
         status,
         reason,

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
+    from slcli.scenario.faults import FaultEvent
     from slcli.sim.terrain_guard import TerrainSetup
 
 FloatArray = NDArray[np.float64]
@@ -73,6 +74,30 @@ class RunLog:
     clearance_binding: NDArray[np.int64] | None = None  # (M,) clearance rows binding per period
     # --- wind (issue 16): the air velocity at the load, world frame (N, 3); None: still air ---
     wind_velocity_mps: FloatArray | None = None
+
+    # --- faults (issue 17) ---
+    faults: tuple[FaultEvent, ...] = ()  # in the order of the plan
+    reconfigured_time_s: float | None = None  # last allocation rebuild for a smaller team
+
+    @property
+    def fault_time_s(self) -> float | None:
+        """Time of the first fault (None in a fault-free run)."""
+        return min((e.time_s for e in self.faults), default=None)
+
+    def cable_gone(self) -> NDArray[np.bool_]:
+        """(N, n): cable i released or broken at sample k."""
+        gone = np.zeros((self.t_s.size, self.n_quadrotors), dtype=bool)
+        for event in self.faults:
+            if event.cable_gone:
+                gone[:, event.quad] |= self.t_s >= event.time_s - 1e-9
+        return gone
+
+    def lost(self) -> NDArray[np.bool_]:
+        """(n,): vehicles that leave the team during the run (their cable is removed)."""
+        out = np.zeros(self.n_quadrotors, dtype=bool)
+        for event in self.faults:
+            out[event.quad] |= event.removes_cable
+        return out
 
     @property
     def n_quadrotors(self) -> int:

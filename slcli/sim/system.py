@@ -11,6 +11,7 @@ from slcli.control.geometric import GeometricForceController
 from slcli.control.lqr import LoadController
 from slcli.model.params import PlantParams
 from slcli.scenario.disturbance import Disturbance
+from slcli.scenario.faults import FaultPlan
 from slcli.scenario.trajectory import Trajectory
 from slcli.scenario.wind import NoWind, Wind
 from slcli.sim.kernel import DivergenceLimits
@@ -53,6 +54,7 @@ class System:
     #: draws ``plant`` around it; the load controller, the allocation and the quadrotor
     #: controllers keep this nominal model.
     design_plant: PlantParams | None = None
+    faults: FaultPlan | None = None  # issue 17: None = no faults
 
     @property
     def controller_plant(self) -> PlantParams:

@@ -22,6 +22,7 @@ from slcli.model.cable import (
     cable_tension,
 )
 from slcli.model.dynamics import cable_state, rk4_step, system_rhs
+from slcli.model.faults import no_faults
 from slcli.model.frames import box_corners, box_offsets, cable_ends
 from slcli.model.params import PlantParams
 from slcli.model.quadrotor import motor_coefficients, rotor_wrench
@@ -66,7 +67,7 @@ def _rotor_speeds(x: np.ndarray, p: PlantParams) -> np.ndarray:
 
 def _rhs(x: np.ndarray, p: PlantParams, command: np.ndarray) -> np.ndarray:
     dx = np.zeros_like(x)
-    system_rhs(x, p, command, NO_DISTURBANCE, STILL_AIR, dx)
+    system_rhs(x, p, command, NO_DISTURBANCE, STILL_AIR, no_faults(p.n_quadrotors), dx)
     return dx
 
 
@@ -84,7 +85,7 @@ def _integrate(
     every = round(sample_every_s / dt_s)
     samples = [x.copy()]
     for k in range(round(duration_s / dt_s)):
-        rk4_step(x, p, command, NO_DISTURBANCE, STILL_AIR, dt_s, work)
+        rk4_step(x, p, command, NO_DISTURBANCE, STILL_AIR, no_faults(p.n_quadrotors), dt_s, work)
         if (k + 1) % every == 0:
             samples.append(x.copy())
     return np.array(samples)

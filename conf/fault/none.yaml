@@ -1,0 +1,2 @@
+# No faults (issue 17; see README "Faults").
+kind: none
