@@ -306,7 +306,8 @@ def _figure_trajectory_3d(log: RunLog) -> Figure:
             log.quad_attachment_m,
         )  # (K, n, 2, 3)
         quad_att = ends[..., 1, :]
-        segments = ends.reshape(-1, 2, 3)
+        attached = ~log.cable_gone()[idx]  # (K, n): released or broken cables are not drawn
+        segments = ends[attached]
         ax.add_collection3d(Line3DCollection(segments, colors="0.25", linewidths=0.9))
         for i in range(n):
             ax.scatter(*p_quad[:, i].T, color=quad_colors[i], marker="X", s=45, depthshade=False)
@@ -315,6 +316,7 @@ def _figure_trajectory_3d(log: RunLog) -> Figure:
             ax.text(p_load[j, 0], p_load[j, 1], top, f" t={log.t_s[j]:.3g}s", fontsize=7)
         drawn += [corners, quad_att]
     ax.plot([], [], color="0.25", lw=0.9, label="cables (snapshots)")
+    _draw_lost_vehicles_3d(ax, log)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
@@ -322,6 +324,39 @@ def _figure_trajectory_3d(log: RunLog) -> Figure:
     ax.legend(loc="upper left", fontsize="small", ncol=2)
     ax.set_title(_run_title(log, "Trajectory"))
     return fig
+
+
+def _draw_lost_vehicles_3d(ax: Any, log: RunLog) -> None:
+    """Issue 17: each vehicle that left the team, from its fault on, red and dashed (falling or
+    holding), with a ring where the fault struck and a cross where it ended."""
+    for event in log.faults:
+        if not event.removes_cable:
+            continue
+        path = log.quad_position_m[log.t_s >= event.time_s - 1e-9, event.quad]
+        if not path.size:
+            continue
+        ax.plot(
+            *path.T, color="red", lw=1.6, ls="--", label=f"quad {event.quad} after {event.kind}"
+        )
+        ax.scatter(*path[0], color="red", marker="o", s=60, facecolors="none", depthshade=False)
+        ax.scatter(*path[-1], color="red", marker="x", s=60, depthshade=False)
+
+
+def mark_faults(fig: Figure, log: RunLog) -> None:
+    """Issue 17: every fault (solid red) and the allocation rebuild (dashed) on the time axes."""
+    for ax in fig.axes:
+        if ax.name == "3d":
+            continue
+        for event in log.faults:
+            ax.axvline(event.time_s, color="red", lw=1.0, alpha=0.8)
+        if log.reconfigured_time_s is not None:
+            ax.axvline(log.reconfigured_time_s, color="red", lw=1.0, ls="--", alpha=0.8)
+    if log.faults:
+        what = "; ".join(e.describe() for e in log.faults)
+        rebuilt = log.reconfigured_time_s
+        when = "" if rebuilt is None else f", team rebuilt at t={rebuilt:.3f} s (dashed)"
+        title = fig.get_suptitle()
+        fig.suptitle(f"{title}\nfault: {what}{when}" if title else f"fault: {what}{when}")
 
 
 _RUN_BUILDERS = {
@@ -335,10 +370,12 @@ _RUN_BUILDERS = {
 def plot_run(log: RunLog, out_dir: Path, *, dpi: int = 110) -> dict[str, Path]:
     """Write ``out_dir/<name>.png`` for each name in :data:`RUN_FIGURES` (report Figs. 2-5)."""
     out_dir = Path(out_dir)
-    return {
-        name: save_figure(_RUN_BUILDERS[name](log), out_dir / f"{name}.png", dpi)
-        for name in RUN_FIGURES
-    }
+    paths = {}
+    for name in RUN_FIGURES:
+        fig = _RUN_BUILDERS[name](log)
+        mark_faults(fig, log)
+        paths[name] = save_figure(fig, out_dir / f"{name}.png", dpi)
+    return paths
 
 
 # --------------------------------------------------------------------------------------------

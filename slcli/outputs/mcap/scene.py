@@ -88,6 +88,9 @@ _QUAD_TRAIL_COLOR = Color(r=0.3, g=0.6, b=1.0, a=0.6)
 CABLE_LINE = LinePrimitive(type=LinePrimitive.LINE_STRIP, pose=_IDENTITY, thickness=0.015)
 LOAD_TRAIL_LINE = LinePrimitive(pose=_IDENTITY, thickness=0.01, color=_LOAD_TRAIL_COLOR)
 QUAD_TRAIL_LINE = LinePrimitive(pose=_IDENTITY, thickness=0.01, color=_QUAD_TRAIL_COLOR)
+LOST_TRAIL_LINE = LinePrimitive(
+    pose=_IDENTITY, thickness=0.01, color=Color(r=0.9, g=0.1, b=0.1, a=0.9)
+)
 _SLACK_RGBA = np.array([0.55, 0.55, 0.55, 1.0])  # a cable without tension
 _TAUT_LOW_RGBA = np.array([1.0, 0.85, 0.1, 1.0])  # a cable at low tension ...
 _TAUT_HIGH_RGBA = np.array([0.9, 0.1, 0.1, 1.0])  # ... fading to this at the run's highest
@@ -267,6 +270,8 @@ def _scene_messages(
     cables = cable_ends(
         load_p, load_q, quad_p, quad_q, log.load_attachment_m, log.quad_attachment_m
     )  # (F, n, 2 ends, 3)
+    gone = log.cable_gone()[frames]  # issue 17: a released or broken cable shrinks to its load end
+    cables[..., 1, :] = np.where(gone[..., None], cables[..., 0, :], cables[..., 1, :])
     trail = trail_length(log, frames)
     trail_bytes = trail * _TRAIL_POINT.size
     values: dict[str, NDArray[Any]] = {
@@ -275,7 +280,9 @@ def _scene_messages(
         "quad_p": quad_p,
         "quad_q": quad_q[..., _XYZW],
         "cable": cables,
-        "cable_rgba": cable_colors(log.cable_tension_N[frames]),  # (F, n, 4)
+        "cable_rgba": np.where(
+            gone[..., None], 0.0, cable_colors(log.cable_tension_N[frames])
+        ),  # (F, n, 4), transparent once gone
         "load_trail": _trail_points(load_p, trail),  # (F, trail_bytes)
         "quad_trail": _trail_points(quad_p, trail),  # (F, n, trail_bytes)
     }
@@ -292,9 +299,11 @@ def _scene_messages(
         entities.append(_line_entity(f"cable_{i}", CABLE_LINE, dynamic))
     load_trail = [Encoded("load_trail", trail_bytes)]
     entities.append(_line_entity("trail_load", LOAD_TRAIL_LINE, load_trail))
+    lost = log.lost()  # issue 17: the trail of a vehicle that left the team is red
     for i in range(n):
         quad_trail = [Encoded("quad_trail", trail_bytes, (i,))]
-        entities.append(_line_entity(f"trail_quad_{i}", QUAD_TRAIL_LINE, quad_trail))
+        line = LOST_TRAIL_LINE if lost[i] else QUAD_TRAIL_LINE
+        entities.append(_line_entity(f"trail_quad_{i}", line, quad_trail))
 
     translation, rotation = (
         _number(FrameTransform, "translation"),

@@ -1,0 +1,168 @@
+"""Faults in flight (issue 17): reconfigured allocation, recovery, free fall, the 3 -> 2 case."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from slcli.config.build import assemble
+from slcli.errors import ConfigError
+from slcli.model.state import POS, QUAT
+from slcli.sim.loop import allocate_world, rebuild_team, simulate
+from slcli.sim.system import System
+
+FOUR = ("scenario=hover", "plant=four_corners")
+
+
+def _system(compose: Callable[..., object], *overrides: str) -> System:
+    return assemble(compose(*overrides))
+
+
+def test_reconfigured_allocation_balances_the_wrench_and_keeps_every_constraint(compose):
+    """Team of four without cable 1: G F = F_CG with column 1 removed, every eq. 22 row holds
+    (checked here from the forces alone: predicted positions, tensions, cone angles)."""
+    system = _system(compose, *FOUR)
+    p = system.plant
+    x = np.zeros(13 + 17 * 4)
+    x[POS + 2], x[QUAT] = 1.0, 1.0
+    for i in range(4):  # quadrotors level: their offsets are zero anyway
+        x[13 + 17 * i + QUAT] = 1.0
+    team = np.array([0, 2, 3])
+    hover = np.full((4, 3), [0.0, 0.0, 1.0])
+    system.allocator.reset(_geometry_all(system))
+    rebuild_team(system, x, team, hover)
+    # the weight's centre of pressure moved toward quadrotor 3 (-0.4, 0.2): every remaining
+    # cable then has a positive vertical share (at the bare hover wrench quadrotor 3's is zero)
+    weight = p.load_mass_kg * p.gravity_mps2
+    wrench = np.array([0.0, 0.0, weight, 0.025 * weight, 0.05 * weight, 0.005])
+    for _ in range(40):  # allocation periods from the warm start
+        result, forces_world = allocate_world(system, x, wrench, team=team)
+        if result.status == 0:
+            break
+    assert result.status == 0
+    forces = result.forces_body_N  # load level: body frame = world frame
+    assert np.allclose(forces_world, forces)
+    assert np.all(forces[1] == 0.0)
+    rho = p.load_attachment_m
+    total = forces[team].sum(axis=0)
+    moment = sum(np.cross(rho[i], forces[i]) for i in team)
+    assert np.allclose(np.concatenate([total, moment]), wrench, atol=1e-9)
+    alloc = system.allocator
+    magnitude = np.linalg.norm(forces[team], axis=1)
+    assert np.all(magnitude <= alloc.max_force_N + 1e-6)
+    assert system.faults is None  # no fault config: the rebuilt team keeps T_min of the allocator
+    assert np.all(magnitude >= alloc.min_tension_N - 1e-6)
+    cone = np.degrees(np.arccos(forces[team, 2] / magnitude))
+    assert np.all(cone <= alloc.cone_half_angle_deg + 1e-6)
+    reach = p.cable_length_m[team, None] + magnitude[:, None] / p.cable_stiffness_Npm
+    predicted = rho[team] + reach * forces[team] / magnitude[:, None]
+    for a in range(3):
+        for b in range(a + 1, 3):
+            gap = np.linalg.norm(predicted[a] - predicted[b])
+            assert gap >= alloc.safety_distance_m - 1e-4
+
+
+def _geometry_all(system: System):
+    from slcli.control.allocation import AllocationGeometry
+
+    p = system.plant
+    return AllocationGeometry(p.load_attachment_m, p.cable_length_m, p.cable_stiffness_Npm)
+
+
+@pytest.mark.slow
+def test_hovering_team_of_four_recovers_within_5_cm_after_losing_one(compose):
+    system = _system(compose, *FOUR, "fault=quad_loss", "fault.time_s=2", "scenario.duration_s=25")
+    outcome = simulate(system)
+    log = outcome.log
+    assert outcome.status == "ok", outcome.status_reason
+    error = np.linalg.norm(log.position_error_m, axis=1)
+    assert error[-1] < 0.05
+    assert error[log.t_s > 2.0].max() > error[-1]  # the fault did disturb the load
+    assert log.cable_tension_N[log.t_s > 2.0, 1].max() == 0.0  # the cable was let go
+    fallen = log.quad_position_m[-1, 1]
+    assert fallen[2] == pytest.approx(0.0, abs=1e-12)  # landed on the flat ground
+    assert np.all(log.quad_velocity_mps[-1, 1] == 0.0)
+
+
+def test_falling_vehicle_follows_the_closed_form_of_gravity_and_linear_drag(compose):
+    """Released, rotors off: m dv/dt = -m g e_z - A v, so with v1 = v(t1)
+    v(t) = v_inf + (v1 - v_inf) e^{-A (t - t1) / m}, v_inf = -(m g / A_z) e_z, and x(t) its
+    integral; t1 = 0.1 s after the fault, when the rotor thrust has decayed by e^-20."""
+    start = "[0.0,0.0,20.0]"
+    system = _system(
+        compose,
+        *FOUR,
+        f"scenario.initial_position_m={start}",
+        "scenario.trajectory.start=[0.0,0.0,20.0,0.0,0.0,0.0]",
+        "fault=quad_loss",
+        "fault.time_s=1.0",
+        "scenario.duration_s=3.0",
+    )
+    log = simulate(system).log
+    p = system.plant
+    m, g, drag = p.quad_mass_kg, p.gravity_mps2, p.quad_drag_Nspm
+    k1 = int(np.searchsorted(log.t_s, 1.1))
+    t = log.t_s[k1:] - log.t_s[k1]
+    x1, v1 = log.quad_position_m[k1, 1], log.quad_velocity_mps[k1, 1]
+    v_inf = np.array([0.0, 0.0, -m * g / drag[2]])
+    decay = np.exp(-np.outer(t, drag) / m)
+    velocity = v_inf + (v1 - v_inf) * decay
+    position = x1 + v_inf * t[:, None] + (v1 - v_inf) * (m / drag) * (1.0 - decay)
+    assert log.quad_position_m[-1, 1, 2] > 1.0  # still in the air: no landing in the window
+    assert np.abs(log.quad_velocity_mps[k1:, 1] - velocity).max() < 1e-6
+    assert np.abs(log.quad_position_m[k1:, 1] - position).max() < 1e-6
+    assert t[-1] > 1.5 and v1[2] < -0.5  # a long fall, from a falling start
+
+
+def test_three_to_two_ends_infeasible_with_exit_1_and_all_outputs(slcli, tmp_path: Path):
+    out = tmp_path / "run"
+    done = slcli(
+        "run", "scenario=hover", "fault=quad_loss", "fault.time_s=0.5",
+        "scenario.duration_s=2", f"hydra.run.dir={out}",
+    )  # fmt: skip
+    assert done.returncode == 1, done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "infeasible"
+    assert "quad_loss of quadrotor 1" in summary["status_reason"]
+    assert "rank 5 < 6" in summary["status_reason"]
+    assert summary["sim_time_s"] == pytest.approx(0.6)  # detected 0.1 s after the fault
+    assert summary["fault_time_s"] == 0.5
+    with open(out / "log.mcap", "rb") as handle:
+        messages = sum(1 for _ in make_reader(handle, validate_crcs=True).iter_messages())
+    assert messages > 0
+    for name in ("states.png", "errors.png", "forces_separation.png", "trajectory_3d.png"):
+        assert (out / "figures" / name).stat().st_size > 0
+
+
+def test_cut_loose_vehicle_holds_its_position(compose):
+    system = _system(
+        compose, *FOUR, "fault=cable_break", "fault.time_s=1.0", "scenario.duration_s=8"
+    )
+    outcome = simulate(system)
+    log = outcome.log
+    assert outcome.status == "ok", outcome.status_reason
+    k = int(np.searchsorted(log.t_s, 1.1))
+    hold = log.quad_position_m[k, 1]
+    assert np.all(log.cable_tension_N[log.t_s >= 1.0, 1] == 0.0)
+    drift = np.linalg.norm(log.quad_position_m[k:, 1] - hold, axis=1)
+    assert drift[-1] < 0.01 and drift.max() < 0.2
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("fault.quad=4", "fault.quad=4"),
+        ("fault.time_s=-1", "fault.time_s=-1"),
+        ("fault.kind=meteor", "fault.kind='meteor'"),
+        ("fault.more=[{kind:cable_break,quad:0,time_s:1,colour:red}]", "fault.more.0.colour"),
+    ],
+)
+def test_bad_fault_values_name_the_key(compose, override: str, key: str):
+    with pytest.raises(ConfigError, match=None) as error:
+        assemble(compose(*FOUR, "fault=quad_loss", override))
+    assert str(error.value).startswith(key.split("=")[0])
