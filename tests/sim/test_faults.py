@@ -13,6 +13,7 @@ from mcap.reader import make_reader
 from slcli.config.build import assemble
 from slcli.errors import ConfigError
 from slcli.model.state import POS, QUAT
+from slcli.outputs.mcap.log import read_topic_messages
 from slcli.sim.loop import allocate_world, rebuild_team, simulate
 from slcli.sim.system import System
 
@@ -135,6 +136,19 @@ def test_three_to_two_ends_infeasible_with_exit_1_and_all_outputs(slcli, tmp_pat
     with open(out / "log.mcap", "rb") as handle:
         messages = sum(1 for _ in make_reader(handle, validate_crcs=True).iter_messages())
     assert messages > 0
+    scenes = read_topic_messages(out / "log.mcap", "/scene")
+    for log_time, scene in scenes:  # the released cable vanishes, the lost vehicle's trail is red
+        entities = {e.id: e for e in scene.entities}
+        cable = entities["cable_1"].lines[0]
+        ends = np.array([[q.x, q.y, q.z] for q in cable.points])
+        released = log_time >= 0.5e9
+        assert (np.linalg.norm(ends[1] - ends[0]) == 0.0) == released
+        assert (cable.color.a == 0.0) == released
+        assert (
+            entities["trail_quad_1"].lines[0].color.r
+            > 0.8
+            > entities["trail_quad_0"].lines[0].color.r
+        )
     for name in ("states.png", "errors.png", "forces_separation.png", "trajectory_3d.png"):
         assert (out / "figures" / name).stat().st_size > 0
 

@@ -335,9 +335,8 @@ def _draw_lost_vehicles_3d(ax: Any, log: RunLog) -> None:
         path = log.quad_position_m[log.t_s >= event.time_s - 1e-9, event.quad]
         if not path.size:
             continue
-        ax.plot(
-            *path.T, color="red", lw=1.6, ls="--", label=f"quad {event.quad} after {event.kind}"
-        )
+        label = f"quad {event.quad} after {event.kind}"
+        ax.plot(*path.T, color="red", lw=1.6, ls="--", label=label)
         ax.scatter(*path[0], color="red", marker="o", s=60, facecolors="none", depthshade=False)
         ax.scatter(*path[-1], color="red", marker="x", s=60, depthshade=False)
 
