@@ -19,14 +19,14 @@ sweep_plots:
     x: fault.quad
     y: fault.time_s
     metric: post_fault_pos_err_max_m
-    title: "Quadrotor lost x fault time: max load position error after the fault [m]"
+    title: "Post-fault max load position error [m]"
   - name: post_fault_att_err
     x: fault.quad
     y: fault.time_s
     metric: post_fault_att_err_max_deg
-    title: "Quadrotor lost x fault time: max load attitude error after the fault [deg]"
+    title: "Post-fault max load attitude error [deg]"
   - name: fault_clearance
     x: fault.quad
     y: fault.time_s
     metric: fault_clearance_min_m
-    title: "Quadrotor lost x fault time: closest approach of the falling vehicle [m]"
+    title: "Closest approach of the falling vehicle [m]"

@@ -8,10 +8,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.optimize
 from mcap.reader import make_reader
 
 from slcli.config.build import assemble
+from slcli.control.allocation import AllocationGeometry, cone_polygon, geometry_matrix
 from slcli.errors import ConfigError
+from slcli.model.rotation import euler_to_matrix
 from slcli.model.state import POS, QUAT
 from slcli.outputs.mcap.log import read_topic_messages
 from slcli.sim.loop import allocate_world, rebuild_team, simulate
@@ -68,9 +71,7 @@ def test_reconfigured_allocation_balances_the_wrench_and_keeps_every_constraint(
             assert gap >= alloc.safety_distance_m - 1e-4
 
 
-def _geometry_all(system: System):
-    from slcli.control.allocation import AllocationGeometry
-
+def _geometry_all(system: System) -> AllocationGeometry:
     p = system.plant
     return AllocationGeometry(p.load_attachment_m, p.cable_length_m, p.cable_stiffness_Npm)
 
@@ -180,3 +181,45 @@ def test_bad_fault_values_name_the_key(compose, override: str, key: str):
     with pytest.raises(ConfigError, match=None) as error:
         assemble(compose(*FOUR, "fault=quad_loss", override))
     assert str(error.value).startswith(key.split("=")[0])
+
+
+def _best_smallest_lift_N(rho: np.ndarray, euler_deg: tuple[float, float, float]) -> float | None:
+    """max over cable forces F (G F = the static hold wrench, every F_i inside the eq. 22 cone
+    polygon) of min_i F_i,z (load body z); None when no such F exists (a linear program)."""
+    rotation = euler_to_matrix(*np.radians(euler_deg))
+    wrench = np.concatenate([rotation.T @ [0.0, 0.0, 0.4 * 9.81], np.zeros(3)])
+    n = rho.shape[0]
+    normals = cone_polygon(45.0, 8)
+    upper = np.zeros((n * (len(normals) + 1), 3 * n + 1))
+    for i in range(n):
+        rows = upper[i * (len(normals) + 1) :][: len(normals) + 1]
+        rows[:-1, 3 * i : 3 * i + 3] = normals  # a . F_i <= 0
+        rows[-1, 3 * i + 2], rows[-1, -1] = -1.0, 1.0  # s <= F_i,z
+    cost = np.zeros(3 * n + 1)
+    cost[-1] = -1.0
+    result = scipy.optimize.linprog(
+        cost, A_ub=upper, b_ub=np.zeros(len(upper)),
+        A_eq=np.hstack([geometry_matrix(rho), np.zeros((6, 1))]), b_eq=wrench,
+        bounds=[(None, None)] * (3 * n + 1),
+    )  # fmt: skip
+    return -float(result.fun) if result.status == 0 else None
+
+
+FOUR_CORNERS = np.array([[0.4, 0.2, 0.1], [0.4, -0.2, 0.1], [-0.4, -0.2, 0.1], [-0.4, 0.2, 0.1]])
+
+
+@pytest.mark.parametrize("lost", [0, 1, 2, 3])
+def test_a_corner_team_that_loses_one_leaves_the_diagonal_vehicle_no_lift_at_hover(lost: int):
+    """Why the rebuilt team's T_min defaults to 0 (README "Faults"): with the c.g. on the
+    diagonal of the remaining three attachment points (all at the same height), no allocation
+    gives the vehicle opposite the lost one any lift at level hover; at the §5.1 final attitude
+    losing quadrotor 0 or 3 leaves no allocation inside the cones at all (the fault_timing
+    sweep's infeasible columns)."""
+    team = FOUR_CORNERS[[i for i in range(4) if i != lost]]
+    assert _best_smallest_lift_N(FOUR_CORNERS, (0.0, 0.0, 0.0)) > 0.5  # all four: ~0.98 N each
+    assert abs(_best_smallest_lift_N(team, (0.0, 0.0, 0.0))) < 1e-9
+    tilted = _best_smallest_lift_N(team, (10.0, -10.0, 70.0))
+    if lost in (0, 3):
+        assert tilted is None
+    else:
+        assert tilted is not None and 0.0 < tilted < 0.3
