@@ -24,6 +24,7 @@ from slcli.config.checks import check_config
 from slcli.errors import ConfigError, show_value
 from slcli.model.params import rotor_set_max_thrust_N
 from slcli.rules import NON_NEGATIVE, POSITIVE, Length, OneOf, Range
+from slcli.scenario.faults import KINDS as FAULT_KINDS
 
 #: Type aliases of the schema (see slcli.rules): a positive number, a list of three of them ...
 PosFloat = Annotated[float, POSITIVE]
@@ -163,15 +164,15 @@ class FaultConfig:
     motor_degradation of quadrotor ``quad`` (0-based) at ``time_s``; ``more``: further faults of
     the same run, each a mapping of these keys (kind, quad, time_s, release, rotor, efficiency)."""
 
-    kind: str = "none"
-    quad: int = 0
-    time_s: float = 10.0
+    kind: Annotated[str, OneOf("none", *FAULT_KINDS)] = "none"
+    quad: Annotated[int, Range(0)] = 0  # < n_quadrotors (checked in slcli.config.faults)
+    time_s: NonNegFloat = 10.0  # <= scenario.duration_s (checked in slcli.config.faults)
     release: bool = True
-    rotor: int = 0
-    efficiency: float = 0.5
-    detection_delay_s: float = 0.1
-    hold_natural_frequency_radps: float = 2.0  # position hold of a cut-loose vehicle (zeta = 1)
-    min_tension_after_N: float = 0.0  # eq. 22 taut bound of the rebuilt team (README "Faults")
+    rotor: Annotated[int, Range(0, 3)] = 0
+    efficiency: Annotated[float, Range(0.0, 1.0)] = 0.5
+    detection_delay_s: NonNegFloat = 0.1
+    hold_natural_frequency_radps: PosFloat = 2.0  # position hold of a cut-loose vehicle (zeta = 1)
+    min_tension_after_N: NonNegFloat = 0.0  # eq. 22 T_min of the rebuilt team (README "Faults")
     more: list[Any] = field(default_factory=list)
 
 

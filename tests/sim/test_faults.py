@@ -16,7 +16,7 @@ from slcli.control.allocation import AllocationGeometry, cone_polygon, geometry_
 from slcli.errors import ConfigError
 from slcli.model.rotation import euler_to_matrix
 from slcli.model.state import POS, QUAT
-from slcli.outputs.mcap.log import read_topic_messages
+from slcli.outputs.mcap import read_topic_messages
 from slcli.sim.loop import allocate_world, rebuild_team, simulate
 from slcli.sim.system import System
 
