@@ -41,12 +41,22 @@ TABLE_KEYS = (
     ("qp_failures", "QP failures"),
     ("qp_solve_time_median_us", "QP median [us]"),
 )
+#: Shown after TABLE_KEYS when the run had a fault (issue 17).
+FAULT_TABLE_KEYS = (
+    ("fault_time_s", "fault at [s]"),
+    ("reconfigured_time_s", "team rebuilt at [s]"),
+    ("post_fault_pos_err_max_m", "post-fault max pos err [m]"),
+    ("post_fault_att_err_max_deg", "post-fault max att err [deg]"),
+    ("post_fault_separation_min_m", "post-fault min separation [m]"),
+    ("fault_clearance_min_m", "lost vehicle clearance [m]"),
+)
 
 
 def format_table(summary: dict[str, Any]) -> str:
-    width = max(len(label) for _, label in TABLE_KEYS)
+    rows = TABLE_KEYS + (FAULT_TABLE_KEYS if summary.get("fault_time_s") is not None else ())
+    width = max(len(label) for _, label in rows)
     lines = [f"scenario {summary['scenario']}: {summary['status_reason'] or 'completed'}"]
-    for key, label in TABLE_KEYS:
+    for key, label in rows:
         value = summary[key]
         shown = f"{value:.4g}" if isinstance(value, float) else str(value)
         lines.append(f"  {label:<{width}}  {shown}")
