@@ -102,7 +102,7 @@ def allocate_world(
 def rebuild_team(system: System, x: np.ndarray, team: np.ndarray, forces_world: np.ndarray) -> None:
     """Issue 17: G (eq. 18-19), its null space, the separation pairs and the constraint rows
     for the cables in ``team`` (indices), warm-started from the forces they carry now."""
-    p = system.plant
+    p = system.controller_plant  # the allocation knows the design model (issue 16)
     extra_rows = 0 if system.terrain is None else team.size
     system.allocator.reset(
         AllocationGeometry(
@@ -203,7 +203,7 @@ def simulate(
         t_s = first * s.dt_s
         detected = runtime.detect(t_s, x)
         if detected:  # issue 17: the allocation learns which cables are gone
-            reason = runtime.team_reason(p.load_attachment_m, detected)
+            reason = runtime.team_reason(model.load_attachment_m, detected)
             if reason:
                 status, reason, end_step = "infeasible", f"{reason} at t={t_s:.3f} s", first
                 break
