@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from slcli.model.frames import quat_to_rotmat
+from slcli.model.rotation import quaternions_to_matrices
 from slcli.sim.runlog import RunLog
 
 FAULT_KEYS = (
@@ -33,7 +33,7 @@ def distance_to_box(
     points_m: np.ndarray, box_position_m: np.ndarray, box_q_wxyz: np.ndarray, size_m: np.ndarray
 ) -> np.ndarray:
     """Distance (N,) of world points (N, 3) to a box at poses (N, 3), (N, 4); 0 inside."""
-    rot = quat_to_rotmat(box_q_wxyz)
+    rot = quaternions_to_matrices(np.asarray(box_q_wxyz, dtype=float))  # logged unit quaternions
     local = np.einsum("nji,nj->ni", rot, points_m - box_position_m)  # R^T (p - x)
     half = 0.5 * np.asarray(size_m, dtype=float)
     return np.asarray(np.linalg.norm(np.maximum(np.abs(local) - half, 0.0), axis=1))
