@@ -12,7 +12,8 @@ import scipy.optimize
 from mcap.reader import make_reader
 
 from slcli.config.build import assemble
-from slcli.control.allocation import AllocationGeometry, cone_polygon, geometry_matrix
+from slcli.control.allocation import AllocationGeometry, geometry_matrix
+from slcli.control.constraints import cone_polygon
 from slcli.errors import ConfigError
 from slcli.model.rotation import euler_to_matrix
 from slcli.model.state import POS, QUAT
