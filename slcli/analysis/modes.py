@@ -51,6 +51,7 @@ from slcli.control.lqr import LoadController
 from slcli.errors import ConfigError
 from slcli.files import write_json_atomic, write_text_atomic
 from slcli.model.cable import DAMPING_STRETCHING_ONLY, DAMPING_WHILE_TAUT
+from slcli.model.faults import no_faults
 from slcli.model.frames import load_frame
 from slcli.model.params import PlantParams
 from slcli.model.rotation import matrix_to_quaternion
@@ -382,6 +383,7 @@ class PeriodMap:
             x, self.plant, self.model, self.gains, self.system.settings.limits, forces_world,
             attitude_integral, self._v_des, self._a_des, self._disturbance, self._wind,
             self.system.settings.dt_s, 0, self._no_log, 0, self._log, self._scratch,
+            no_faults(self.plant.n_quadrotors),  # the fault-free loop (issue 17)
         )  # fmt: skip
         if code != OK:
             raise AnalysisError(

@@ -27,6 +27,7 @@ from slcli.control.allocation import (
 )
 from slcli.control.clearance import ClearanceRows
 from slcli.model.dynamics import system_rhs
+from slcli.model.faults import no_faults
 from slcli.model.params import PlantParams
 from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, VEL, state_size
 from slcli.scenario.disturbance import FilteredStep
@@ -336,7 +337,7 @@ def test_disturbance_sets_the_initial_acceleration_of_a_rotated_load(
         x[base + POS : base + POS + 3] = x[POS : POS + 3] + ROTATED @ plant.load_attachment_m[i]
         x[base + QUAT] = 1.0
     dx = np.zeros_like(x)
-    system_rhs(x, plant, np.zeros((n, 4)), disturbance, np.zeros(3), dx)  # still air
+    system_rhs(x, plant, np.zeros((n, 4)), disturbance, np.zeros(3), no_faults(n), dx)  # still air
     expected_accel = disturbance[:3] / plant.load_mass_kg - np.array([0, 0, plant.gravity_mps2])
     np.testing.assert_allclose(dx[VEL : VEL + 3], expected_accel, rtol=0, atol=1e-12)
     expected_alpha = (ROTATED.T @ disturbance[3:]) / plant.load_inertia_kgm2
