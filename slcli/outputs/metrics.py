@@ -52,7 +52,8 @@ def summarize(
     lqr_gain: np.ndarray,
     cfg_hash: str,
 ) -> dict[str, Any]:
-    """The flat summary.json object; non-finite values become null (JSON has no NaN)."""
+    """The flat summary.json object; non-finite values become null (JSON has no NaN), and a run
+    that ended ``ok`` with one is ``diverged`` (its reason names the metrics)."""
     pos_err = np.linalg.norm(log.position_error_m, axis=1)
     att_err_deg = np.degrees(log.attitude_error_rad)
     sample_dt = float(np.median(np.diff(log.t_s))) if log.t_s.size > 1 else 0.0
@@ -97,6 +98,10 @@ def summarize(
         "lqr_gain": np.asarray(lqr_gain).tolist(),
         "config_hash": cfg_hash,
     }
+    non_finite = [key for key, value in summary.items() if _has_non_finite(value)]
+    if non_finite and status == "ok":  # NaN without a divergence check noticing: say so
+        summary["status"] = "diverged"
+        summary["status_reason"] = f"non-finite {', '.join(non_finite)}"
     return {k: _finite(v) for k, v in summary.items()}
 
 
@@ -108,3 +113,9 @@ def _finite(value: Any) -> Any:
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     return value
+
+
+def _has_non_finite(value: Any) -> bool:
+    if isinstance(value, list):
+        return any(_has_non_finite(v) for v in value)
+    return isinstance(value, float) and not math.isfinite(value)
