@@ -14,6 +14,7 @@ defaults:
   - sim: default
   - logging: default
   - override hydra/launcher: local_parallel
+  - override hydra/job_logging: none   # slcli prints; no empty hydra_app.log in every run dir
   - _self_
 
 hydra:
@@ -22,8 +23,11 @@ hydra:
   sweep:
     dir: results/sweeps/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}
+  output_subdir: null   # .hydra/ is written by the run itself once it holds the run dir's lock
   job:
     chdir: false
+  sweeper:   # one job that cannot be composed gets its row instead of aborting the sweep
+    _target_: hydra_plugins.slcli_plugins.sweeper.PerJobBasicSweeper
   callbacks:
     sweep_summary:
       _target_: slcli.app.sweep_callback.SweepSummaryCallback

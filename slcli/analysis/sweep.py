@@ -50,6 +50,10 @@ def collect(sweep_dir: Path) -> pd.DataFrame:
             row.update({"status": "error", "status_reason": "job wrote no summary.json"})
         rows.append(row)
     table = pd.DataFrame(rows)
+    for column in table.columns:  # whole-number columns stay whole (pandas makes them float
+        values = [row[column] for row in rows if row.get(column) is not None]  # around gaps)
+        if values and all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+            table[column] = table[column].astype("Int64")
     columns = [str(c) for c in table.columns]
     first = [c for c in columns if c == "job" or "." in c]
     first += [c for c in ("status", "status_reason") if c in columns]
@@ -60,6 +64,8 @@ def markdown_table(table: pd.DataFrame) -> str:
     """A GitHub-flavoured Markdown table (numbers to 4 significant digits)."""
 
     def cell(value: Any) -> str:
+        if value is pd.NA:
+            return ""
         return f"{value:.4g}" if isinstance(value, float) else str(value).replace("|", "\\|")
 
     header = "| " + " | ".join(map(str, table.columns)) + " |"

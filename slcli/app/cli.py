@@ -2,13 +2,17 @@
 Hydra.
 
 Configuration errors are caught before Hydra starts (one line, exit 2); the run's own exit code
-(0 ok, 1 diverged/infeasible, 130 interrupted, 3 internal error) becomes the process's.
+(0 ok, 1 diverged/infeasible, 3 internal error, 4 outputs not written, 130 interrupted) becomes
+the process's. SIGTERM is handled as SIGINT from the first line on, so a signal in any phase
+(start-up, simulation, writing) ends with 130 and no traceback.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
 import traceback
+from types import FrameType
 
 from slcli.errors import EXIT_CONFIG, EXIT_INTERNAL, EXIT_INTERRUPTED, fail
 
@@ -28,7 +32,7 @@ commands:
                              static attitude-feasibility map (beside a sweep's map)
   run --help                 config groups and options (Hydra help)
 
-scenarios: hover, nominal, offset_attachment, constant_velocity_disturbance
+scenarios: hover, nominal, offset_attachment, constant_velocity_disturbance, terrain_following
 examples:
   slcli run scenario=offset_attachment
   slcli run scenario=nominal allocation=least_norm sim.dt_s=0.0005
@@ -37,11 +41,18 @@ examples:
   slcli analyze scenario=hover load_controller.design_model=physical
   slcli analyze -m scenario=hover load_controller.integral_gain=0.05,0.1,0.2
   slcli run +sweep=tune_lqr hydra.sweeper.n_trials=40
-exit codes: 0 ok, 1 diverged or infeasible, 2 bad configuration, 3 internal error, 130 interrupted
+  slcli run --config-dir ~/my_conf scenario=my_scenario   (-cd DIR: your tree first)
+exit codes: 0 ok, 1 diverged or infeasible, 2 bad configuration, 3 internal error,
+            4 outputs could not be written, 130 interrupted
 """
 
 
+def _terminate(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt  # SIGTERM takes the SIGINT path (a run's own handler comes later)
+
+
 def main(argv: list[str] | None = None) -> int:
+    signal.signal(signal.SIGTERM, _terminate)
     args = list(sys.argv[1:] if argv is None else argv)
     if not args or args[0] in ("-h", "--help", "help"):
         print(USAGE)

@@ -1,7 +1,14 @@
-"""The Hydra application behind ``slcli run``: compose, validate, launch one run or a sweep."""
+"""The Hydra application behind ``slcli run``: compose, validate, launch one run or a sweep.
+
+Hydra runs with ``HYDRA_FULL_ERROR=1`` so that its errors reach :func:`run_command` as
+exceptions: a bad override or config file becomes one line and exit 2, a run dir that cannot be
+created one line and exit 4 (Hydra would print a trimmed traceback and exit 1).
+"""
 
 from __future__ import annotations
 
+import os
+import signal
 import sys
 import traceback
 from collections.abc import Callable
@@ -10,12 +17,16 @@ from pathlib import Path
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.override_parser.overrides_parser import OverridesParser
-from omegaconf import DictConfig
+from hydra.errors import HydraException
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
-from slcli.config.compose import compose_config
+from slcli.config.compose import compose_config, user_config_dir
 from slcli.config.schema import register_configs
-from slcli.errors import EXIT_CONFIG, EXIT_INTERNAL, ConfigError, fail
+from slcli.errors import EXIT_CONFIG, EXIT_INTERNAL, EXIT_OUTPUT, ConfigError, OutputError, fail
 from slcli.files import conf_dir, write_json_atomic
+
+CONFIG_DIR_FLAGS = ("--config-dir", "-cd")
 
 
 class _LastRun:
@@ -31,10 +42,20 @@ def _is_sweep_value(override: str) -> bool:
 
 
 def first_line(error: BaseException) -> str:
-    """One line for an error; Hydra's "Available options" list is folded into it."""
+    """One line for an error; Hydra's "Available options" list and the parser's position
+    marker (the multi-line lexer errors of an unquoted value) are folded into it."""
     text = str(error).strip() or type(error).__name__
     lines = [line.strip() for line in text.splitlines() if line.strip()]
     head = " ".join(lines[0].split())
+    parse_error: BaseException | None = error  # Hydra's OverrideParseException, maybe wrapped
+    while parse_error is not None and not isinstance(getattr(parse_error, "override", None), str):
+        parse_error = parse_error.__cause__ or parse_error.__context__
+    if parse_error is not None:
+        detail = str(parse_error).strip().splitlines()[0]
+        override = getattr(parse_error, "override")  # noqa: B009 (not typed on BaseException)
+        if detail.startswith("Error parsing override"):
+            detail = "not valid override syntax"
+        return f"cannot parse {override!r}: {detail} (quote a value with spaces: key='...')"
     if any(line.startswith("Available options") for line in lines):
         start = next(k for k, line in enumerate(lines) if line.startswith("Available options"))
         head += "; allowed: " + ", ".join(lines[start + 1 :])
@@ -46,7 +67,28 @@ def first_line(error: BaseException) -> str:
     return head
 
 
-def prevalidate(args: list[str]) -> str | None:
+def split_config_dir(args: list[str]) -> tuple[list[str], Path | None]:
+    """(the other arguments, the ``--config-dir DIR`` / ``-cd DIR`` / ``--config-dir=DIR``)."""
+    rest: list[str] = []
+    user_dir: str | None = None
+    items = iter(args)
+    for arg in items:
+        if arg in CONFIG_DIR_FLAGS:
+            user_dir = next(items, None)
+            if user_dir is None:
+                raise ConfigError(f"{arg} needs a directory")
+        elif arg.startswith("--config-dir="):
+            user_dir = arg.partition("=")[2]
+        else:
+            rest.append(arg)
+    if user_dir is None:
+        return rest, None
+    if not Path(user_dir).is_dir():
+        raise ConfigError(f"--config-dir {user_dir}: not a directory")
+    return rest, Path(user_dir)
+
+
+def prevalidate(args: list[str], user_dir: Path | None = None) -> str | None:
     """The one-line error of a bad command line or config, or None when it is valid."""
     overrides = [a for a in args if not a.startswith("-") and not a.startswith("hydra.")]
     if any(_is_sweep_value(o) for o in overrides) or any(a in ("-m", "--multirun") for a in args):
@@ -55,7 +97,7 @@ def prevalidate(args: list[str]) -> str | None:
     else:
         sweep = False
     try:
-        cfg = compose_config(overrides)
+        cfg = compose_config(overrides, user_dir)
     except Exception as error:
         return first_line(error)
     if sweep or "+sweep=" in " ".join(args):
@@ -82,9 +124,17 @@ def hydra_job(work: Callable[[DictConfig, Path], JobResult]) -> Callable[[DictCo
     summary.json says why) and its exit code becomes the process's."""
 
     def job(cfg: DictConfig) -> JobResult:
-        out_dir = Path(HydraConfig.get().runtime.output_dir)
+        from slcli.app.run import run_in_dir  # lazy: the simulation's imports only inside a job
+
+        hydra_cfg = HydraConfig.get()
+        out_dir = Path(hydra_cfg.runtime.output_dir)
+        hydra_files = {  # what Hydra's output_subdir would hold, written once the dir is locked
+            "config.yaml": cfg,
+            "hydra.yaml": OmegaConf.create({"hydra": hydra_cfg}),
+            "overrides.yaml": hydra_cfg.overrides.task,
+        }
         try:
-            result = work(cfg, out_dir)
+            result = run_in_dir(out_dir, hydra_files, lambda: work(cfg, out_dir))
         except Exception as error:  # the job fails alone: its summary says why
             traceback.print_exc()
             write_json_atomic(
@@ -103,29 +153,68 @@ def _run_work(cfg: DictConfig, out_dir: Path) -> JobResult:
         from slcli.app.tune import tune_trial
 
         return tune_trial(cfg, out_dir)
-    from slcli.app.run import run_config  # lazy: the simulation's imports only inside a job
+    from slcli.app.run import run_held  # lazy: the simulation's imports only inside a job
     from slcli.app.study import run_study  # lazy: the simulation's imports only inside a job
 
     if cfg.get("study") is not None:  # issue 16: a Monte-Carlo study in this one job
         return run_study(cfg, out_dir)
-    return run_config(cfg, out_dir)
+    return run_held(cfg, out_dir)  # hydra_job holds the run dir's lock
 
 
 def run_command(args: list[str], work: Callable[[DictConfig, Path], JobResult] = _run_work) -> int:
+    try:
+        args, user_dir = split_config_dir(args)
+    except ConfigError as error:
+        return fail(str(error), EXIT_CONFIG)
     if not any(a in ("--help", "-h", "--hydra-help", "--info", "--cfg", "-c") for a in args):
-        problem = prevalidate(args)
+        problem = prevalidate(args, user_dir)
         if problem is not None:
             return fail(problem, EXIT_CONFIG)
     register_configs()
     task = hydra_job(work)
     app = hydra.main(config_path=str(conf_dir()), config_name="config", version_base="1.3")(task)
-    saved = sys.argv
+    saved, saved_env = sys.argv, os.environ.get("HYDRA_FULL_ERROR")
     sys.argv = ["slcli-run", *args]
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra's errors come here as exceptions
+    sweep = any(a in ("-m", "--multirun") for a in args) or any("sweep=" in a for a in args)
+    if sweep:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, _interrupt_sweep)
     try:
-        app()
-    except SystemExit as stop:  # Hydra exits on its own errors (already printed)
-        return int(stop.code) if isinstance(stop.code, int) and stop.code != 1 else EXIT_CONFIG
+        with user_config_dir(user_dir):
+            app()
+    except SystemExit as stop:  # --help and friends exit on their own
+        return int(stop.code) if isinstance(stop.code, int) else EXIT_CONFIG
+    except OutputError as error:
+        return fail(str(error), EXIT_OUTPUT)
+    except OSError as error:  # Hydra creating the run/sweep dir, or writing into it
+        return fail(f"cannot write {error.filename}: {error.strerror or error}", EXIT_OUTPUT)
+    except (HydraException, OmegaConfBaseException) as error:
+        return fail(first_line(error), EXIT_CONFIG)
+    except KeyboardInterrupt:
+        from slcli.app.sweep_callback import SweepSummaryCallback, close_interrupted_sweep
+
+        if sweep and SweepSummaryCallback.active_dir is not None:
+            close_interrupted_sweep(SweepSummaryCallback.active_dir)
+        raise
     finally:
         sys.argv = saved
-    multirun = HydraConfig.initialized() and str(HydraConfig.get().mode) == "RunMode.MULTIRUN"
-    return 0 if multirun else _LastRun.code
+        if saved_env is None:
+            os.environ.pop("HYDRA_FULL_ERROR", None)
+        else:
+            os.environ["HYDRA_FULL_ERROR"] = saved_env
+    return 0 if _multirun() else _LastRun.code
+
+
+def _interrupt_sweep(signum: int, frame: object) -> None:
+    """Ctrl-C on a sweep: the workers are killed at once (a job of theirs may be in any phase),
+    then KeyboardInterrupt ends the launcher; run_command writes the table of what there is."""
+    from hydra_plugins.slcli_plugins.launcher import SWEEP_INTERRUPTED, kill_workers
+
+    SWEEP_INTERRUPTED.set()
+    kill_workers()
+    raise KeyboardInterrupt
+
+
+def _multirun() -> bool:
+    return HydraConfig.initialized() and str(HydraConfig.get().mode) == "RunMode.MULTIRUN"

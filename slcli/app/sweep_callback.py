@@ -14,10 +14,17 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from slcli.analysis.sweep import write_sweep_outputs
+from slcli.files import write_json_atomic
 
 
 class SweepSummaryCallback(Callback):
-    """Writes the sweep table and plots when a multirun ends."""
+    """Writes the sweep table and plots when a multirun ends (and notes where it runs)."""
+
+    #: The running sweep's dir, for the table of an interrupted sweep (slcli.app.hydra_app).
+    active_dir: Path | None = None
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        SweepSummaryCallback.active_dir = Path(config.hydra.sweep.dir)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         sweep_dir = Path(config.hydra.sweep.dir)
@@ -40,6 +47,24 @@ class SweepSummaryCallback(Callback):
 
             merge_study_shards(config, sweep_dir)
         stop_idle_workers()
+
+
+def close_interrupted_sweep(sweep_dir: Path) -> None:
+    """After Ctrl-C on a sweep: stop the workers, mark every job that had started but wrote no
+    summary ``interrupted`` and write the sweep table of what there is."""
+    from hydra_plugins.slcli_plugins.launcher import kill_workers
+
+    kill_workers()  # the pool is broken: shutting it down would wait for it
+    if not sweep_dir.exists():
+        return
+    for job_dir in sweep_dir.iterdir():
+        if job_dir.is_dir() and job_dir.name.isdigit() and not (job_dir / "summary.json").exists():
+            reason = "the sweep was interrupted before this job finished"
+            write_json_atomic(
+                job_dir / "summary.json", {"status": "interrupted", "status_reason": reason}
+            )
+    table = write_sweep_outputs(sweep_dir, [])
+    print(f"sweep interrupted: {len(table)} jobs in {sweep_dir / 'sweep_summary.csv'}")
 
 
 def stop_idle_workers() -> None:

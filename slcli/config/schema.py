@@ -210,6 +210,25 @@ def register_configs() -> None:
     for name, function in resolvers.items():
         if not OmegaConf.has_resolver(name):
             OmegaConf.register_new_resolver(name, function)
+    register_plugins()
+
+
+def register_plugins() -> None:
+    """slcli's Hydra plugins (``hydra_plugins.slcli_plugins``), registered by hand: Hydra finds
+    plugins by scanning the ``hydra_plugins`` folders on sys.path, which an editable install
+    does not put there. Registering twice is harmless (Hydra keeps each class once).
+
+    Hydra's first scan re-executes the modules of the plugins it finds (its own sweeper and the
+    joblib launcher among them): ours subclass them, so they are imported after that scan."""
+    from hydra.core.plugins import Plugins
+
+    plugins = Plugins.instance()  # the scan, before the subclasses below are made
+    from hydra_plugins.slcli_plugins.launcher import IsolatingJoblibLauncher
+    from hydra_plugins.slcli_plugins.searchpath import UserConfigDirFirst
+    from hydra_plugins.slcli_plugins.sweeper import PerJobBasicSweeper
+
+    for plugin in (IsolatingJoblibLauncher, PerJobBasicSweeper, UserConfigDirFirst):
+        plugins.register(plugin)
 
 
 # ---------------------------------------------------------------------------------------------

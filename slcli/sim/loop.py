@@ -9,6 +9,7 @@ sign of divergence, when the allocation stays infeasible, or when it is interrup
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -28,6 +29,11 @@ from slcli.sim.kernel import DIVERGENCE_REASONS, OK, LogBuffers, Scratch, advanc
 from slcli.sim.runlog import RunLog, quadrotor_pairs
 from slcli.sim.system import System
 from slcli.sim.trim import hover_trim
+
+# tqdm's default lock includes a multiprocessing semaphore in every process that draws a bar; a
+# sweep worker stopped at the sweep's end leaks it ("resource_tracker: ... leaked semaphore").
+# One process's bars need only a thread lock.
+tqdm.set_lock(threading.RLock())
 
 
 @dataclass

@@ -149,6 +149,7 @@ def test_sweep_end_stops_the_idle_launcher_workers() -> None:
 def test_help_commands(slcli: Any) -> None:
     top = slcli("--help")
     assert top.returncode == 0 and "run" in top.stdout and "bench" in top.stdout
+    assert "terrain_following" in top.stdout and "4 outputs could not be written" in top.stdout
     run_help = slcli("run", "--help")
     assert run_help.returncode == 0 and "scenario" in run_help.stdout
 

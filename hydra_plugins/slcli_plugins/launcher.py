@@ -1,0 +1,130 @@
+"""The local parallel launcher: Hydra's joblib launcher with each job isolated from the others.
+
+Hydra's launcher lets one job take the sweep down twice over: a value its config cannot hold
+(``plant.load.mass_kg=0.4,abc``) raises while the job is composed, and a job whose process dies
+(a crash in compiled code, the kernel's OOM killer) breaks the worker pool. Here a job that cannot
+be composed gets its row (summary.json ``invalid`` with the reason) and the sweep goes on; after a
+broken pool, every job without a summary runs again alone in a fresh worker, so the one that dies
+again is marked ``crashed`` and the others still run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import threading
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from hydra.core.singleton import Singleton
+from hydra.core.utils import JobReturn, JobStatus, setup_globals
+from hydra.types import HydraContext, TaskFunction
+from hydra_plugins.hydra_joblib_launcher import _core
+from hydra_plugins.hydra_joblib_launcher.joblib_launcher import JoblibLauncher
+from joblib import Parallel, delayed
+from joblib.externals.loky import get_reusable_executor
+from joblib.externals.loky.process_executor import TerminatedWorkerError
+from omegaconf import DictConfig, OmegaConf
+
+from slcli.errors import EXIT_CONFIG, EXIT_INTERNAL
+from slcli.files import write_json_atomic, write_text_atomic
+
+#: Set by slcli's signal handler when a sweep is interrupted: a broken pool is then no crash.
+SWEEP_INTERRUPTED = threading.Event()
+
+
+def kill_workers() -> None:
+    """SIGKILL the worker processes of joblib's pool now, without waiting for anything (callable
+    from a signal handler: no locks taken)."""
+    from joblib.externals.loky import reusable_executor
+
+    executor = getattr(reusable_executor, "_executor", None)
+    for process in list(getattr(executor, "_processes", {}).values()):
+        with contextlib.suppress(ProcessLookupError, TypeError):
+            os.kill(process.pid, signal.SIGKILL)
+
+
+def _job_row(job_dir: Path, overrides: Sequence[str], status: str, reason: str) -> None:
+    """summary.json and .hydra/overrides.yaml of a job that could not run (its sweep row)."""
+    write_text_atomic(job_dir / ".hydra" / "overrides.yaml", OmegaConf.to_yaml(list(overrides)))
+    write_json_atomic(job_dir / "summary.json", {"status": status, "status_reason": reason})
+
+
+def execute_isolated(
+    idx: int,
+    overrides: Sequence[str],
+    hydra_context: HydraContext,
+    config: DictConfig,
+    task_function: TaskFunction,
+    singleton_state: dict[Any, Any],
+) -> JobReturn:
+    """Hydra's ``execute_job``; a job that cannot be composed returns exit code 2 and its row."""
+    try:
+        return _core.execute_job(
+            idx, overrides, hydra_context, config, task_function, singleton_state
+        )
+    except Exception as error:  # composing this job's config failed: its row says why
+        from slcli.app.hydra_app import first_line
+
+        job_dir = Path(str(config.hydra.sweep.dir)) / str(idx)
+        _job_row(job_dir, overrides, "invalid", first_line(error))
+        return JobReturn(
+            overrides=list(overrides), status=JobStatus.COMPLETED, _return_value=EXIT_CONFIG
+        )
+
+
+class IsolatingJoblibLauncher(JoblibLauncher):
+    """``hydra/launcher=local_parallel``: joblib (loky) workers, one job's failure its own."""
+
+    def launch(
+        self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int
+    ) -> Sequence[JobReturn]:
+        setup_globals()
+        assert self.config is not None and self.task_function is not None
+        assert self.hydra_context is not None
+        sweep_dir = Path(str(self.config.hydra.sweep.dir))
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        settings = dict(self.joblib, backend="loky")
+        _core.process_joblib_cfg(settings)
+        jobs = [(initial_job_idx + k, list(o)) for k, o in enumerate(job_overrides)]
+        state = Singleton.get_state()
+        common = (self.hydra_context, self.config, self.task_function, state)
+        try:
+            runs = Parallel(**settings)(
+                delayed(execute_isolated)(idx, overrides, *common) for idx, overrides in jobs
+            )
+            return list(runs)
+        except TerminatedWorkerError:  # a job's process died: rerun the unfinished ones alone
+            if SWEEP_INTERRUPTED.is_set():
+                raise KeyboardInterrupt from None
+        results = []
+        for idx, overrides in jobs:
+            job_dir = sweep_dir / str(idx)
+            if (job_dir / "summary.json").exists():
+                code = _exit_code(job_dir)
+                results.append(
+                    JobReturn(overrides=overrides, status=JobStatus.COMPLETED, _return_value=code)
+                )
+                continue
+            try:
+                future = get_reusable_executor(max_workers=1).submit(
+                    execute_isolated, idx, overrides, *common
+                )
+                results.append(future.result())
+            except TerminatedWorkerError as error:
+                reason = f"the job's process died: {str(error).splitlines()[0]}"
+                _job_row(job_dir, overrides, "crashed", reason)
+                results.append(
+                    JobReturn(
+                        overrides=overrides, status=JobStatus.COMPLETED, _return_value=EXIT_INTERNAL
+                    )
+                )
+        return results
+
+
+def _exit_code(job_dir: Path) -> int:
+    status = json.loads((job_dir / "summary.json").read_text()).get("status")
+    return {"ok": 0, "diverged": 1, "infeasible": 1}.get(status, EXIT_INTERNAL)
