@@ -30,7 +30,8 @@ def test_every_package_under_slcli_is_listed() -> None:
     listed = set(setuptools["packages"])
     on_disk = {
         ".".join(folder.relative_to(ROOT).parts)
-        for folder in (ROOT / "slcli").rglob("*")
+        for top in ("slcli", "hydra_plugins")  # hydra_plugins: slcli's Hydra plugins
+        for folder in (ROOT / top).rglob("*")
         if folder.is_dir() and folder.name != "__pycache__" and any(folder.glob("*.py"))
     } | {"slcli"}
     assert on_disk - listed == set(), "packages missing from [tool.setuptools] packages"

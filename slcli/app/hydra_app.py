@@ -192,7 +192,10 @@ def run_command(args: list[str], work: Callable[[DictConfig, Path], JobResult] =
     except (HydraException, OmegaConfBaseException) as error:
         return fail(first_line(error), EXIT_CONFIG)
     except KeyboardInterrupt:
-        from slcli.app.sweep_callback import SweepSummaryCallback, close_interrupted_sweep
+        from slcli.app.sweep_callback import (  # lazy: pandas only for an interrupted sweep
+            SweepSummaryCallback,
+            close_interrupted_sweep,
+        )
 
         if sweep and SweepSummaryCallback.active_dir is not None:
             close_interrupted_sweep(SweepSummaryCallback.active_dir)
@@ -209,7 +212,10 @@ def run_command(args: list[str], work: Callable[[DictConfig, Path], JobResult] =
 def _interrupt_sweep(signum: int, frame: object) -> None:
     """Ctrl-C on a sweep: the workers are killed at once (a job of theirs may be in any phase),
     then KeyboardInterrupt ends the launcher; run_command writes the table of what there is."""
-    from hydra_plugins.slcli_plugins.launcher import SWEEP_INTERRUPTED, kill_workers
+    from hydra_plugins.slcli_plugins.launcher import (  # lazy: after Hydra's plugin scan
+        SWEEP_INTERRUPTED,
+        kill_workers,
+    )
 
     SWEEP_INTERRUPTED.set()
     kill_workers()

@@ -52,7 +52,7 @@ class SweepSummaryCallback(Callback):
 def close_interrupted_sweep(sweep_dir: Path) -> None:
     """After Ctrl-C on a sweep: stop the workers, mark every job that had started but wrote no
     summary ``interrupted`` and write the sweep table of what there is."""
-    from hydra_plugins.slcli_plugins.launcher import kill_workers
+    from hydra_plugins.slcli_plugins.launcher import kill_workers  # lazy: after Hydra's scan
 
     kill_workers()  # the pool is broken: shutting it down would wait for it
     if not sweep_dir.exists():

@@ -220,12 +220,12 @@ def register_plugins() -> None:
 
     Hydra's first scan re-executes the modules of the plugins it finds (its own sweeper and the
     joblib launcher among them): ours subclass them, so they are imported after that scan."""
-    from hydra.core.plugins import Plugins
+    from hydra.core.plugins import Plugins  # lazy: with the plugin imports it orders
 
     plugins = Plugins.instance()  # the scan, before the subclasses below are made
-    from hydra_plugins.slcli_plugins.launcher import IsolatingJoblibLauncher
-    from hydra_plugins.slcli_plugins.searchpath import UserConfigDirFirst
-    from hydra_plugins.slcli_plugins.sweeper import PerJobBasicSweeper
+    from hydra_plugins.slcli_plugins.launcher import IsolatingJoblibLauncher  # lazy: after scan
+    from hydra_plugins.slcli_plugins.searchpath import UserConfigDirFirst  # lazy: after scan
+    from hydra_plugins.slcli_plugins.sweeper import PerJobBasicSweeper  # lazy: after scan
 
     for plugin in (IsolatingJoblibLauncher, PerJobBasicSweeper, UserConfigDirFirst):
         plugins.register(plugin)
