@@ -376,6 +376,11 @@ def worst_samples(table: pd.DataFrame, settings: StudySettings) -> list[int]:
     """The ``keep_worst`` samples with the lowest ``worst_by`` (failed samples first)."""
     if settings.keep_logs != "worst" or settings.keep_worst == 0 or table.empty:
         return []
-    key = pd.to_numeric(table.get(settings.worst_by), errors="coerce").fillna(-np.inf)
+    column = (
+        table[settings.worst_by]
+        if settings.worst_by in table
+        else pd.Series(np.nan, index=table.index)
+    )
+    key = pd.to_numeric(column, errors="coerce").fillna(-np.inf)
     order = table.assign(_key=key).sort_values(["failed", "_key"], ascending=[False, True])
     return [int(i) for i in order["sample"].head(settings.keep_worst)]

@@ -113,9 +113,9 @@ def plot_pareto(
     """§5.3 attitude RMS against the post-disturbance violation, coloured by the §5.1
     violation; Pareto-optimal trials ringed, penalised ones grey; the report's design
     (``reference``) starred and a ``chosen`` design's metrics as a diamond."""
-    from matplotlib.colors import Normalize
+    from matplotlib.colors import Normalize  # lazy: matplotlib only when drawing
 
-    from slcli.outputs.figures.common import new_figure, save_figure
+    from slcli.outputs.figures.common import new_figure, save_figure  # lazy: matplotlib
 
     numbers = table[list(OBJECTIVES)].apply(pd.to_numeric, errors="coerce")
     valid = numbers.notna().all(axis=1) & (numbers[OBJECTIVES[0]] < PENALTY[0])

@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
 
             return run_command(rest)
         if command == "analyze":
-            from slcli.app.analyze import analyze_command
+            from slcli.app.analyze import analyze_command  # lazy: start-up time
 
             return analyze_command(rest)
         if command == "report":

@@ -150,7 +150,7 @@ def hydra_job(work: Callable[[DictConfig, Path], JobResult]) -> Callable[[DictCo
 
 def _run_work(cfg: DictConfig, out_dir: Path) -> JobResult:
     if cfg.tune is not None:  # an Optuna trial of +sweep=tune_lqr: objectives, not an exit code
-        from slcli.app.tune import tune_trial
+        from slcli.app.tune import tune_trial  # lazy: only Optuna trials need it
 
         return tune_trial(cfg, out_dir)
     from slcli.app.run import run_held  # lazy: the simulation's imports only inside a job

@@ -37,7 +37,7 @@ class SweepSummaryCallback(Callback):
 
             plot_root_locus(sweep_dir, table, sweep_dir / "root_locus.png")
         if config.get("tune") is not None:  # +sweep=tune_lqr: the Pareto front
-            from slcli.app.tune import write_tuning_outputs
+            from slcli.app.tune import write_tuning_outputs  # lazy: matplotlib, tuning sweeps only
 
             write_tuning_outputs(sweep_dir, table)
         ok = int((table["status"] == "ok").sum()) if "status" in table else 0

@@ -84,6 +84,7 @@ def write_tuning_outputs(sweep_dir: Path, table: pd.DataFrame) -> None:
     for _, row in table.iterrows():
         if row.get("status") not in ("ok", "penalised"):
             continue
-        targets = meets_targets(row.to_dict(), reference["cv_post_violation_pct"])
+        values = {str(name): value for name, value in row.to_dict().items()}
+        targets = meets_targets(values, reference["cv_post_violation_pct"])
         rows.append({"job": row["job"], **targets, "all": all(targets.values())})
     pd.DataFrame(rows).to_csv(sweep_dir / "tuning_targets.csv", index=False)

@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.core.override_parser.types import ChoiceSweep, IntervalSweep, RangeSweep
 
 from slcli.config.build import assemble
 from slcli.files import conf_dir
@@ -116,6 +118,20 @@ def test_plugin_variant_runs_and_holds_its_cables(compose: Any, overrides: tuple
 SWEEPS = sorted(p.stem for p in (conf_dir() / "sweep").glob("*.yaml"))
 
 
+def _ends(key: str, values: Any) -> list[Any]:
+    """The first and last value a swept key takes, as Hydra's override grammar reads it: the
+    basic sweeper's lists and ranges, the Optuna sweeper's (tagged) intervals and choices."""
+    sweep = OverridesParser.create().parse_override(f"{key}={values}").value()
+    if isinstance(sweep, IntervalSweep):
+        return [sweep.start, sweep.end]
+    if isinstance(sweep, ChoiceSweep):
+        return [sweep.list[0], sweep.list[-1]]
+    if isinstance(sweep, RangeSweep):
+        items = list(np.arange(sweep.start, sweep.stop, sweep.step))
+        return [items[0], items[-1]]
+    return [sweep]
+
+
 @pytest.mark.parametrize("name", SWEEPS)
 def test_shipped_sweep_composes_and_validates_at_its_corners(
     compose: Any, make_runlog: Any, name: str
@@ -123,9 +139,7 @@ def test_shipped_sweep_composes_and_validates_at_its_corners(
     """Each conf/sweep file: its swept keys exist, every corner of its grid composes and builds
     (interpolations resolved, values valid), and its plots name swept keys and summary metrics."""
     spec = yaml.safe_load((conf_dir() / "sweep" / f"{name}.yaml").read_text())
-    grid = {
-        key: str(values).split(",") for key, values in spec["hydra"]["sweeper"]["params"].items()
-    }
+    grid = {key: _ends(key, values) for key, values in spec["hydra"]["sweeper"]["params"].items()}
     assert grid and spec["hydra"]["mode"] == "MULTIRUN"
     corners = itertools.product(*[(values[0], values[-1]) for values in grid.values()])
     for corner in corners:
