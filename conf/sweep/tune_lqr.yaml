@@ -52,6 +52,8 @@ sim:
 hydra:
   mode: MULTIRUN
   sweeper:
+    # the Optuna sweeper's own target: the primary config names slcli's per-job basic sweeper
+    _target_: hydra_plugins.hydra_optuna_sweeper.optuna_sweeper.OptunaSweeper
     direction: [minimize, minimize, minimize]
     study_name: tune_lqr
     storage: null

@@ -153,7 +153,8 @@ def test_a_write_failing_mid_file_leaves_no_file_under_its_name(
 ) -> None:
     """A real run whose log write fails half-way (the process may not write files beyond
     200 kB; the 3-s hover log is ~0.5 MB): no log.mcap and no temporary file is left, the
-    failure is an internal error (exit 3) whose reason is in summary.json."""
+    failure is exit 4 with one line naming the path and the OS error, and summary.json (small
+    enough to be written) keeps the run's real status with the output error beside it."""
     warm = tmp_path / "warm"  # the compiled kernels are in numba's cache (never written here)
     assert run_config(compose("scenario=hover", "scenario.duration_s=0.3"), warm) == 0
     out = tmp_path / "full"
@@ -162,9 +163,11 @@ def test_a_write_failing_mid_file_leaves_no_file_under_its_name(
          "logging.figures=false", "sim.progress=false", f"hydra.run.dir={out}"],
         capture_output=True, text=True, timeout=300, preexec_fn=_limit_file_size,
     )  # fmt: skip
-    assert result.returncode == 3, result.stderr[-2000:]
-    assert "File too large" in result.stderr
+    assert result.returncode == 4, result.stderr[-2000:]
+    assert result.stderr.strip().splitlines() == [
+        f"slcli: error: cannot write {out / 'log.mcap'}: File too large"
+    ]
     assert not (out / "log.mcap").exists()
     assert [p.name for p in out.iterdir() if p.name.endswith(".part")] == []
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "error" and "File too large" in summary["status_reason"]
+    assert summary["status"] == "ok" and "File too large" in summary["output_error"]
