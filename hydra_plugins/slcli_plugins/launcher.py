@@ -29,7 +29,7 @@ from joblib.externals.loky import get_reusable_executor
 from joblib.externals.loky.process_executor import TerminatedWorkerError
 from omegaconf import DictConfig, OmegaConf
 
-from slcli.errors import EXIT_CONFIG, EXIT_INTERNAL
+from slcli.errors import EXIT_CONFIG, EXIT_INTERNAL, first_line
 from slcli.files import write_json_atomic, write_text_atomic
 
 #: Set by slcli's signal handler when a sweep is interrupted: a broken pool is then no crash.
@@ -67,8 +67,6 @@ def execute_isolated(
             idx, overrides, hydra_context, config, task_function, singleton_state
         )
     except Exception as error:  # composing this job's config failed: its row says why
-        from slcli.app.hydra_app import first_line
-
         job_dir = Path(str(config.hydra.sweep.dir)) / str(idx)
         _job_row(job_dir, overrides, "invalid", first_line(error))
         return JobReturn(

@@ -14,7 +14,7 @@ from matplotlib.colors import LogNorm, Normalize
 from slcli.outputs.figures.common import BAD_COLOR, new_figure, save_figure
 
 if TYPE_CHECKING:
-    from slcli.analysis.modes import KickValidation, Mode
+    from slcli.analysis.mode_records import KickValidation, Mode
 
 #: The s-plane panels show modes up to this natural frequency (the slow, load-level ones).
 SLOW_MODES_HZ = 2.0

@@ -23,7 +23,15 @@ from omegaconf.errors import OmegaConfBaseException
 
 from slcli.config.compose import compose_config, user_config_dir
 from slcli.config.schema import register_configs
-from slcli.errors import EXIT_CONFIG, EXIT_INTERNAL, EXIT_OUTPUT, ConfigError, OutputError, fail
+from slcli.errors import (
+    EXIT_CONFIG,
+    EXIT_INTERNAL,
+    EXIT_OUTPUT,
+    ConfigError,
+    OutputError,
+    fail,
+    first_line,
+)
 from slcli.files import conf_dir, write_json_atomic
 
 CONFIG_DIR_FLAGS = ("--config-dir", "-cd")
@@ -39,32 +47,6 @@ def _is_sweep_value(override: str) -> bool:
         return bool(OverridesParser.create().parse_override(override).is_sweep_override())
     except Exception:  # unparsable: let composition report it
         return False
-
-
-def first_line(error: BaseException) -> str:
-    """One line for an error; Hydra's "Available options" list and the parser's position
-    marker (the multi-line lexer errors of an unquoted value) are folded into it."""
-    text = str(error).strip() or type(error).__name__
-    lines = [line.strip() for line in text.splitlines() if line.strip()]
-    head = " ".join(lines[0].split())
-    parse_error: BaseException | None = error  # Hydra's OverrideParseException, maybe wrapped
-    while parse_error is not None and not isinstance(getattr(parse_error, "override", None), str):
-        parse_error = parse_error.__cause__ or parse_error.__context__
-    if parse_error is not None:
-        detail = str(parse_error).strip().splitlines()[0]
-        override = getattr(parse_error, "override")  # noqa: B009 (not typed on BaseException)
-        if detail.startswith("Error parsing override"):
-            detail = "not valid override syntax"
-        return f"cannot parse {override!r}: {detail} (quote a value with spaces: key='...')"
-    if any(line.startswith("Available options") for line in lines):
-        start = next(k for k, line in enumerate(lines) if line.startswith("Available options"))
-        head += "; allowed: " + ", ".join(lines[start + 1 :])
-    cause = error.__cause__
-    if cause is not None and str(cause).strip():
-        reason = " ".join(str(cause).strip().splitlines()[0].split())
-        if reason not in head:
-            head += f": {reason}"
-    return head
 
 
 def split_config_dir(args: list[str]) -> tuple[list[str], Path | None]:
