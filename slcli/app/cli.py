@@ -9,6 +9,7 @@ the process's. SIGTERM is handled as SIGINT from the first line on, so a signal 
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import traceback
@@ -51,6 +52,16 @@ def _terminate(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt  # SIGTERM takes the SIGINT path (a run's own handler comes later)
 
 
+def _stop_at_once(signum: int, frame: FrameType | None) -> None:
+    """SIGINT/SIGTERM while ``slcli run`` starts up: exit 130 at once. A KeyboardInterrupt raised
+    there lands inside Hydra's or OmegaConf's composition and can leave their state broken (an
+    exit 2 about ``_invalidate_flags_cache``, or the interrupt escaping as a kill by SIGINT);
+    nothing of the run is half-written yet (its files are written atomically), and the run's own
+    handler (:class:`slcli.app.run.StopRequest`, the sweep's) takes over from here on."""
+    sys.stderr.flush()
+    os._exit(EXIT_INTERRUPTED)
+
+
 def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _terminate)
     args = list(sys.argv[1:] if argv is None else argv)
@@ -60,6 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     command, rest = args[0], args[1:]
     try:
         if command == "run":
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(signum, _stop_at_once)
             from slcli.app.hydra_app import run_command  # lazy: start-up time
 
             return run_command(rest)
