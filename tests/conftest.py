@@ -4,9 +4,13 @@ real subprocess with its sweep tables read back."""
 from __future__ import annotations
 
 import csv
+import os
+import signal
 import subprocess
 import sys
-from collections.abc import Callable
+import threading
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -110,6 +114,66 @@ def run_slcli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[s
     )
 
 
+class BackgroundRun:
+    """``slcli ARGS`` started in the background, its stderr collected as it comes.
+
+    A run caught in a phase (looping, writing) is paused with SIGSTOP at once, so however fast
+    the machine it cannot leave that phase before the test signals it: :meth:`signal_and_wait`
+    queues the signal and then resumes the process, which handles the signal first.
+    """
+
+    def __init__(self, *args: str) -> None:
+        self.popen = subprocess.Popen(
+            [sys.executable, "-m", "slcli", *args],
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        self.chunks: list[str] = []
+        stream = self.popen.stderr
+        assert stream is not None
+        threading.Thread(
+            target=lambda: self.chunks.extend(iter(lambda: stream.read(1), "")), daemon=True
+        ).start()
+
+    @property
+    def stderr(self) -> str:
+        return "".join(self.chunks)
+
+    def pause_when(self, condition: Callable[[], bool], what: str) -> None:
+        """Poll ``condition`` every 5 ms; once true, stop the process (SIGSTOP) where it is."""
+        pause_each_when([(self, condition)], what)
+
+    def looping(self) -> bool:
+        """Whether the run is mid-loop: tqdm's progress bar appears after 2 s in the loop."""
+        return "period" in self.stderr
+
+    def pause_when_looping(self) -> None:
+        self.pause_when(self.looping, "progress bar")
+
+    def signal_and_wait(self, signum: int) -> float:
+        """Send ``signum`` (and resume a paused process); the seconds until it has ended."""
+        start = time.monotonic()
+        self.popen.send_signal(signum)
+        self.popen.send_signal(signal.SIGCONT)
+        self.popen.wait(timeout=60)
+        return time.monotonic() - start
+
+
+def pause_each_when(
+    waits: list[tuple[BackgroundRun, Callable[[], bool]]], what: str, timeout_s: float = 240
+) -> None:
+    """Poll each run's condition every 5 ms and pause (SIGSTOP) each as soon as its own holds."""
+    deadline = time.monotonic() + timeout_s
+    while waits:
+        for run, condition in list(waits):
+            if condition():
+                os.kill(run.popen.pid, signal.SIGSTOP)
+                waits.remove((run, condition))
+            else:
+                assert run.popen.poll() is None, f"ended before {what}: {run.stderr}"
+        assert time.monotonic() < deadline, f"no {what} within {timeout_s} s"
+        time.sleep(0.005)
+
+
 def _hover_sweep_args(sweep_dir: Path, *swept: str) -> list[str]:
     """``slcli`` arguments of a 1-s hover sweep over the ``swept`` overrides into ``sweep_dir``."""
     return [
@@ -152,3 +216,20 @@ def hover_sweep_args() -> Callable[..., list[str]]:
 def read_sweep_rows() -> Callable[[Path], list[dict[str, str]]]:
     """``read_sweep_rows(sweep_dir)``: the rows of sweep_summary.csv."""
     return _read_sweep_rows
+
+
+@pytest.fixture
+def background() -> Iterator[Callable[..., BackgroundRun]]:
+    """``background(*args)``: ``slcli ARGS`` started in the background (a
+    :class:`BackgroundRun`); whatever is still running at the end of the test is killed."""
+    started: list[BackgroundRun] = []
+
+    def start(*args: str) -> BackgroundRun:
+        started.append(BackgroundRun(*args))
+        return started[-1]
+
+    yield start
+    for run in started:
+        if run.popen.poll() is None:
+            run.popen.kill()
+            run.popen.wait()

@@ -1,8 +1,8 @@
 """Every fault ends cleanly (issue 12): signals in every phase, outputs that cannot be written,
 a state that becomes NaN, a user's config tree, a poisoned or crashing sweep job, two runs into
 one dir. Real subprocesses, real signals, a real full disk (tmpfs) when root; the signal tests
-wait for a marker of the phase (the progress bar, a ``.part`` file, a job's summary) and use runs
-that cannot finish meanwhile (the SLSQP reference allocator: ~10 ms a period), never a sleep.
+wait for a marker of the phase (the progress bar, a ``.part`` file, a job's summary) and pause
+the process there (SIGSTOP) until it is signalled, never a sleep.
 """
 
 from __future__ import annotations
@@ -16,71 +16,38 @@ import signal
 import subprocess
 import sys
 import textwrap
-import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pytest
 
 from slcli.app.hydra_app import prevalidate
 from slcli.outputs.mcap import read_topic_messages
 
+if TYPE_CHECKING:
+    from tests.conftest import BackgroundRun
+
 QUIET = ("logging.figures=false", "logging.table=false")
-#: A run that cannot finish while a test waits for its marker: ~10 ms of SLSQP per 50-ms period.
+#: A long run (~4 s of loop on a quiet machine); the tests pause it (SIGSTOP) once it shows the
+#: phase they signal it in, so it cannot finish first however fast the machine.
 ENDLESS = ("scenario=hover", "allocation=slsqp", "scenario.duration_s=600")
 
 
-class Process:
-    """``slcli ARGS`` started in the background, its stderr collected as it comes."""
-
-    def __init__(self, *args: str) -> None:
-        self.popen = subprocess.Popen(
-            [sys.executable, "-m", "slcli", *args],
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-        )  # fmt: skip
-        self.chunks: list[str] = []
-        stream = self.popen.stderr
-        assert stream is not None
-        threading.Thread(
-            target=lambda: self.chunks.extend(iter(lambda: stream.read(1), "")), daemon=True
-        ).start()
-
-    @property
-    def stderr(self) -> str:
-        return "".join(self.chunks)
-
-    def wait_for(self, condition: Callable[[], bool], what: str, timeout_s: float = 240) -> None:
-        deadline = time.monotonic() + timeout_s
-        while not condition():
-            assert self.popen.poll() is None, f"ended before {what}: {self.stderr}"
-            assert time.monotonic() < deadline, f"no {what} within {timeout_s} s"
-            time.sleep(0.005)
-
-    def signal_and_wait(self, signum: int) -> float:
-        """Send ``signum``; the seconds until the process has ended."""
-        start = time.monotonic()
-        self.popen.send_signal(signum)
-        self.popen.wait(timeout=60)
-        return time.monotonic() - start
-
-
-def _looping(process: Process) -> Callable[[], bool]:
-    return lambda: "period" in process.stderr  # tqdm's bar appears after 2 s in the loop
-
-
-def _assert_clean_exit(process: Process, out: Path) -> None:
+def _assert_clean_exit(process: BackgroundRun, out: Path) -> None:
     assert process.popen.returncode == 130, process.stderr
     assert "Traceback" not in process.stderr, process.stderr
     assert not list(out.rglob("*.part")), list(out.rglob("*.part"))
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
-def test_signal_in_the_loop_writes_the_part_that_ran(tmp_path: Path, signum: int) -> None:
+def test_signal_in_the_loop_writes_the_part_that_ran(
+    background: Any, tmp_path: Path, signum: int
+) -> None:
     out = tmp_path / "run"
-    process = Process("run", *ENDLESS, *QUIET, f"hydra.run.dir={out}")
-    process.wait_for(_looping(process), "progress bar")
+    process = background("run", *ENDLESS, *QUIET, f"hydra.run.dir={out}")
+    process.pause_when_looping()
     if signum == signal.SIGINT:  # meanwhile, a second run into the same dir is refused
         second = subprocess.run(
             [sys.executable, "-m", "slcli", "run", "scenario=hover", f"hydra.run.dir={out}"],
@@ -103,10 +70,10 @@ def test_signal_in_the_loop_writes_the_part_that_ran(tmp_path: Path, signum: int
     assert not (out / "hydra_app.log").exists()
 
 
-def test_signal_at_start_up_exits_130_without_traceback(tmp_path: Path) -> None:
+def test_signal_at_start_up_exits_130_without_traceback(background: Any, tmp_path: Path) -> None:
     """Imports and composition take far more than 0.3 s: the signal lands before the loop."""
     out = tmp_path / "run"
-    process = Process("run", *ENDLESS, f"hydra.run.dir={out}")
+    process = background("run", *ENDLESS, f"hydra.run.dir={out}")
     time.sleep(0.3)  # start-up has not finished: Python alone takes longer to import numpy
     process.signal_and_wait(signal.SIGTERM)
     _assert_clean_exit(process, out)
@@ -114,30 +81,32 @@ def test_signal_at_start_up_exits_130_without_traceback(tmp_path: Path) -> None:
     assert not (out / "summary.json").exists()
 
 
-def test_signal_while_writing_drops_the_file_being_written(tmp_path: Path) -> None:
+def test_signal_while_writing_drops_the_file_being_written(background: Any, tmp_path: Path) -> None:
     """A long log (120 s at 1 kHz): the signal lands while log.mcap is written (.part present)."""
     out = tmp_path / "run"
-    process = Process(
+    process = background(
         "run", "scenario=hover", "allocation=least_norm", "scenario.duration_s=120",
         "logging.rate_hz=1000", "sim.progress=false", *QUIET, f"hydra.run.dir={out}",
     )  # fmt: skip
-    process.wait_for(lambda: bool(list(out.glob(".log.mcap.*.part"))), "log.mcap.part")
+    process.pause_when(lambda: bool(list(out.glob(".log.mcap.*.part"))), "log.mcap.part")
     elapsed = process.signal_and_wait(signal.SIGINT)
     _assert_clean_exit(process, out)
     assert elapsed < 5.0  # "within a second" when the machine is idle (README)
     assert not (out / "log.mcap").exists() and not (out / "summary.json").exists()
 
 
-def test_ctrl_c_on_a_sweep_stops_workers_and_keeps_the_table(tmp_path: Path) -> None:
+def test_ctrl_c_on_a_sweep_stops_workers_and_keeps_the_table(
+    background: Any, tmp_path: Path
+) -> None:
     sweep = tmp_path / "sweep"
-    process = Process(
+    process = background(
         "run", "-m", *ENDLESS[:2], "scenario.duration_s=0.2,600", *QUIET,
         f"hydra.sweep.dir={sweep}",
     )  # fmt: skip
-    process.wait_for(
+    process.pause_when(
         lambda: (sweep / "0" / "summary.json").exists() and (sweep / "1" / ".hydra").exists(),
         "job 0 done and job 1 started",
-    )
+    )  # the launcher is paused; its worker runs on (job 1 takes seconds of loop)
     workers = _children(process.popen.pid)
     process.signal_and_wait(signal.SIGINT)
     assert process.popen.returncode == 130, process.stderr

@@ -13,10 +13,6 @@ import json
 import math
 import re
 import signal
-import subprocess
-import sys
-import threading
-import time
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +21,7 @@ from mcap.reader import make_reader
 
 from slcli.app.cli import main
 from slcli.outputs.mcap import read_topic_messages
+from tests.conftest import pause_each_when
 
 QUIET = ["sim.progress=false", "logging.figures=false", "logging.table=false"]
 HOVER = ["scenario=hover"]
@@ -213,49 +210,26 @@ def test_time_step_bound_by_hand(tmp_path: Path, capsys: pytest.CaptureFixture[s
 # Interrupted: a real process, signalled mid-loop
 # ---------------------------------------------------------------------------------------------
 
-#: 600 s with the SLSQP reference allocator (milliseconds per period): at least ~20 s of loop on
-#: a quiet machine, proportionally more on a busy one, so the run is still looping when the
-#: signal lands however slow the machine (the progress bar appears after 2 s of loop).
+#: 600 s with the SLSQP reference allocator: seconds of loop, and paused (SIGSTOP) once looping,
+#: so the run is still looping when the signal lands however fast the machine.
 LONG_RUN = ("scenario=nominal", "scenario.duration_s=600", "allocation=slsqp")
 
 
-def start_long_run(out: Path) -> tuple[subprocess.Popen[str], list[str]]:
-    """Start a long run; returns the process and a list collecting its stderr as it comes."""
-    process = subprocess.Popen(
-        [sys.executable, "-m", "slcli", "run", *LONG_RUN, "logging.figures=false",
-         f"hydra.run.dir={out}"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    chunks: list[str] = []
-    assert process.stderr is not None
-    stream = process.stderr
-    threading.Thread(
-        target=lambda: chunks.extend(iter(lambda: stream.read(1), "")), daemon=True
-    ).start()
-    return process, chunks
-
-
-def wait_until_looping(process: subprocess.Popen[str], chunks: list[str]) -> None:
-    """The progress bar appears once the loop has run for 2 s: then the run is mid-loop."""
-    deadline = time.time() + 300
-    while "period" not in "".join(chunks) and time.time() < deadline:
-        assert process.poll() is None, "".join(chunks)
-        time.sleep(0.1)
-    assert "period" in "".join(chunks), "no progress bar within 300 s"
-
-
-def test_sigint_and_sigterm_finish_the_log_and_summary(tmp_path: Path) -> None:
+def test_sigint_and_sigterm_finish_the_log_and_summary(background: Any, tmp_path: Path) -> None:
     """Both runs side by side, one signalled with SIGINT and one with SIGTERM once looping: each
     exits 130 with status interrupted, the time it stopped in its reason and a complete log up
     to it."""
-    runs = {sig: start_long_run(tmp_path / sig.name) for sig in (signal.SIGINT, signal.SIGTERM)}
-    for sig, (process, chunks) in runs.items():
-        wait_until_looping(process, chunks)
-        process.send_signal(sig)
-    for sig, (process, chunks) in runs.items():
-        process.wait(timeout=300)
-        assert process.returncode == 130, (sig.name, process.returncode, "".join(chunks)[-2000:])
-        out = tmp_path / sig.name
+    runs = {
+        sig: background(
+            "run", *LONG_RUN, "logging.figures=false", f"hydra.run.dir={tmp_path / sig}"
+        )
+        for sig in ("SIGINT", "SIGTERM")
+    }
+    pause_each_when([(run, run.looping) for run in runs.values()], "progress bar")
+    for sig, run in runs.items():
+        run.signal_and_wait(signal.Signals[sig])
+        assert run.popen.returncode == 130, (sig, run.popen.returncode, run.stderr[-2000:])
+        out = tmp_path / sig
         summary = json.loads((out / "summary.json").read_text())
         assert summary["status"] == "interrupted"
         assert 0 < summary["sim_time_s"] < 600
