@@ -22,11 +22,7 @@ from typing import Any
 from hydra.core.singleton import Singleton
 from hydra.core.utils import JobReturn, JobStatus, setup_globals
 from hydra.types import HydraContext, TaskFunction
-from hydra_plugins.hydra_joblib_launcher import _core
 from hydra_plugins.hydra_joblib_launcher.joblib_launcher import JoblibLauncher
-from joblib import Parallel, delayed
-from joblib.externals.loky import get_reusable_executor
-from joblib.externals.loky.process_executor import TerminatedWorkerError
 from omegaconf import DictConfig, OmegaConf
 
 from slcli.errors import EXIT_CONFIG, EXIT_INTERNAL, first_line
@@ -62,6 +58,8 @@ def execute_isolated(
     singleton_state: dict[Any, Any],
 ) -> JobReturn:
     """Hydra's ``execute_job``; a job that cannot be composed returns exit code 2 and its row."""
+    from hydra_plugins.hydra_joblib_launcher import _core  # lazy: see IsolatingJoblibLauncher
+
     try:
         return _core.execute_job(
             idx, overrides, hydra_context, config, task_function, singleton_state
@@ -80,6 +78,12 @@ class IsolatingJoblibLauncher(JoblibLauncher):
     def launch(
         self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int
     ) -> Sequence[JobReturn]:
+        # lazy: Hydra's plugin scan imports this module in every run, joblib only a sweep needs
+        from hydra_plugins.hydra_joblib_launcher import _core
+        from joblib import Parallel, delayed
+        from joblib.externals.loky import get_reusable_executor
+        from joblib.externals.loky.process_executor import TerminatedWorkerError
+
         setup_globals()
         assert self.config is not None and self.task_function is not None
         assert self.hydra_context is not None

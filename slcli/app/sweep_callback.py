@@ -13,7 +13,6 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
-from slcli.analysis.sweep import write_sweep_outputs
 from slcli.files import write_json_atomic
 
 
@@ -30,6 +29,9 @@ class SweepSummaryCallback(Callback):
         sweep_dir = Path(config.hydra.sweep.dir)
         if not sweep_dir.exists():
             return
+        from slcli.analysis.sweep import write_sweep_outputs  # lazy: Hydra builds this callback
+        # for every run, single ones too; pandas and matplotlib only when a sweep ends
+
         plots = OmegaConf.to_container(config.get("sweep_plots", []), resolve=True)
         table = write_sweep_outputs(sweep_dir, plots if isinstance(plots, list) else [])
         if not table.empty and any(sweep_dir.glob("*/modes.json")):  # an analyze sweep
@@ -63,6 +65,8 @@ def close_interrupted_sweep(sweep_dir: Path) -> None:
             write_json_atomic(
                 job_dir / "summary.json", {"status": "interrupted", "status_reason": reason}
             )
+    from slcli.analysis.sweep import write_sweep_outputs  # lazy: pandas only at a sweep's end
+
     table = write_sweep_outputs(sweep_dir, [])
     print(f"sweep interrupted: {len(table)} jobs in {sweep_dir / 'sweep_summary.csv'}")
 
