@@ -3,6 +3,7 @@ failed jobs are marked. Same conventions as :mod:`slcli.outputs.figures.run`."""
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +25,10 @@ from slcli.outputs.figures.common import (  # noqa: E402
 )
 
 FloatArray = NDArray[np.float64]
+
+
+#: Characters of a 12-pt title per inch of figure width (DejaVu Sans, with a margin).
+CHARS_PER_INCH = 9.5
 
 
 def _status_series(df: pd.DataFrame, status_col: str | None) -> pd.Series:
@@ -233,5 +238,8 @@ def plot_sweep_heatmap(
     note = "  (hatched ✗: status ≠ ok)" if bad_status else ""
     if not finite.size:
         note += "  - no finite values"
-    ax.set_title((title or f"{metric} over {x} × {y}") + note)
+    # wrapped to the figure's width: constrained layout cannot fit a title wider than the
+    # figure, whose long key names were cut off at both edges
+    width_chars = int(fig.get_figwidth() * CHARS_PER_INCH)
+    ax.set_title(textwrap.fill((title or f"{metric} over {x} × {y}") + note, width_chars))
     return save_figure(fig, Path(out_path), 110)

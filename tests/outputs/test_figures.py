@@ -10,6 +10,7 @@ import matplotlib.image as mpimg
 import numpy as np
 import pandas as pd
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from slcli.analysis.sweep_plots import plot_sweep_heatmap, plot_sweep_line
@@ -169,3 +170,51 @@ def test_sweep_plots_of_empty_table(tmp_path: Path) -> None:
         plot_sweep_heatmap(empty, "x", "y", "m", tmp_path / "heat.png"),
     ):
         assert path.read_bytes()[:8] == PNG_SIGNATURE
+
+
+def _drawn_figures(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, Any, Any]]:
+    """(title, bounding box of every artist, figure size) in inches of each figure saved from
+    here on, taken as it is saved (save_figure clears it afterwards)."""
+    kept: list[tuple[str, Any, Any]] = []
+    save = Figure.savefig
+
+    def measured(self: Figure, *args: Any, **kwargs: Any) -> None:
+        save(self, *args, **kwargs)  # lays it out (a layout engine runs at draw time)
+        box = self.get_tightbbox(FigureCanvasAgg(self).get_renderer())
+        kept.append((self.get_suptitle(), box, self.get_size_inches()))
+
+    monkeypatch.setattr(Figure, "savefig", measured)
+    return kept
+
+
+def _assert_inside(drawn: tuple[str, Any, Any]) -> None:
+    title, box, (width_in, height_in) = drawn
+    assert box.x0 >= -0.01 and box.y0 >= -0.01, (title, box)
+    assert box.x1 <= width_in + 0.01 and box.y1 <= height_in + 0.01, (title, box)
+
+
+def test_run_figures_fit_their_fixed_layout(
+    make_runlog: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """No layout engine for the run figures (issue 15): titles, labels and the outside
+    legends must still lie inside the figure, for 3 and for 12 quadrotors (66 pairs)."""
+    kept = _drawn_figures(monkeypatch)
+    run_figures.plot_run(make_runlog(3, 2.0), tmp_path / "a")
+    run_figures.plot_run(make_runlog(12, 1.0), tmp_path / "b")
+    assert len(kept) == 2 * len(run_figures.RUN_FIGURES)
+    for drawn in kept:
+        _assert_inside(drawn)
+
+
+def test_heatmap_title_with_long_keys_fits(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    kept = _drawn_figures(monkeypatch)
+    x, y = "plant.load.mass_kg", "scenario.disturbance.force_N"
+    df = pd.DataFrame(
+        {
+            x: [0.38, 0.4, 0.38, 0.4],
+            y: [0.0, 0.0, 2.2, 2.2],
+            "separation_violation_max_pct": [1.0] * 4,
+        }
+    )
+    plot_sweep_heatmap(df, x, y, "separation_violation_max_pct", tmp_path / "h.png")
+    _assert_inside(kept[0])

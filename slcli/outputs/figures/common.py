@@ -17,6 +17,7 @@ matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from slcli.files import atomic_path  # noqa: E402
@@ -25,19 +26,24 @@ XYZ_COLORS = ("tab:blue", "tab:orange", "tab:green")
 BAD_COLOR = "tab:red"
 
 
+#: Rows of an outside legend before it takes another column (12 rows fit beside a 2.3-in axes).
+LEGEND_ROWS = 12
+
+
 def finish_axis(ax: Axes, ylabel: str, *, handles: Sequence[Any] | None = None) -> None:
-    """Y label with units, grid, and a legend outside the right edge (never hides data)."""
+    """Y label with units, grid, and a legend outside the right edge (never hides data): as
+    many columns as keep it within :data:`LEGEND_ROWS` rows, smaller type from three on."""
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.35)
     if handles is None:
         handles = ax.get_legend_handles_labels()[0]
-    ncol = 1 if len(handles) <= 4 else 2 if len(handles) <= 18 else 3
+    ncol = max(1, -(-len(handles) // LEGEND_ROWS))
     ax.legend(
         handles=handles,
         loc="upper left",
         bbox_to_anchor=(1.01, 1.0),
         ncol=ncol,
-        fontsize="small",
+        fontsize="small" if ncol < 3 else "x-small",
         borderaxespad=0.0,
     )
 
@@ -51,14 +57,66 @@ def distinct_colors(count: int) -> list[Any]:
     return [matplotlib.colormaps["turbo"](v) for v in np.linspace(0.05, 0.95, count)]
 
 
-def new_figure(height_in: float, width_in: float = 10.0) -> Figure:
-    return Figure(figsize=(width_in, height_in), layout="constrained")
+def new_figure(height_in: float, width_in: float = 10.0, *, fixed: bool = False) -> Figure:
+    """A figure laid out by matplotlib's constrained layout, or (``fixed``) by
+    :func:`fixed_layout` when it is saved: the per-run figures, drawn in every run."""
+    return Figure(figsize=(width_in, height_in), layout=None if fixed else "constrained")
+
+
+#: Fixed margins [in]: y tick labels and label on the left, x tick labels and label at the
+#: bottom, one line of suptitle plus the first axes' title on top, a title between axes.
+LEFT_IN, BOTTOM_IN, TITLE_IN, LINE_IN, GAP_IN = 0.95, 0.6, 0.62, 0.24, 0.55
+
+
+def fixed_layout(fig: Figure) -> None:
+    """Margins in inches for a column of 2-D axes with outside legends (:func:`finish_axis`).
+
+    Constrained layout measures every text of the figure twice (about half of a run figure's
+    cost); here only the legends are measured, for the right margin."""
+    width_in, height_in = fig.get_size_inches()
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    legends_in = [  # outside the right edge (a 3-D axes keeps its legend inside)
+        legend.get_window_extent(renderer).width / fig.dpi
+        for ax in fig.axes
+        if (legend := ax.get_legend()) is not None and ax.name != "3d"
+    ]
+    suptitle = fig.get_suptitle()
+    top_in = TITLE_IN + LINE_IN * suptitle.count("\n") + (0.0 if suptitle else -LINE_IN)
+    specs = [spec for ax in fig.axes if (spec := ax.get_subplotspec()) is not None]
+    rows = max((spec.get_gridspec().nrows for spec in specs), default=1)
+    axes_in = (height_in - top_in - BOTTOM_IN - GAP_IN * (rows - 1)) / rows
+    fig.subplots_adjust(
+        left=LEFT_IN / width_in,
+        right=1.0 - (max(legends_in, default=0.0) + 0.25) / width_in,
+        top=1.0 - top_in / height_in,
+        bottom=BOTTOM_IN / height_in,
+        hspace=GAP_IN / axes_in,
+    )
 
 
 def save_figure(fig: Figure, out_path: Path, dpi: int) -> Path:
-    """Write ``fig`` as a PNG through a temporary ``.part`` file, then release it."""
+    """Write ``fig`` as a PNG through a temporary ``.part`` file, then release it. Figures
+    without a layout engine get :func:`fixed_layout`; zlib level 1 instead of 6 compresses a
+    run figure 5x faster for a file about 1.3x larger."""
     out_path = Path(out_path)
+    if fig.get_layout_engine() is None:
+        fixed_layout(fig)
     with atomic_path(out_path) as tmp:
-        fig.savefig(tmp, format="png", dpi=dpi)
+        fig.savefig(tmp, format="png", dpi=dpi, pil_kwargs={"compress_level": 1})
     fig.clear()
     return out_path
+
+
+def warm_up() -> None:
+    """Draw a small figure with the kinds of text the run figures use (plain, mathtext, 3-D
+    tick labels) into memory: loads the fonts and builds the mathtext parser once, ~0.3 s that
+    a figure helper spends while the run still simulates."""
+    fig = new_figure(2.0, 3.0, fixed=True)
+    ax = fig.add_subplot(1, 2, 1)
+    ax.plot([0.0, 1.0], [0.0, 1.0], label=r"$v_{x,d}$ $\|f_i\|$ $\phi$")
+    finish_axis(ax, "x [m]")
+    ax.set_title("title")
+    fig.add_subplot(1, 2, 2, projection="3d").plot([0.0, 1.0], [0.0, 1.0], [0.0, 1.0])
+    fig.suptitle("warm-up")
+    fixed_layout(fig)
+    FigureCanvasAgg(fig).draw()

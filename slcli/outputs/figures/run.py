@@ -117,7 +117,7 @@ def _run_title(log: RunLog, what: str) -> str:
 def _figure_states(log: RunLog) -> Figure:
     """Report Fig. 2: load position, attitude and velocity, actual vs desired."""
     t = log.t_s
-    fig = new_figure(8.5)
+    fig = new_figure(8.5, fixed=True)
     ax_p, ax_a, ax_v = fig.subplots(3, 1, sharex=True)
     _plot_components(ax_p, t, log.load_position_m, log.desired_position_m, ylabel="position [m]")
     _plot_components(
@@ -147,7 +147,7 @@ def _figure_states(log: RunLog) -> Figure:
 def _figure_errors(log: RunLog) -> Figure:
     """Report Fig. 3: position, attitude and velocity tracking errors (desired - actual)."""
     t = log.t_s
-    fig = new_figure(8.5)
+    fig = new_figure(8.5, fixed=True)
     ax_p, ax_a, ax_v = fig.subplots(3, 1, sharex=True)
     _plot_components(
         ax_p, t, log.position_error_m, names=("e_x", "e_y", "e_z"), ylabel="position error [m]"
@@ -184,7 +184,7 @@ def _figure_forces_separation(log: RunLog) -> Figure:
     """Report Fig. 4: load acceleration, cable forces (allocated vs actual), pair separations."""
     t = log.t_s
     n = log.n_quadrotors
-    fig = new_figure(9.5)
+    fig = new_figure(9.5, fixed=True)
     ax_acc, ax_f, ax_d = fig.subplots(3, 1, sharex=True)
 
     _plot_components(
@@ -275,7 +275,7 @@ def _snapshot_indices(n_samples: int, count: int = _N_SNAPSHOTS) -> NDArray[np.i
 def _figure_trajectory_3d(log: RunLog) -> Figure:
     """Report Fig. 5: 3D paths with the load box, cables and quadrotors at snapshot times."""
     n = log.n_quadrotors
-    fig = new_figure(8.0, 9.0)
+    fig = new_figure(8.0, 9.0, fixed=True)
     ax: Any = fig.add_subplot(projection="3d")
     p_load = log.load_position_m
     ax.plot(*p_load.T, color="k", lw=1.6, label="load c.g.")
@@ -366,11 +366,14 @@ _RUN_BUILDERS = {
 }
 
 
-def plot_run(log: RunLog, out_dir: Path, *, dpi: int = 110) -> dict[str, Path]:
-    """Write ``out_dir/<name>.png`` for each name in :data:`RUN_FIGURES` (report Figs. 2-5)."""
+def plot_run(
+    log: RunLog, out_dir: Path, *, dpi: int = 110, names: Sequence[str] = RUN_FIGURES
+) -> dict[str, Path]:
+    """Write ``out_dir/<name>.png`` for each of ``names`` (:data:`RUN_FIGURES`: report
+    Figs. 2-5)."""
     out_dir = Path(out_dir)
     paths = {}
-    for name in RUN_FIGURES:
+    for name in names:
         fig = _RUN_BUILDERS[name](log)
         mark_faults(fig, log)
         paths[name] = save_figure(fig, out_dir / f"{name}.png", dpi)
