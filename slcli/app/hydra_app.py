@@ -7,6 +7,7 @@ created one line and exit 4 (Hydra would print a trimmed traceback and exit 1).
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 import sys
@@ -15,10 +16,17 @@ from collections.abc import Callable
 from pathlib import Path
 
 import hydra
+from hydra._internal.callbacks import Callbacks
+from hydra._internal.hydra import Hydra
+from hydra._internal.utils import create_automatic_config_search_path
+from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.core.utils import run_job
 from hydra.errors import HydraException
-from omegaconf import DictConfig, OmegaConf
+from hydra.types import HydraContext, RunMode
+from hydra.version import setbase
+from omegaconf import DictConfig, OmegaConf, open_dict
 from omegaconf.errors import OmegaConfBaseException
 
 from slcli.config.compose import compose_config, user_config_dir
@@ -33,6 +41,7 @@ from slcli.errors import (
     first_line,
 )
 from slcli.files import conf_dir, write_json_atomic
+from slcli.outputs.figures.workers import FigureWorkers, helpers_available
 
 CONFIG_DIR_FLAGS = ("--config-dir", "-cd")
 
@@ -81,9 +90,24 @@ def prevalidate(args: list[str], user_dir: Path | None = None) -> str | None:
     try:
         cfg = compose_config(overrides, user_dir)
     except Exception as error:
-        return first_line(error)
+        return composition_error(error)
     if sweep or "+sweep=" in " ".join(args):
         return None  # each job validates its own values and reports them in its row
+    return config_problem(cfg)
+
+
+def composition_error(error: Exception) -> str:
+    """One line for a config that cannot be composed; a YAML syntax error names its file."""
+    mark = getattr(error, "problem_mark", None)  # yaml's MarkedYAMLError
+    if mark is not None and getattr(mark, "name", None):
+        what = ": ".join(str(t) for t in (getattr(error, "context", None), error.problem) if t)  # type: ignore[attr-defined]
+        return f"{mark.name}, line {mark.line + 1}: {what or first_line(error)}"
+    return first_line(error)
+
+
+def config_problem(cfg: DictConfig) -> str | None:
+    """The one-line error of a composed config (without its hydra node), or None when valid:
+    every value checked and the run's system (and study) built from it."""
     from slcli.config.build import (  # lazy: the plugins' imports only when validating
         assemble,
         build_study,
@@ -130,17 +154,95 @@ def hydra_job(work: Callable[[DictConfig, Path], JobResult]) -> Callable[[DictCo
     return job
 
 
-def _run_work(cfg: DictConfig, out_dir: Path) -> JobResult:
+def _run_work(
+    cfg: DictConfig, out_dir: Path, figure_workers: FigureWorkers | None = None
+) -> JobResult:
     if cfg.tune is not None:  # an Optuna trial of +sweep=tune_lqr: objectives, not an exit code
         from slcli.app.tune import tune_trial  # lazy: only Optuna trials need it
 
         return tune_trial(cfg, out_dir)
     from slcli.app.run import run_held  # lazy: the simulation's imports only inside a job
-    from slcli.app.study import run_study  # lazy: the simulation's imports only inside a job
 
     if cfg.get("study") is not None:  # issue 16: a Monte-Carlo study in this one job
+        from slcli.app.study import run_study  # lazy: pandas, for studies only
+
         return run_study(cfg, out_dir)
-    return run_held(cfg, out_dir)  # hydra_job holds the run dir's lock
+    return run_held(cfg, out_dir, figure_workers)  # hydra_job holds the run dir's lock
+
+
+HELP_FLAGS = ("--help", "-h", "--hydra-help", "--info", "--cfg", "-c")
+
+
+def is_sweep(args: list[str]) -> bool:
+    """Whether ``slcli run ARGS`` is a sweep (Hydra's multirun) rather than one run."""
+    return (
+        any(a in ("-m", "--multirun") for a in args)
+        or any("sweep=" in a for a in args)
+        or any(_is_sweep_value(a) for a in args if not a.startswith("-"))
+    )
+
+
+def run_once(overrides: list[str], task: Callable[[DictConfig], JobResult]) -> bool:
+    """One run, its config composed once: Hydra's own run (``Hydra.run``: compose, callbacks,
+    ``run_job``) with slcli's validation between composing and the run dir's first file.
+    False, with nothing done, when the composed config asks for a multirun (``hydra.mode``).
+
+    ``hydra.main`` composes three times for one run (to detect the mode, to run, and slcli's
+    pre-validation before it): ~0.4 s of a 1.5-s run. The run dir, ``.hydra/`` files, logging
+    and callbacks are Hydra's, as they are under ``hydra.main``."""
+    setbase(VERSION_BASE)
+    search_path = create_automatic_config_search_path(None, None, str(conf_dir()))
+    app = Hydra.create_main_hydra2(task_name=TASK_NAME, config_search_path=search_path)
+    try:
+        try:
+            cfg = app.compose_config(
+                "config", overrides, run_mode=RunMode.RUN, with_log_configuration=True
+            )
+        except Exception as error:  # any failure to compose (a YAML syntax error too)
+            raise ConfigError(composition_error(error)) from error
+        if cfg.hydra.mode is not None:  # a config file set it (a sweep's): Hydra's own path
+            return False
+        with open_dict(cfg):  # what hydra.main adds when no config sets the mode
+            cfg.hydra.mode = RunMode.RUN
+            cfg.hydra.overrides.hydra.append("hydra.mode=RUN")
+        task_cfg = OmegaConf.masked_copy(cfg, [str(k) for k in cfg if k != "hydra"])
+        problem = config_problem(task_cfg)
+        if problem is not None:
+            raise ConfigError(problem)
+        callbacks = Callbacks(cfg)
+        callbacks.on_run_start(config=cfg, config_name="config")
+        context = HydraContext(config_loader=app.config_loader, callbacks=callbacks)
+        ret = run_job(
+            hydra_context=context, task_function=task, config=cfg,
+            job_dir_key="hydra.run.dir", job_subdir_key=None,
+        )  # fmt: skip
+        callbacks.on_run_end(config=cfg, config_name="config", job_return=ret)
+        _ = ret.return_value  # re-raises what the job raised
+    finally:
+        GlobalHydra.instance().clear()
+    return True
+
+
+#: Hydra's job name (``hydra.job.name``): under ``hydra.main`` the task's module name.
+TASK_NAME = "hydra_app"
+VERSION_BASE = "1.3"
+
+
+def _run_hydra_main(args: list[str], task: Callable[[DictConfig], JobResult]) -> None:
+    """A sweep (or ``--help``, ``--cfg``, ``--info``) through ``hydra.main``."""
+    main = hydra.main(config_path=str(conf_dir()), config_name="config", version_base=VERSION_BASE)
+    app = main(task)
+    saved, saved_env = sys.argv, os.environ.get("HYDRA_FULL_ERROR")
+    sys.argv = ["slcli-run", *args]
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra's errors come here as exceptions
+    try:
+        app()
+    finally:
+        sys.argv = saved
+        if saved_env is None:
+            os.environ.pop("HYDRA_FULL_ERROR", None)
+        else:
+            os.environ["HYDRA_FULL_ERROR"] = saved_env
 
 
 def run_command(args: list[str], work: Callable[[DictConfig, Path], JobResult] = _run_work) -> int:
@@ -148,31 +250,47 @@ def run_command(args: list[str], work: Callable[[DictConfig, Path], JobResult] =
         args, user_dir = split_config_dir(args)
     except ConfigError as error:
         return fail(str(error), EXIT_CONFIG)
-    if not any(a in ("--help", "-h", "--hydra-help", "--info", "--cfg", "-c") for a in args):
+    hydra_flags = any(a in HELP_FLAGS for a in args)
+    sweep = is_sweep(args)
+    if sweep and not hydra_flags:  # bad keys fail before the first job; values fail per job
         problem = prevalidate(args, user_dir)
         if problem is not None:
             return fail(problem, EXIT_CONFIG)
     register_configs()
-    task = hydra_job(work)
-    app = hydra.main(config_path=str(conf_dir()), config_name="config", version_base="1.3")(task)
-    saved, saved_env = sys.argv, os.environ.get("HYDRA_FULL_ERROR")
-    sys.argv = ["slcli-run", *args]
-    os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra's errors come here as exceptions
-    sweep = any(a in ("-m", "--multirun") for a in args) or any("sweep=" in a for a in args)
+    single = not (sweep or hydra_flags) and work is _run_work
+    if not (single and helpers_available()) or "logging.figures=false" in args:
+        return _launch(args, user_dir, hydra_job(work), sweep, hydra_flags)
+    # one run that will draw figures: its helper imports matplotlib while Hydra composes
+    with FigureWorkers() as workers:
+        task = hydra_job(functools.partial(_run_work, figure_workers=workers))
+        return _launch(args, user_dir, task, sweep, hydra_flags)
+
+
+def _launch(
+    args: list[str],
+    user_dir: Path | None,
+    task: Callable[[DictConfig], JobResult],
+    sweep: bool,
+    hydra_flags: bool,
+) -> int:
+    """Run ``task`` as one run (:func:`run_once`) or through ``hydra.main``; its exit code."""
     if sweep:
         for signum in (signal.SIGINT, signal.SIGTERM):
             signal.signal(signum, _interrupt_sweep)
     try:
         with user_config_dir(user_dir):
-            app()
+            if sweep or hydra_flags or not run_once(args, task):
+                _run_hydra_main(args, task)
     except SystemExit as stop:  # --help and friends exit on their own
         return int(stop.code) if isinstance(stop.code, int) else EXIT_CONFIG
+    except ConfigError as error:
+        return fail(str(error), EXIT_CONFIG)
     except OutputError as error:
         return fail(str(error), EXIT_OUTPUT)
+    except (HydraException, OmegaConfBaseException) as error:  # (a missing config file is
+        return fail(first_line(error), EXIT_CONFIG)  # an OSError too: it is a config error)
     except OSError as error:  # Hydra creating the run/sweep dir, or writing into it
         return fail(f"cannot write {error.filename}: {error.strerror or error}", EXIT_OUTPUT)
-    except (HydraException, OmegaConfBaseException) as error:
-        return fail(first_line(error), EXIT_CONFIG)
     except KeyboardInterrupt:
         from slcli.app.sweep_callback import (  # lazy: pandas only for an interrupted sweep
             SweepSummaryCallback,
@@ -182,12 +300,6 @@ def run_command(args: list[str], work: Callable[[DictConfig, Path], JobResult] =
         if sweep and SweepSummaryCallback.active_dir is not None:
             close_interrupted_sweep(SweepSummaryCallback.active_dir)
         raise
-    finally:
-        sys.argv = saved
-        if saved_env is None:
-            os.environ.pop("HYDRA_FULL_ERROR", None)
-        else:
-            os.environ["HYDRA_FULL_ERROR"] = saved_env
     return 0 if _multirun() else _LastRun.code
 
 

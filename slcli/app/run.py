@@ -39,6 +39,7 @@ from slcli.files import (
     write_json_atomic,
     write_text_atomic,
 )
+from slcli.outputs.figures.workers import FigureWorkers, draw_figures
 from slcli.outputs.summary import format_table, summary_for
 from slcli.sim.loop import Outcome, simulate
 from slcli.sim.system import System
@@ -87,10 +88,19 @@ class StopRequest:
 
 
 def write_outputs(
-    outcome: Outcome, summary: dict[str, Any], cfg: DictConfig, out_dir: Path
+    outcome: Outcome,
+    summary: dict[str, Any],
+    cfg: DictConfig,
+    out_dir: Path,
+    figure_workers: FigureWorkers | None = None,
 ) -> None:
-    """log.mcap, figures/ and summary.json (last, so a summary means the run dir is complete)."""
+    """log.mcap, figures/ and summary.json (last, so a summary means the run dir is complete).
+    The figures are drawn by ``figure_workers`` while log.mcap is written, if there are any."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    figures_dir = out_dir / "figures"
+    drawing = bool(cfg.logging.figures) and (
+        figure_workers is not None and figure_workers.draw(outcome.log, figures_dir)
+    )
     if cfg.logging.mcap:
         from slcli.outputs.mcap import write_run_mcap  # lazy: protobuf/mcap imports ~0.2 s
 
@@ -103,12 +113,11 @@ def write_outputs(
             },
             scene_rate_hz=float(cfg.logging.scene_rate_hz),
         )
-    if cfg.logging.figures:
-        from slcli.outputs.figures.run import plot_run  # lazy: matplotlib only when drawing
-        from slcli.outputs.figures.terrain import plot_terrain_figures  # lazy: start-up time
-
-        plot_run(outcome.log, out_dir / "figures")
-        plot_terrain_figures(outcome.log, out_dir / "figures")  # terrain runs only
+    if drawing:
+        assert figure_workers is not None
+        figure_workers.wait()
+    elif cfg.logging.figures:
+        draw_figures(outcome.log, figures_dir)
     write_json_atomic(out_dir / "summary.json", summary)
 
 
@@ -118,6 +127,7 @@ def simulate_and_write(
     out_dir: Path | None,
     should_stop: Callable[[], bool] = lambda: False,
     writing: Callable[[], None] = lambda: None,
+    figure_workers: FigureWorkers | None = None,
 ) -> tuple[Outcome, dict[str, Any]]:
     """The run pipeline of ``slcli run`` and of the report/bench experiments: simulate the built
     ``system``, summarise, and write the outputs into ``out_dir`` (none when it is None).
@@ -131,7 +141,7 @@ def simulate_and_write(
     summary = summary_for(outcome, system, outcome.wall_time_s, config_hash(cfg))
     if out_dir is not None:
         try:
-            write_outputs(outcome, summary, cfg, out_dir)
+            write_outputs(outcome, summary, cfg, out_dir, figure_workers)
         except OutputError as error:
             if error.filename != str(out_dir / "summary.json"):
                 with contextlib.suppress(OutputError):
@@ -182,8 +192,10 @@ def run_in_dir(out_dir: Path, hydra_files: dict[str, Any] | None, run: Callable[
         return fail(str(error), EXIT_OUTPUT)
 
 
-def run_held(cfg: DictConfig, out_dir: Path) -> int:
-    """Run one config into ``out_dir``, whose lock this process holds (:func:`run_in_dir`)."""
+def run_held(cfg: DictConfig, out_dir: Path, figure_workers: FigureWorkers | None = None) -> int:
+    """Run one config into ``out_dir``, whose lock this process holds (:func:`run_in_dir`).
+    With ``figure_workers`` (a single run: :mod:`slcli.outputs.figures.workers`) they draw the
+    figures while log.mcap is written; without, the figures are drawn here."""
     if cfg.resume:
         previous = finished_summary(cfg, out_dir)
         if previous is not None:
@@ -197,7 +209,7 @@ def run_held(cfg: DictConfig, out_dir: Path) -> int:
         )
         return fail(str(error), EXIT_CONFIG)
     with StopRequest() as stop:
-        outcome, summary = simulate_and_write(cfg, system, out_dir, stop, stop.now)
+        outcome, summary = simulate_and_write(cfg, system, out_dir, stop, stop.now, figure_workers)
     if cfg.logging.table:
         print(format_table(summary))
         print(f"  outputs in {out_dir}")

@@ -95,6 +95,27 @@ def test_signal_while_writing_drops_the_file_being_written(background: Any, tmp_
     assert not (out / "log.mcap").exists() and not (out / "summary.json").exists()
 
 
+def test_signal_while_the_figure_helpers_draw_drops_their_files(
+    background: Any, tmp_path: Path
+) -> None:
+    """A single run's figures are drawn by forked helpers (issue 15): a signal to the run while
+    they write stops them too, and nothing half-written or a summary is left."""
+    out = tmp_path / "run"
+    process = background(
+        "run", "scenario=hover", "scenario.duration_s=120", "logging.mcap=false",
+        "sim.progress=false", "logging.table=false", f"hydra.run.dir={out}",
+    )  # fmt: skip
+    process.pause_when(lambda: bool(list(out.glob("figures/.*.part"))), "a figure's .part")
+    (helper,) = _children(process.popen.pid)
+    os.killpg(helper, signal.SIGSTOP)  # both drawers held mid-write: they cannot finish first
+    assert list(out.glob("figures/.*.part"))
+    process.signal_and_wait(signal.SIGTERM)
+    _assert_clean_exit(process, out)
+    assert not (out / "summary.json").exists()
+    with pytest.raises(ProcessLookupError):
+        os.kill(helper, 0)
+
+
 def test_ctrl_c_on_a_sweep_stops_workers_and_keeps_the_table(
     background: Any, tmp_path: Path
 ) -> None:
