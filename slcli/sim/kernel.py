@@ -12,7 +12,7 @@ as it is. They are the same object unless a study draws the plant's parameters (
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -233,3 +233,21 @@ def advance(
         if status != OK:
             return status, k + 1, body
     return OK, n_steps, -1
+
+
+#: Compiling the kernel and the compiled helpers it reaches into an empty numba cache: ~25 s
+#: whole process on the 2-core reference machine (README "Performance"); later runs load it.
+COMPILE_ESTIMATE_S = 25
+
+
+def kernel_cached() -> bool:
+    """Whether numba's on-disk cache holds machine code of :func:`advance` for its current
+    source (False: the first call compiles). Reads numba's cache index through its private API;
+    when that is not as expected the answer is True (no message rather than a wrong one)."""
+    if advance.overloads:  # compiled (or loaded) in this process already
+        return True
+    try:
+        cache: Any = getattr(advance, "_cache")  # noqa: B009  (numba's private FunctionCache)
+        return bool(cache._cache_file._load_index())  # {} when missing or stale
+    except Exception:
+        return True

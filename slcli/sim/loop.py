@@ -9,6 +9,7 @@ sign of divergence, when the allocation stays infeasible, or when it is interrup
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -25,7 +26,16 @@ from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, VE
 from slcli.scenario.trajectory import ReferencePoint
 from slcli.scenario.wind import NoWind
 from slcli.sim.faults import FaultRuntime
-from slcli.sim.kernel import DIVERGENCE_REASONS, OK, LogBuffers, Scratch, advance, record_sample
+from slcli.sim.kernel import (
+    COMPILE_ESTIMATE_S,
+    DIVERGENCE_REASONS,
+    OK,
+    LogBuffers,
+    Scratch,
+    advance,
+    kernel_cached,
+    record_sample,
+)
 from slcli.sim.runlog import RunLog, quadrotor_pairs
 from slcli.sim.system import System
 from slcli.sim.trim import hover_trim
@@ -196,6 +206,17 @@ def simulate(
     status, reason, end_step = "ok", "", n_steps
     failing_since: float | None = None
 
+    if not kernel_cached() and s.progress:
+        print(
+            f"slcli: compiling the simulation kernels (first run only, ~{COMPILE_ESTIMATE_S} s)",
+            file=sys.stderr,
+            flush=True,
+        )
+    advance(  # zero steps: compiles (or loads) the kernel before the progress bar's clock starts
+        x, p, model, gains, s.limits, forces_world, attitude_integral, desired_velocity[:0],
+        desired_acceleration[:0], disturbance[:0], wind[:0], s.dt_s, 0, log_steps, 0, log,
+        scratch, faults,
+    )  # fmt: skip
     bar = tqdm(
         total=n_periods,
         desc=system.scenario,
