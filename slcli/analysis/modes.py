@@ -351,7 +351,7 @@ class PeriodMap:
             np.zeros((1, nx)), np.zeros((1, n, 5)), np.zeros((1, n)), np.zeros((1, 3))
         )
         self._no_log = np.zeros(0, dtype=np.int64)  # no step is recorded
-        self._scratch = Scratch(np.zeros((6, nx)), np.zeros(nx), np.zeros((n, 4)))
+        self._scratch = Scratch(np.zeros((6, nx)), np.zeros((n, 4)))
 
     def split(self, full: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         nx, ni = self.layout.plant_size, self.layout.n_integral

@@ -17,7 +17,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from slcli.control.geometric import FEEDFORWARD_LOAD, GeometricGains, geometric_control
-from slcli.model.dynamics import cable_state_oriented, cable_stretch_oriented, rk4_step, system_rhs
+from slcli.model.dynamics import cable_state_oriented, cable_stretch_oriented, rk4_step
 from slcli.model.faults import FaultFlags
 from slcli.model.params import PlantParams
 from slcli.model.quadrotor import degraded_rotor_wrench
@@ -56,8 +56,7 @@ class LogBuffers(NamedTuple):
 
 
 class Scratch(NamedTuple):
-    work: np.ndarray  # (6, state size) RK4 stages
-    dx: np.ndarray  # (state size,)
+    work: np.ndarray  # (6, state size) RK4 slopes k1..k4 and the stage state
     rotor_command: np.ndarray  # (n, 4)
 
 
@@ -72,12 +71,10 @@ def record_sample(
     scratch: Scratch,
     faults: FaultFlags,
 ) -> None:
-    """Store state, cable forces, rotor thrusts and load acceleration in log row ``row``."""
+    """Store state, cable forces and rotor thrusts in log row ``row``; the load acceleration
+    comes from the next RK4 step's first slope (:func:`record_acceleration`)."""
     for j in range(x.size):
         log.state[row, j] = x[j]
-    system_rhs(x, p, scratch.rotor_command, disturbance, wind, faults, scratch.dx)
-    for k in range(3):
-        log.load_accel[row, k] = scratch.dx[VEL + k]
     load_rot = quat_to_matrix(quat(x, QUAT))
     for i in range(p.load_attachment_m.shape[0]):
         b = quad_base(i)
@@ -92,6 +89,33 @@ def record_sample(
         e = faults.rotor_efficiency
         efficiency = (e[i, 0], e[i, 1], e[i, 2], e[i, 3])
         log.thrust_N[row, i] = degraded_rotor_wrench(p.mixer, rotor_speeds(x, b), efficiency)[3]
+
+
+@kernel_jit
+def record_acceleration(log: LogBuffers, row: int, scratch: Scratch) -> None:
+    """The load acceleration of log row ``row`` after an RK4 step from its state: the step's
+    first slope k1 (``scratch.work[0]``) is eq. 1-11 at that state, exactly what a second
+    evaluation would give (one inlined copy of system_rhs fewer to compile: ~6 s)."""
+    for k in range(3):
+        log.load_accel[row, k] = scratch.work[0, VEL + k]
+
+
+def record_final_sample(
+    x: np.ndarray,
+    p: PlantParams,
+    disturbance: np.ndarray,
+    wind: np.ndarray,
+    log: LogBuffers,
+    row: int,
+    scratch: Scratch,
+    faults: FaultFlags,
+    dt_s: float,
+) -> None:
+    """The log row of the run's last state: as in :func:`advance`, the acceleration from the
+    first slope of an RK4 step from it (taken on a copy of the state)."""
+    record_sample(x, p, disturbance, wind, log, row, scratch, faults)
+    rk4_step(x.copy(), p, scratch.rotor_command, disturbance, wind, faults, dt_s, scratch.work)
+    record_acceleration(log, row, scratch)
 
 
 @kernel_jit
@@ -224,10 +248,13 @@ def advance(
             if faults.rotors_off[i]:
                 for j in range(4):
                     scratch.rotor_command[i, j] = 0.0
-        if row < log_steps.shape[0] and log_steps[row] == step:
+        recording = row < log_steps.shape[0] and log_steps[row] == step
+        if recording:
             record_sample(x, p, disturbance[k], wind[k], log, row, scratch, faults)
-            row += 1
         rk4_step(x, p, scratch.rotor_command, disturbance[k], wind[k], faults, dt_s, scratch.work)
+        if recording:
+            record_acceleration(log, row, scratch)
+            row += 1
         land_free_falls(x, faults)
         status, body = check_divergence(x, p, limits, faults)
         if status != OK:

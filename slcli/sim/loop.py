@@ -34,7 +34,7 @@ from slcli.sim.kernel import (
     Scratch,
     advance,
     kernel_cached,
-    record_sample,
+    record_final_sample,
 )
 from slcli.sim.runlog import RunLog, quadrotor_pairs
 from slcli.sim.system import System
@@ -196,7 +196,7 @@ def simulate(
         np.zeros((n_samples, n)),
         np.zeros((n_samples, 3)),
     )
-    scratch = Scratch(np.zeros((6, x.size)), np.zeros(x.size), np.zeros((n, 4)))
+    scratch = Scratch(np.zeros((6, x.size)), np.zeros((n, 4)))
     runtime = FaultRuntime(system.faults, n, s.dt_s, ground_height(system))
     faults = runtime.flags
     team: np.ndarray | None = None  # cable indices the allocation uses; None: all (no fault yet)
@@ -297,7 +297,9 @@ def simulate(
     # log_steps ends with n_steps >= end_step, so the row exists).
     final_row = int(np.searchsorted(log_steps, end_step))
     last_step = min(end_step, n_steps - 1)
-    record_sample(x, p, disturbance[last_step], wind[last_step], log, final_row, scratch, faults)
+    record_final_sample(
+        x, p, disturbance[last_step], wind[last_step], log, final_row, scratch, faults, s.dt_s
+    )
     sample_steps = log_steps[: final_row + 1].copy()
     sample_steps[-1] = end_step
     still_air = isinstance(system.wind, NoWind)
