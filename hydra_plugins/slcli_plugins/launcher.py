@@ -25,6 +25,7 @@ from hydra.types import HydraContext, TaskFunction
 from hydra_plugins.hydra_joblib_launcher.joblib_launcher import JoblibLauncher
 from omegaconf import DictConfig, OmegaConf
 
+from hydra_plugins.slcli_plugins.jobs import execute_job
 from slcli.errors import EXIT_CONFIG, EXIT_INTERNAL, first_line
 from slcli.files import write_json_atomic, write_text_atomic
 
@@ -57,13 +58,10 @@ def execute_isolated(
     task_function: TaskFunction,
     singleton_state: dict[Any, Any],
 ) -> JobReturn:
-    """Hydra's ``execute_job``; a job that cannot be composed returns exit code 2 and its row."""
-    from hydra_plugins.hydra_joblib_launcher import _core  # lazy: see IsolatingJoblibLauncher
-
+    """:func:`~hydra_plugins.slcli_plugins.jobs.execute_job`; a job that cannot be composed
+    returns exit code 2 and its row."""
     try:
-        return _core.execute_job(
-            idx, overrides, hydra_context, config, task_function, singleton_state
-        )
+        return execute_job(idx, overrides, hydra_context, config, task_function, singleton_state)
     except Exception as error:  # composing this job's config failed: its row says why
         job_dir = Path(str(config.hydra.sweep.dir)) / str(idx)
         _job_row(job_dir, overrides, "invalid", first_line(error))
