@@ -105,8 +105,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "disturbance_moment_ignored",
         "slcli/scenario/disturbance.py",
-        "np.asarray(self.moment_Nm, float)",
-        "0.0 * np.asarray(self.moment_Nm, float)",
+        "np.asarray(self.moment_Nm, float)]\n        )\n        response = second_order",
+        "0.0 * np.asarray(self.moment_Nm, float)]\n        )\n        response = second_order",
         (TRAJ, ORACLE),
         "disturb or filtered",
         "the configured moment never reaches the load",
@@ -462,9 +462,9 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "hash_ignores_dt",
         "slcli/config/hashing.py",
-        'NON_PHYSICAL_KEYS = ("resume", "sim.progress", "logging.figures", "logging.table")',
-        'NON_PHYSICAL_KEYS = ("resume", "sim.progress", "logging.figures", "logging.table", '
-        '"sim.dt_s")',
+        '"resume", "sim.progress", "logging.figures", "logging.table", "analyze", "tune",',
+        '"resume", "sim.progress", "logging.figures", "logging.table", "analyze", "tune", '
+        '"sim.dt_s",',
         (OUTS, REL),
         "hash or resume",
         "a physical key left out of the config hash",
@@ -528,8 +528,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "part_file_left_on_failure",
         "slcli/files.py",
-        "        tmp_path.unlink(missing_ok=True)\n        raise",
-        "        raise",
+        "        tmp_path.unlink(missing_ok=True)\n        raise OutputError(final_path, error)",
+        "        raise OutputError(final_path, error)",
         (OUTS, MCAP, "tests/outputs/test_figures.py"),
         "fail or write or part",
         "a failed write leaves its temporary file behind",
@@ -680,10 +680,14 @@ def main() -> int:
     )
     opts = parser.parse_args()
     chosen = [m for m in MUTANTS if not opts.only or m.name in opts.only.split(",")]
-    if opts.list:
+    if opts.list:  # (and a check that each edit still applies to the checkout's code)
+        stale = 0
         for m in chosen:
-            print(f"{m.name:34s} {m.file:32s} {m.why}")
-        return 0
+            count = (opts.root / m.file).read_text().count(m.old)
+            mark = "" if count == 1 else f"  STALE: pattern found {count} times"
+            stale += count != 1
+            print(f"{m.name:34s} {m.file:32s} {m.why}{mark}")
+        return 1 if stale else 0
     names = [m.name for m in MUTANTS]
     if len(set(names)) != len(names):
         raise SystemExit("duplicate mutant names")
