@@ -19,6 +19,7 @@ The clearance rows of the allocation are :mod:`slcli.control.clearance`, the bel
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -77,6 +78,40 @@ def height_derivatives(
 def _xy(x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
     xb, yb = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
     return xb, yb
+
+
+def _points(x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray, tuple[int, ...]]:
+    """(px, py, shape): the broadcast query points as contiguous flat arrays, and their shape."""
+    xb, yb = _xy(x, y)
+    px = np.ascontiguousarray(xb, dtype=float).ravel()
+    return px, np.ascontiguousarray(yb, dtype=float).ravel(), xb.shape
+
+
+class _EvaluatedTerrain(ABC):
+    """A terrain whose ``evaluate`` gives value, gradient and Hessian in one pass; the
+    :class:`Terrain` methods (and ``height_gradient``) are slices of it."""
+
+    @abstractmethod
+    def evaluate(
+        self, x: ArrayLike, y: ArrayLike, order: int = 2
+    ) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
+        """(h, gradient or None, Hessian or None): derivatives up to ``order`` (0, 1, 2)."""
+
+    def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
+        return self.evaluate(x, y, 0)[0]
+
+    def gradient(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
+        return self.height_gradient(x, y)[1]
+
+    def height_gradient(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        h, grad, _ = self.evaluate(x, y, 1)
+        assert grad is not None
+        return h, grad
+
+    def hessian(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
+        hess = self.evaluate(x, y, 2)[2]
+        assert hess is not None
+        return hess
 
 
 def _finite_vector(
@@ -181,7 +216,7 @@ def _as(cls: type, item: Any, key: str) -> Any:
 
 
 @dataclass
-class AnalyticTerrain:
+class AnalyticTerrain(_EvaluatedTerrain):
     """``base_height_m`` + plane ``slope`` . p + sum of hills, waves and ramps (exact derivatives).
 
     The components of each kind are evaluated together (arrays over components), so the cost of a
@@ -241,10 +276,7 @@ class AnalyticTerrain:
         self, x: ArrayLike, y: ArrayLike, order: int = 2
     ) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
         """(h, gradient or None, Hessian or None): derivatives up to ``order`` (0, 1, 2)."""
-        xb, yb = _xy(x, y)
-        shape = xb.shape
-        px = np.ascontiguousarray(xb, dtype=float).ravel()
-        py = np.ascontiguousarray(yb, dtype=float).ravel()
+        px, py, shape = _points(x, y)
         h = np.empty(px.size)
         grad = np.empty((px.size, 2))
         hess = np.empty((px.size, 2, 2))
@@ -260,24 +292,6 @@ class AnalyticTerrain:
             grad.reshape(shape + (2,)) if order >= 1 else None,
             hess.reshape(shape + (2, 2)) if order >= 2 else None,
         )
-
-    def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
-        return self.evaluate(x, y, 0)[0]
-
-    def gradient(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
-        grad = self.evaluate(x, y, 1)[1]
-        assert grad is not None
-        return grad
-
-    def hessian(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
-        hess = self.evaluate(x, y, 2)[2]
-        assert hess is not None
-        return hess
-
-    def height_gradient(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
-        h, grad, _ = self.evaluate(x, y, 1)
-        assert grad is not None
-        return h, grad
 
 
 @njit(cache=True)
@@ -388,7 +402,7 @@ def load_grid(path: str) -> FloatArray:
 
 
 @dataclass
-class HeightMapTerrain:
+class HeightMapTerrain(_EvaluatedTerrain):
     """Height grid interpolated by a bicubic spline (scipy ``RectBivariateSpline``, k = 3, s = 0).
 
     ``heights[j][i]`` (rows along y) is the height at (x0 + i dx, y0 + j dy) with ``origin_m`` =
@@ -465,32 +479,10 @@ class HeightMapTerrain:
         self, x: ArrayLike, y: ArrayLike, order: int = 2
     ) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
         """(h, gradient or None, Hessian or None): derivatives up to ``order`` (0, 1, 2)."""
-        xb, yb = _xy(x, y)
-        shape = xb.shape
-        out = np.empty((xb.size, 6))
-        _spline_eval(
-            *self.spline,
-            np.ascontiguousarray(xb, dtype=float).ravel(),
-            np.ascontiguousarray(yb, dtype=float).ravel(),
-            out,
-        )
+        px, py, shape = _points(x, y)
+        out = np.empty((px.size, 6))
+        _spline_eval(*self.spline, px, py, out)
         return _unpack(out, shape, order)
-
-    def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
-        return self.evaluate(x, y, 0)[0]
-
-    def gradient(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
-        return self.height_gradient(x, y)[1]
-
-    def height_gradient(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
-        h, grad, _ = self.evaluate(x, y, 1)
-        assert grad is not None
-        return h, grad
-
-    def hessian(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
-        hess = self.evaluate(x, y, 2)[2]
-        assert hess is not None
-        return hess
 
 
 def _unpack(
@@ -638,7 +630,7 @@ def _mapped_eval(
 
 
 @dataclass
-class MappedTerrain:
+class MappedTerrain(_EvaluatedTerrain):
     """A height map given in other coordinates: h(x, y) = b(u(x, y), v(x, y)).
 
     ``base`` is the height map b over (u, v) (e.g. a DEM's grid over raster cell indices), ``u``
@@ -658,32 +650,10 @@ class MappedTerrain:
         self, x: ArrayLike, y: ArrayLike, order: int = 2
     ) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
         """(h, gradient or None, Hessian or None): derivatives up to ``order`` (0, 1, 2)."""
-        xb, yb = _xy(x, y)
-        shape = xb.shape
-        out = np.empty((xb.size, 6))
-        _mapped_eval(
-            *self.base.spline, *self.u.spline, *self.v.spline,
-            np.ascontiguousarray(xb, dtype=float).ravel(),
-            np.ascontiguousarray(yb, dtype=float).ravel(),
-            order, out,
-        )  # fmt: skip
+        px, py, shape = _points(x, y)
+        out = np.empty((px.size, 6))
+        _mapped_eval(*self.base.spline, *self.u.spline, *self.v.spline, px, py, order, out)
         return _unpack(out, shape, order)
-
-    def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
-        return self.evaluate(x, y, 0)[0]
-
-    def gradient(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
-        return self.height_gradient(x, y)[1]
-
-    def height_gradient(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
-        h, grad, _ = self.evaluate(x, y, 1)
-        assert grad is not None
-        return h, grad
-
-    def hessian(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
-        hess = self.evaluate(x, y, 2)[2]
-        assert hess is not None
-        return hess
 
 
 def terrain_grid(
