@@ -64,9 +64,12 @@ class Wind(Protocol):
     def reseeded(self, seed: int) -> Wind: ...
 
 
-@dataclass(frozen=True)
-class NoWind:
-    """Still air (the default): the drag acts on the ground speed, as the report writes it."""
+class _SteadyWind:
+    """A wind without turbulence: every step sees :meth:`steady_mps` (still air unless a
+    subclass gives a mean), and another seed changes nothing."""
+
+    def steady_mps(self) -> np.ndarray:
+        return np.zeros(3)
 
     def sample(
         self,
@@ -75,10 +78,15 @@ class NoWind:
         velocity_mps: np.ndarray,
         ground_height: GroundHeight | None,
     ) -> np.ndarray:
-        return np.zeros((np.asarray(t_s).size, 3))
+        return np.broadcast_to(self.steady_mps(), (np.asarray(t_s).size, 3)).copy()
 
-    def reseeded(self, seed: int) -> NoWind:
+    def reseeded(self, seed: int) -> Wind:
         return self
+
+
+@dataclass(frozen=True)
+class NoWind(_SteadyWind):
+    """Still air (the default): the drag acts on the ground speed, as the report writes it."""
 
 
 def _mean_vector(mean_mps: Sequence[float]) -> np.ndarray:
@@ -86,22 +94,13 @@ def _mean_vector(mean_mps: Sequence[float]) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class ConstantWind:
+class ConstantWind(_SteadyWind):
     """A steady wind, ``mean_mps`` in the world frame (m/s; [5, 0, 0] blows towards +x)."""
 
     mean_mps: Vector3 = (0.0, 0.0, 0.0)
 
-    def sample(
-        self,
-        t_s: np.ndarray,
-        position_m: np.ndarray,
-        velocity_mps: np.ndarray,
-        ground_height: GroundHeight | None,
-    ) -> np.ndarray:
-        return np.broadcast_to(_mean_vector(self.mean_mps), (np.asarray(t_s).size, 3)).copy()
-
-    def reseeded(self, seed: int) -> ConstantWind:
-        return self
+    def steady_mps(self) -> np.ndarray:
+        return _mean_vector(self.mean_mps)
 
 
 @dataclass(frozen=True)
