@@ -46,7 +46,13 @@ import numpy as np
 import scipy.linalg
 
 from slcli.analysis.mode_records import KickValidation, Mode
-from slcli.control.allocation import AllocationGeometry, AllocationResult, ExtraRows, SolveStatus
+from slcli.control.allocation import (
+    AllocationGeometry,
+    AllocationResult,
+    Allocator,
+    ExtraRows,
+    SolveStatus,
+)
 from slcli.control.geometric import GeometricGains
 from slcli.control.lqr import LoadController
 from slcli.errors import ConfigError
@@ -77,8 +83,8 @@ class IntegratingController(LoadController, Protocol):
     integral_state: np.ndarray
 
 
-class ConstrainedAllocator(Protocol):
-    """What the frozen allocation needs of an eq. 22 allocator (``_ConstrainedAllocatorBase``)."""
+class ConstrainedAllocator(Allocator, Protocol):
+    """What the frozen allocation needs of an eq. 22 allocator (``ConstrainedAllocatorBase``)."""
 
     _geometry: AllocationGeometry
 
@@ -89,12 +95,7 @@ class ConstrainedAllocator(Protocol):
         self, f_ln: np.ndarray, c: np.ndarray, offsets: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]: ...
 
-    def allocate(
-        self,
-        wrench_body: np.ndarray,
-        quad_offsets_body: np.ndarray,
-        extra: ExtraRows | None = None,
-    ) -> AllocationResult: ...
+    def forces_from(self, f_ln: np.ndarray, c: np.ndarray) -> np.ndarray: ...
 
 
 # ---------------------------------------------------------------------------------------------
@@ -268,10 +269,9 @@ class FrozenActiveSetAllocator:
         quad_offsets_body: np.ndarray,
         extra: ExtraRows | None = None,
     ) -> AllocationResult:
-        geometry = self._allocator._geometry
-        f_ln = geometry.least_norm(wrench_body)
+        f_ln = self._allocator._geometry.least_norm(wrench_body)
         c = self.solve(f_ln, quad_offsets_body)
-        return AllocationResult((f_ln + geometry.null_basis @ c).reshape(-1, 3))
+        return AllocationResult(self._allocator.forces_from(f_ln, c).reshape(-1, 3))
 
 
 # ---------------------------------------------------------------------------------------------
