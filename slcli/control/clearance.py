@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from slcli.control.reach import predicted_position
+from slcli.control.reach import predicted_positions_into
 from slcli.scenario.terrain.surfaces import Terrain, height_gradient
 
 if TYPE_CHECKING:
@@ -38,16 +38,9 @@ def _predicted_world(
 ) -> None:
     """p_i = x_L + R_L P_i (P_i of :func:`~slcli.control.reach.predicted_position` in the load
     frame), with unit F_i and |F_i|."""
+    predicted_positions_into(forces, rho, offsets, cable_length, stiffness, world, unit, magnitude)
     for i in range(rho.shape[0]):
-        body, direction, mag = predicted_position(
-            (rho[i, 0], rho[i, 1], rho[i, 2]),
-            (forces[3 * i], forces[3 * i + 1], forces[3 * i + 2]),
-            (offsets[i, 0], offsets[i, 1], offsets[i, 2]),
-            cable_length[i],
-            stiffness,
-        )
-        magnitude[i] = mag
-        unit[i, 0], unit[i, 1], unit[i, 2] = direction
+        body = (world[i, 0], world[i, 1], world[i, 2])
         for a in range(3):
             s = load_position[a]
             for b in range(3):

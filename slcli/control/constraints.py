@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from slcli.control.reach import predicted_position
+from slcli.control.reach import predicted_positions_into
 
 
 @dataclass(frozen=True)
@@ -71,18 +71,11 @@ def constraint_rows(
     reach_jac = np.empty((n, 3, 3))  # dP_i/dF_i = l (I - f f^T) / |F| + I / K
     unit = np.empty((n, 3))
     magnitude = np.empty(n)
+    predicted_positions_into(
+        forces, rho, offsets, cable_length, stiffness, positions, unit, magnitude
+    )
     for i in range(n):
-        position, direction, mag = predicted_position(
-            (rho[i, 0], rho[i, 1], rho[i, 2]),
-            (forces[3 * i], forces[3 * i + 1], forces[3 * i + 2]),
-            (offsets[i, 0], offsets[i, 1], offsets[i, 2]),
-            cable_length[i],
-            stiffness,
-        )
-        magnitude[i] = mag
-        for a in range(3):
-            unit[i, a] = direction[a]
-            positions[i, a] = position[a]
+        mag = magnitude[i]
         for a in range(3):
             for b in range(3):
                 eye = 1.0 if a == b else 0.0
