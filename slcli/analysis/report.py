@@ -464,6 +464,11 @@ def _note_decay(evidence: Evidence) -> str:
     )
 
 
+def _findings_note(topic: str, findings: list[str], explanation: str) -> str:
+    """A claim's note: ``topic``, its findings per run joined by "; ", then the explanation."""
+    return f"{topic}: {'; '.join(findings)}. {explanation}"
+
+
 def _note_taut(evidence: Evidence) -> str:
     parts = []
     for name, column in evidence.columns.items():
@@ -476,12 +481,13 @@ def _note_taut(evidence: Evidence) -> str:
                     f"{name} {scenario}: slack {summary['cable_slack_time_s']:.2f} s, last at "
                     f"t = {last:.2f} s, min tension after it {later:.3f} N"
                 )
-    return (
-        "Slack cables: " + "; ".join(parts) + ". With `allocation.model_offsets=false` the hover "
-        "trim places each quadrotor's c.g. (not its attachment point) at the cable's trimmed "
-        "end, so a cable attached below the c.g. starts shorter than its trimmed length by more "
-        "than its 1-2 cm stretch and is slack until the quadrotor drops onto it."
-    )
+    return _findings_note(
+        "Slack cables", parts,
+        "With `allocation.model_offsets=false` the hover trim places each quadrotor's c.g. (not "
+        "its attachment point) at the cable's trimmed end, so a cable attached below the c.g. "
+        "starts shorter than its trimmed length by more than its 1-2 cm stretch and is slack "
+        "until the quadrotor drops onto it.",
+    )  # fmt: skip
 
 
 def _note_attitude(evidence: Evidence) -> str:
@@ -519,12 +525,13 @@ def _note_inferior(evidence: Evidence) -> str:
             f"{float(offset[0].t_s[np.argmax(acceleration_mps2(offset[0]))]):.2f} s (§5.1 "
             f"{float(acceleration_mps2(nominal[0]).max()):.2f} m/s²)"
         )
-    return (
-        "§5.2 against §5.1: " + "; ".join(rows) + ". slcli's defaults trim e_RI to the offset "
-        "moment and predict P_i with the offsets, so the offsets barely disturb the run; the "
-        "faithful column (both switched off) shows the report's picture: a start transient "
-        "(a slack cable snapping taut gives the acceleration peak) and large attitude errors."
-    )
+    return _findings_note(
+        "§5.2 against §5.1", rows,
+        "slcli's defaults trim e_RI to the offset moment and predict P_i with the offsets, so the "
+        "offsets barely disturb the run; the faithful column (both switched off) shows the "
+        "report's picture: a start transient (a slack cable snapping taut gives the acceleration "
+        "peak) and large attitude errors.",
+    )  # fmt: skip
 
 
 def _note_gravity_feedforward(evidence: Evidence) -> str:
