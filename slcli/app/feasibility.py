@@ -21,6 +21,7 @@ from slcli.analysis.feasibility import (
     write_static_csv,
 )
 from slcli.analysis.sweep import collect
+from slcli.app.arguments import key_values
 from slcli.config.build import assemble
 from slcli.config.compose import compose_config
 from slcli.control.allocation import ConstrainedAllocatorBase
@@ -41,10 +42,7 @@ def feasibility_command(args: list[str]) -> int:
     out, sweep, step, largest = Path("results/feasibility"), None, 2.5, 45.0
     overrides = []
     try:
-        for arg in args:
-            key, _, value = arg.partition("=")
-            if not value:
-                raise ConfigError(f"{arg!r}: slcli feasibility takes key=value arguments")
+        for arg, key, value in key_values(args, "feasibility takes key=value arguments"):
             if key == "out":
                 out = Path(value)
             elif key == "sweep":

@@ -23,6 +23,7 @@ from slcli.analysis.report import (
     point_mass_peak_m,
     render_markdown,
 )
+from slcli.app.arguments import key_values
 from slcli.app.experiment import Experiment, run_experiment
 from slcli.config.build import assemble
 from slcli.config.compose import compose_config
@@ -133,15 +134,12 @@ def write_report(out_dir: Path, overrides: list[str] | None = None) -> Evidence:
 def report_command(args: list[str]) -> int:
     out = Path("results/report")
     overrides = []
-    for arg in args:
-        key, _, value = arg.partition("=")
-        if not value:
-            return fail(f"{arg!r}: slcli report takes out=DIR and key=value overrides")
-        if key == "out":
-            out = Path(value)
-        else:
-            overrides.append(arg)
     try:
+        for arg, key, value in key_values(args, "report takes out=DIR and key=value overrides"):
+            if key == "out":
+                out = Path(value)
+            else:
+                overrides.append(arg)
         write_report(out, overrides)
     except ConfigError as error:
         return fail(str(error))
