@@ -477,6 +477,20 @@ COMPRESSIONS = st.sampled_from([CompressionType.ZSTD, CompressionType.LZ4, Compr
 CHUNK_SIZES = st.sampled_from([512, 4096, 64 * 1024, container.CHUNK_SIZE])
 
 
+def random_files(
+    shape: str,
+) -> st.SearchStrategy[tuple[RunLog, float, int, CompressionType]]:
+    """What a file property draws: a log of the ``shape`` (SHAPES), its scene rate, the chunk
+    size and the compression."""
+    return st.tuples(run_logs(**SHAPES[shape]), SCENE_RATES_HZ, CHUNK_SIZES, COMPRESSIONS)
+
+
+def file_property(test: Callable[[str, st.DataObject], None]) -> Callable[..., None]:
+    """``test(shape, data)`` as a property for each log shape of SHAPES, ``data`` drawing the
+    file's case (:func:`random_files`)."""
+    return pytest.mark.parametrize("shape", SHAPES)(PROPERTY(given(data=st.data())(test)))
+
+
 def _write(
     log: RunLog, scene_rate_hz: float, chunk_size: int, compression: CompressionType
 ) -> bytes:
@@ -501,22 +515,9 @@ def _record_at(data: bytes, offset: int) -> tuple[int, bytes]:
     return opcode, data[offset + 9 : offset + 9 + length]
 
 
-@pytest.mark.parametrize("shape", SHAPES)
-@PROPERTY
-@given(
-    data=st.data(),
-    scene_rate_hz=SCENE_RATES_HZ,
-    chunk_size=CHUNK_SIZES,
-    compression=COMPRESSIONS,
-)
-def test_random_files_read_back_with_crcs_and_indexes(
-    shape: str,
-    data: st.DataObject,
-    scene_rate_hz: float,
-    chunk_size: int,
-    compression: CompressionType,
-) -> None:
-    log = data.draw(run_logs(**SHAPES[shape]), label="log")
+@file_property
+def test_random_files_read_back_with_crcs_and_indexes(shape: str, data: st.DataObject) -> None:
+    log, scene_rate_hz, chunk_size, compression = data.draw(random_files(shape), label="file")
     data = _write(log, scene_rate_hz, chunk_size, compression)
     channels = container.run_channels(log, scene_rate_hz)
     payloads = {c.topic: _payloads(c) for c in channels}
@@ -691,22 +692,9 @@ def write_with_mcap_writer(
     return stream.getvalue()
 
 
-@pytest.mark.parametrize("shape", SHAPES)
-@PROPERTY
-@given(
-    data=st.data(),
-    scene_rate_hz=SCENE_RATES_HZ,
-    chunk_size=CHUNK_SIZES,
-    compression=COMPRESSIONS,
-)
-def test_random_files_equal_the_mcap_writer_output(
-    shape: str,
-    data: st.DataObject,
-    scene_rate_hz: float,
-    chunk_size: int,
-    compression: CompressionType,
-) -> None:
-    log = data.draw(run_logs(**SHAPES[shape]), label="log")
+@file_property
+def test_random_files_equal_the_mcap_writer_output(shape: str, data: st.DataObject) -> None:
+    log, scene_rate_hz, chunk_size, compression = data.draw(random_files(shape), label="file")
     ours = _write(log, scene_rate_hz, chunk_size, compression)
     assert ours == write_with_mcap_writer(log, scene_rate_hz, chunk_size, compression)
 
