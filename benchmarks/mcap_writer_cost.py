@@ -99,6 +99,79 @@ def _rows(spec: MessageSpec, values: dict[str, np.ndarray], *prefix: int) -> lis
     return [dict(zip(names, row, strict=True)) for row in columns]
 
 
+def library_scene(
+    log: RunLog, scene_rate_hz: float
+) -> tuple[list[int], list[SceneUpdate], list[FrameTransforms]]:
+    """(log times [ns], ``/scene`` and ``/tf`` messages) of each scene frame, built the library
+    way: a protobuf object per entity, line and transform (the trails the last ``trail_length``
+    frames, the first repeated before it). tests/outputs/test_mcap_library.py compares slcli's
+    encoding of the scene against these messages."""
+    n, frames = log.n_quadrotors, scene_sample_indices(log.t_s, scene_rate_hz)
+    frame_ns = log_times_ns(log.t_s)[frames].tolist()
+    ends = cable_ends(
+        log.load_position_m[frames],
+        log.load_quaternion_wxyz[frames],
+        log.quad_position_m[frames],
+        log.quad_quaternion_wxyz[frames],
+        log.load_attachment_m,
+        log.quad_attachment_m,
+    ).tolist()
+    rgba = cable_colors(log.cable_tension_N[frames]).tolist()
+    load_p, quad_p = log.load_position_m[frames].tolist(), log.quad_position_m[frames].tolist()
+    load_q = log.load_quaternion_wxyz[frames].tolist()
+    quad_q = log.quad_quaternion_wxyz[frames].tolist()
+    trail = trail_length(log, frames)
+    fixed = [load_entity(log)] + [quadrotor_entity(i, float(log.rotor_arm_m)) for i in range(n)]
+    scene, tf = [], []
+    for k, ns in enumerate(frame_ns):
+        stamp = Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
+        entities = []
+        for entity in fixed:
+            copy = SceneEntity()
+            copy.CopyFrom(entity)
+            copy.timestamp.CopyFrom(stamp)
+            entities.append(copy)
+        for i in range(n):
+            line = LinePrimitive()
+            line.CopyFrom(CABLE_LINE)
+            line.points.extend(Point3(x=x, y=y, z=z) for x, y, z in ends[k][i])
+            r, g, b, a = rgba[k][i]
+            line.color.CopyFrom(Color(r=r, g=g, b=b, a=a))
+            entities.append(
+                SceneEntity(timestamp=stamp, frame_id="world", id=f"cable_{i}", lines=[line])
+            )
+        past = [max(j, 0) for j in range(k - trail + 1, k + 1)]
+        trails = [("trail_load", LOAD_TRAIL_LINE, [load_p[j] for j in past])]
+        trails += [
+            (f"trail_quad_{i}", QUAD_TRAIL_LINE, [quad_p[j][i] for j in past]) for i in range(n)
+        ]
+        for entity_id, template, points in trails:
+            line = LinePrimitive()
+            line.CopyFrom(template)
+            line.points.extend(Point3(x=x, y=y, z=z) for x, y, z in points)
+            entities.append(
+                SceneEntity(timestamp=stamp, frame_id="world", id=entity_id, lines=[line])
+            )
+        scene.append(SceneUpdate(entities=entities))
+        poses = [("load", load_p[k], load_q[k])]
+        poses += [(f"quad_{i}", quad_p[k][i], quad_q[k][i]) for i in range(n)]
+        tf.append(
+            FrameTransforms(
+                transforms=[
+                    FrameTransform(
+                        timestamp=stamp,
+                        parent_frame_id="world",
+                        child_frame_id=child,
+                        translation=Vector3(x=p[0], y=p[1], z=p[2]),
+                        rotation=Quaternion(w=q[0], x=q[1], y=q[2], z=q[3]),
+                    )
+                    for child, p, q in poses
+                ]
+            )
+        )
+    return frame_ns, scene, tf
+
+
 def library_write(stream: io.BytesIO, log: RunLog, config_yaml: str, scene_rate_hz: float) -> None:
     """The run's MCAP file written the library way: a protobuf object per message, serialized,
     then ``Writer.add_message`` in log-time order (zstd at the Writer's default level)."""
@@ -144,71 +217,10 @@ def library_write(stream: io.BytesIO, log: RunLog, config_yaml: str, scene_rate_
         allocation(**row).SerializeToString() for row in _rows(ALLOCATION_STATUS, values)
     ])  # fmt: skip
 
-    frames = scene_sample_indices(log.t_s, scene_rate_hz)
-    frame_ns = sample_ns[frames].tolist()
-    ends = cable_ends(
-        log.load_position_m[frames],
-        log.load_quaternion_wxyz[frames],
-        log.quad_position_m[frames],
-        log.quad_quaternion_wxyz[frames],
-        log.load_attachment_m,
-        log.quad_attachment_m,
-    ).tolist()
-    rgba = cable_colors(log.cable_tension_N[frames]).tolist()
-    load_p, quad_p = log.load_position_m[frames].tolist(), log.quad_position_m[frames].tolist()
-    load_q = log.load_quaternion_wxyz[frames].tolist()
-    quad_q = log.quad_quaternion_wxyz[frames].tolist()
-    trail = trail_length(log, frames)
-    fixed = [load_entity(log)] + [quadrotor_entity(i, float(log.rotor_arm_m)) for i in range(n)]
-    scene, tf = [], []
-    for k, ns in enumerate(frame_ns):
-        stamp = Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
-        entities = []
-        for entity in fixed:
-            copy = SceneEntity()
-            copy.CopyFrom(entity)
-            copy.timestamp.CopyFrom(stamp)
-            entities.append(copy)
-        for i in range(n):
-            line = LinePrimitive()
-            line.CopyFrom(CABLE_LINE)
-            line.points.extend(Point3(x=x, y=y, z=z) for x, y, z in ends[k][i])
-            r, g, b, a = rgba[k][i]
-            line.color.CopyFrom(Color(r=r, g=g, b=b, a=a))
-            entities.append(
-                SceneEntity(timestamp=stamp, frame_id="world", id=f"cable_{i}", lines=[line])
-            )
-        past = [max(j, 0) for j in range(k - trail + 1, k + 1)]
-        trails = [("trail_load", LOAD_TRAIL_LINE, [load_p[j] for j in past])]
-        trails += [
-            (f"trail_quad_{i}", QUAD_TRAIL_LINE, [quad_p[j][i] for j in past]) for i in range(n)
-        ]
-        for entity_id, template, points in trails:
-            line = LinePrimitive()
-            line.CopyFrom(template)
-            line.points.extend(Point3(x=x, y=y, z=z) for x, y, z in points)
-            entities.append(
-                SceneEntity(timestamp=stamp, frame_id="world", id=entity_id, lines=[line])
-            )
-        scene.append(SceneUpdate(entities=entities).SerializeToString())
-        poses = [("load", load_p[k], load_q[k])]
-        poses += [(f"quad_{i}", quad_p[k][i], quad_q[k][i]) for i in range(n)]
-        tf.append(
-            FrameTransforms(
-                transforms=[
-                    FrameTransform(
-                        timestamp=stamp,
-                        parent_frame_id="world",
-                        child_frame_id=child,
-                        translation=Vector3(x=p[0], y=p[1], z=p[2]),
-                        rotation=Quaternion(w=q[0], x=q[1], y=q[2], z=q[3]),
-                    )
-                    for child, p, q in poses
-                ]
-            ).SerializeToString()
-        )
-    for topic, message, payloads in [("/scene", SceneUpdate, scene), ("/tf", FrameTransforms, tf)]:
+    frame_ns, scene, tf = library_scene(log, scene_rate_hz)
+    for topic, message, messages in [("/scene", SceneUpdate, scene), ("/tf", FrameTransforms, tf)]:
         schema = build_file_descriptor_set(message).SerializeToString()
+        payloads = [m.SerializeToString() for m in messages]
         topics[topic] = (message.DESCRIPTOR.full_name, schema, frame_ns, payloads)
 
     writer = Writer(stream, compression=CompressionType.ZSTD)

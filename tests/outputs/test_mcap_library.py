@@ -6,7 +6,8 @@ than 10 % of a nominal run: ``benchmarks/mcap_writer_cost.py``). These propertie
 
 - every message of every channel, decoded by the ``protobuf`` library with a message class built
   from the schema slcli stores, equals field by field the message the library builds from the
-  same values (doubles compared bit for bit);
+  same values (doubles compared bit for bit; the scene's messages are those of the benchmark's
+  library writer, ``library_scene``);
 - every file, read back by ``mcap``'s readers with CRC validation on, has a consistent summary
   (statistics, chunk and message indexes, summary CRC) and every message decodes;
 - every file is byte for byte what ``mcap.writer.Writer`` writes from the same payloads.
@@ -33,19 +34,10 @@ import mcap.writer
 import numpy as np
 import pytest
 import zstandard
-from foxglove_schemas_protobuf.Color_pb2 import Color
-from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
-from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
-from foxglove_schemas_protobuf.Point3_pb2 import Point3
-from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
-from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
-from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
-from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf import descriptor_pool, message_factory
 from google.protobuf.descriptor import FieldDescriptor
 from google.protobuf.descriptor_pb2 import FileDescriptorSet
 from google.protobuf.message import Message as ProtoMessage
-from google.protobuf.timestamp_pb2 import Timestamp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -68,21 +60,13 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 from mcap_protobuf.decoder import DecoderFactory
 
+from benchmarks.mcap_writer_cost import library_scene
 from slcli import __version__
-from slcli.model.frames import cable_ends
 from slcli.model.rotation import matrices_to_euler, quaternions_to_matrices
 from slcli.outputs.mcap import container, write_run_mcap
 from slcli.outputs.mcap.channels import Channel, log_times_ns, sample_channels
 from slcli.outputs.mcap.scene import (
-    CABLE_LINE,
-    LOAD_TRAIL_LINE,
-    QUAD_TRAIL_LINE,
-    cable_colors,
-    load_entity,
-    quadrotor_entity,
     scene_channels,
-    scene_sample_indices,
-    trail_length,
 )
 from slcli.sim.runlog import RunLog, quadrotor_pairs
 
@@ -311,77 +295,6 @@ def _expected_schema_fields(log: RunLog) -> dict[str, list[str]]:
     }
 
 
-def _point(p: np.ndarray) -> Point3:
-    return Point3(x=float(p[0]), y=float(p[1]), z=float(p[2]))
-
-
-def _scene_messages(log: RunLog, scene_rate_hz: float) -> dict[str, list[Any]]:
-    """The library-built ``/scene`` and ``/tf`` messages: the scene's entities and transforms at
-    each frame, the trails the last ``trail_length`` frames (the first repeated before it)."""
-    frames = scene_sample_indices(log.t_s, scene_rate_hz)
-    times_ns = log_times_ns(log.t_s)[frames]
-    n, trail = log.n_quadrotors, trail_length(log, frames)
-    ends = cable_ends(
-        log.load_position_m[frames],
-        log.load_quaternion_wxyz[frames],
-        log.quad_position_m[frames],
-        log.quad_quaternion_wxyz[frames],
-        log.load_attachment_m,
-        log.quad_attachment_m,
-    )  # (F, n, 2, 3)
-    rgba = cable_colors(log.cable_tension_N[frames])
-    fixed = [load_entity(log)] + [quadrotor_entity(i, float(log.rotor_arm_m)) for i in range(n)]
-    scene, tf = [], []
-    for k, (f, ns) in enumerate(zip(frames.tolist(), times_ns.tolist(), strict=True)):
-        stamp = Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
-        entities = []
-        for entity in fixed:
-            copy = SceneEntity()
-            copy.CopyFrom(entity)
-            copy.timestamp.CopyFrom(stamp)
-            entities.append(copy)
-        for i in range(n):
-            line = type(CABLE_LINE)()
-            line.CopyFrom(CABLE_LINE)
-            line.points.extend([_point(ends[k, i, 0]), _point(ends[k, i, 1])])
-            line.color.CopyFrom(Color(**_row(_named("rgba", rgba[k, i][None]), 0)))
-            entities.append(
-                SceneEntity(timestamp=stamp, frame_id="world", id=f"cable_{i}", lines=[line])
-            )
-        past = frames[[max(j, 0) for j in range(k - trail + 1, k + 1)]]
-        for entity_id, template, points in [
-            ("trail_load", LOAD_TRAIL_LINE, log.load_position_m[past]),
-            *((f"trail_quad_{i}", QUAD_TRAIL_LINE, log.quad_position_m[past, i]) for i in range(n)),
-        ]:
-            line = type(template)()
-            line.CopyFrom(template)
-            line.points.extend([_point(p) for p in points])
-            entities.append(
-                SceneEntity(timestamp=stamp, frame_id="world", id=entity_id, lines=[line])
-            )
-        scene.append(SceneUpdate(entities=entities))
-        poses = [("load", log.load_position_m[f], log.load_quaternion_wxyz[f])]
-        poses += [
-            (f"quad_{i}", log.quad_position_m[f, i], log.quad_quaternion_wxyz[f, i])
-            for i in range(n)
-        ]
-        tf.append(
-            FrameTransforms(
-                transforms=[
-                    FrameTransform(
-                        timestamp=stamp,
-                        parent_frame_id="world",
-                        child_frame_id=child,
-                        translation=Vector3(x=p[0], y=p[1], z=p[2]),
-                        rotation=Quaternion(w=q[0], x=q[1], y=q[2], z=q[3]),
-                    )
-                    for child, p, q in poses
-                ]
-            )
-        )
-    return {"/scene": scene, "/tf": tf}
-
-
 def _same_double(a: float, b: float) -> bool:
     """Bit for bit (so -0.0 differs from 0.0), any NaN equal to any NaN."""
     return (math.isnan(a) and math.isnan(b)) or struct.pack("<d", a) == struct.pack("<d", b)
@@ -440,7 +353,8 @@ def test_every_message_decodes_to_the_library_message(log: RunLog, scene_rate_hz
         fields = classes[topic].DESCRIPTOR.fields
         assert [f.name for f in fields] == names, topic
         assert [f.number for f in fields] == list(range(1, len(names) + 1)), topic
-    expected = _sample_messages(log, classes) | _scene_messages(log, scene_rate_hz)
+    _, scene, tf = library_scene(log, scene_rate_hz)
+    expected = _sample_messages(log, classes) | {"/scene": scene, "/tf": tf}
     for channel in channels:
         payloads = _payloads(channel)
         assert len(payloads) == len(expected[channel.topic]), channel.topic
