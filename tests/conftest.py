@@ -218,6 +218,24 @@ def read_sweep_rows() -> Callable[[Path], list[dict[str, str]]]:
     return _read_sweep_rows
 
 
+HoverSweep = tuple[subprocess.CompletedProcess[str], list[dict[str, str]], Path]
+
+
+@pytest.fixture
+def hover_sweep(tmp_path: Path) -> Callable[..., HoverSweep]:
+    """``hover_sweep(*swept)``: a 1-s hover sweep over the ``swept`` overrides into
+    ``tmp_path / "sweep"``, checked to exit 0; (the process, the rows of sweep_summary.csv, the
+    sweep directory)."""
+
+    def run(*swept: str) -> HoverSweep:
+        sweep_dir = tmp_path / "sweep"
+        result = run_slcli(*_hover_sweep_args(sweep_dir, *swept))
+        assert result.returncode == 0, result.stderr
+        return result, _read_sweep_rows(sweep_dir), sweep_dir
+
+    return run
+
+
 @pytest.fixture
 def background() -> Iterator[Callable[..., BackgroundRun]]:
     """``background(*args)``: ``slcli ARGS`` started in the background (a

@@ -115,13 +115,8 @@ def test_unknown_scenario_lists_valid_names(slcli: Any) -> None:
     assert "nominal" in result.stderr and "offset_attachment" in result.stderr
 
 
-def test_multirun_writes_sweep_summary_with_swept_columns(
-    slcli: Any, hover_sweep_args: Any, read_sweep_rows: Any, tmp_path: Path
-) -> None:
-    sweep_dir = tmp_path / "sweep"
-    result = slcli(*hover_sweep_args(sweep_dir, "allocation.safety_distance_m=1.3,1.45,1.6"))
-    assert result.returncode == 0, result.stderr
-    rows = read_sweep_rows(sweep_dir)
+def test_multirun_writes_sweep_summary_with_swept_columns(hover_sweep: Any) -> None:
+    _, rows, sweep_dir = hover_sweep("allocation.safety_distance_m=1.3,1.45,1.6")
     assert len(rows) == 3
     assert sorted(float(r["allocation.safety_distance_m"]) for r in rows) == [1.3, 1.45, 1.6]
     assert all(r["status"] == "ok" for r in rows)

@@ -271,13 +271,9 @@ def test_config_dir_is_read_by_the_validation(tmp_path: Path) -> None:
 # ---------------------------------------------------------------------------------------------
 
 
-def test_sweep_value_that_cannot_be_composed_gets_its_row(
-    slcli: Any, hover_sweep_args: Any, read_sweep_rows: Any, tmp_path: Path
-) -> None:
-    sweep = tmp_path / "sweep"
-    result = slcli(*hover_sweep_args(sweep, "plant.load.mass_kg=0.4,abc"))
-    assert result.returncode == 0, result.stderr
-    rows = {r["plant.load.mass_kg"]: r for r in read_sweep_rows(sweep)}
+def test_sweep_value_that_cannot_be_composed_gets_its_row(hover_sweep: Any) -> None:
+    result, table, sweep = hover_sweep("plant.load.mass_kg=0.4,abc")
+    rows = {r["plant.load.mass_kg"]: r for r in table}
     assert rows["0.4"]["status"] == "ok"
     assert rows["abc"]["status"] == "invalid" and "mass_kg" in rows["abc"]["status_reason"]
     text = (sweep / "sweep_summary.csv").read_text()

@@ -251,13 +251,8 @@ def test_logged_config_is_omegaconf_yaml(scenario: str) -> None:
 # ---------------------------------------------------------------------------------------------
 
 
-def test_sweep_with_one_invalid_job_reports_it_in_its_row(
-    slcli: Any, hover_sweep_args: Any, read_sweep_rows: Any, tmp_path: Path
-) -> None:
-    sweep_dir = tmp_path / "sweep"
-    result = slcli(*hover_sweep_args(sweep_dir, "plant.load.mass_kg=0.4,-1,0.5"))
-    assert result.returncode == 0, result.stderr
-    rows = read_sweep_rows(sweep_dir)
+def test_sweep_with_one_invalid_job_reports_it_in_its_row(hover_sweep: Any) -> None:
+    result, rows, _ = hover_sweep("plant.load.mass_kg=0.4,-1,0.5")
     assert len(rows) == 3
     by_mass = {float(r["plant.load.mass_kg"]): r for r in rows}
     assert set(by_mass) == {0.4, -1.0, 0.5}
