@@ -541,9 +541,10 @@ MUTANTS: tuple[Mutant, ...] = (
 
 
 def tree_files(root: Path) -> list[str]:
-    """Tracked and untracked (not ignored) files of the package, its config and its tests."""
+    """Tracked and untracked (not ignored) files of the package, its config, its tests and the
+    benchmarks (test_mcap_library reads the library writer of one)."""
     out = subprocess.run(
-        ["git", "ls-files", "-co", "--exclude-standard", "slcli", "conf", "tests",
+        ["git", "ls-files", "-co", "--exclude-standard", "slcli", "conf", "tests", "benchmarks",
          "pyproject.toml"],
         cwd=root, capture_output=True, text=True, check=True,
     ).stdout  # fmt: skip
