@@ -72,6 +72,7 @@ REL = "tests/app/test_reliability.py"
 TERRAIN = "tests/scenario/test_terrain.py"
 TRAJ = "tests/scenario/test_trajectory.py"
 MCAP = "tests/outputs/test_mcap_log.py"
+FAULTS = "tests/app/test_faults.py"
 
 MUTANTS: tuple[Mutant, ...] = (
     # --- model and disturbance -------------------------------------------------------------
@@ -405,12 +406,13 @@ MUTANTS: tuple[Mutant, ...] = (
         "infeasible or exit",
         "an infeasible run exits 0",
     ),
-    Mutant(
+    Mutant(  # (the exit of a signalled run is decided by stop.requested: EXIT_CODES'
+        # "interrupted" entry is never read, a status is interrupted only when the stop asked)
         "interrupted_exits_0",
         "slcli/app/run.py",
-        '"interrupted": EXIT_INTERRUPTED,',
-        '"interrupted": EXIT_OK,',
-        (STATUS, CLI),
+        "return EXIT_INTERRUPTED if stop.requested else EXIT_CODES[outcome.status]",
+        "return EXIT_OK if stop.requested else EXIT_CODES[outcome.status]",
+        (STATUS, FAULTS, CLI),
         "sig or interrupt",
         "an interrupted run exits 0",
     ),
@@ -541,11 +543,11 @@ MUTANTS: tuple[Mutant, ...] = (
 
 
 def tree_files(root: Path) -> list[str]:
-    """Tracked and untracked (not ignored) files of the package, its config, its tests and the
-    benchmarks (test_mcap_library reads the library writer of one)."""
+    """Tracked and untracked (not ignored) files of the package, its Hydra plugins, its config,
+    its tests and the benchmarks (test_mcap_library reads the library writer of one)."""
     out = subprocess.run(
-        ["git", "ls-files", "-co", "--exclude-standard", "slcli", "conf", "tests", "benchmarks",
-         "pyproject.toml"],
+        ["git", "ls-files", "-co", "--exclude-standard", "slcli", "hydra_plugins", "conf",
+         "tests", "benchmarks", "pyproject.toml"],
         cwd=root, capture_output=True, text=True, check=True,
     ).stdout  # fmt: skip
     return [line for line in out.splitlines() if (root / line).is_file()]
