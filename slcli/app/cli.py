@@ -9,6 +9,7 @@ the process's. SIGTERM is handled as SIGINT from the first line on, so a signal 
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import sys
@@ -100,5 +101,20 @@ def main(argv: list[str] | None = None) -> int:
     return fail(f"unknown command {command!r}; allowed: run, analyze, report, bench, feasibility")
 
 
+def entry() -> None:
+    """The console script and ``python -m slcli``: :func:`main`, then exit without the
+    interpreter's teardown (~0.5 s after a run: freeing numba's and Hydra's state, a final
+    garbage collection) once everything is written: every output file is complete and closed
+    by then, stdout, stderr and the logging handlers are flushed here. A process that started
+    joblib workers (a sweep) exits normally: their resource tracker expects it."""
+    code = main()
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    if "joblib.externals.loky" in sys.modules:
+        sys.exit(code)
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -99,6 +99,7 @@ def save_figure(fig: Figure, out_path: Path, dpi: int) -> Path:
     without a layout engine get :func:`fixed_layout`; zlib level 1 instead of 6 compresses a
     run figure 5x faster for a file about 1.3x larger."""
     out_path = Path(out_path)
+    fig.set_dpi(dpi)  # text measured for the layout at the dpi it is drawn at: parsed once
     if fig.get_layout_engine() is None:
         fixed_layout(fig)
     with atomic_path(out_path) as tmp:
