@@ -68,8 +68,12 @@ def typecheck(session: nox.Session) -> None:
 
 @nox.session
 def bench(session: nox.Session) -> None:
+    """The scaling grid, then the whole-process targets (a run, a sweep, the first run; pass
+    ``-- --udaan PATH`` for the peer comparison), with a numba cache of the session's own."""
     session.install("-e", ".")
-    session.run("python", "benchmarks/run_benchmarks.py", *session.posargs)
+    fresh_numba_cache(session)
+    session.run("python", "benchmarks/run_benchmarks.py")
+    session.run("python", "benchmarks/whole_process.py", *session.posargs)
 
 
 @nox.session

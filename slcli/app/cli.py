@@ -63,6 +63,10 @@ def _stop_at_once(signum: int, frame: FrameType | None) -> None:
     os._exit(EXIT_INTERRUPTED)
 
 
+#: Commands that read their own key=value arguments (not through Hydra's command line).
+OWN_ARGUMENTS = ("report", "bench", "feasibility")
+
+
 def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _terminate)
     args = list(sys.argv[1:] if argv is None else argv)
@@ -70,6 +74,11 @@ def main(argv: list[str] | None = None) -> int:
         print(USAGE)
         return 0 if args else EXIT_CONFIG
     command, rest = args[0], args[1:]
+    if command in OWN_ARGUMENTS and any(a in ("-h", "--help") for a in rest):
+        print(USAGE)  # (run and analyze pass --help on to Hydra: its help lists the config)
+        return 0
+    if command in OWN_ARGUMENTS and (option := next((a for a in rest if a.startswith("-")), None)):
+        return fail(f"{command}: unknown option {option!r}; it takes key=value arguments only")
     try:
         if command == "run":
             for signum in (signal.SIGINT, signal.SIGTERM):

@@ -262,9 +262,10 @@ def advance(
     return OK, n_steps, -1
 
 
-#: Compiling the kernel and the compiled helpers it reaches into an empty numba cache: ~25 s
-#: whole process on the 2-core reference machine (README "Performance"); later runs load it.
-COMPILE_ESTIMATE_S = 25
+#: Compiling the kernel and the compiled helpers it reaches into an empty numba cache: ~20 s on
+#: the 2-core reference machine (a cold run 25.7 s whole process, a warm one 3.9 s; README
+#: "Performance"); later runs load the machine code from the cache.
+COMPILE_ESTIMATE_S = 20
 
 
 def kernel_cached() -> bool:

@@ -147,6 +147,14 @@ def test_help_commands(slcli: Any) -> None:
     assert "terrain_following" in top.stdout and "4 outputs could not be written" in top.stdout
     run_help = slcli("run", "--help")
     assert run_help.returncode == 0 and "scenario" in run_help.stdout
+    for command in ("bench", "report", "feasibility"):  # their usage, not an internal error
+        own = slcli(command, "--help")
+        assert own.returncode == 0 and f"{command} [" in own.stdout, (command, own.stderr)
+        bad = slcli(command, "--repeat=3")
+        assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [
+            f"slcli: error: {command}: unknown option '--repeat=3'; it takes key=value "
+            "arguments only"
+        ], bad.stderr
 
 
 @pytest.mark.slow
