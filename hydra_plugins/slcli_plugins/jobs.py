@@ -51,7 +51,7 @@ def sweep_job_config(
     loader = hydra_context.config_loader
     parsed = OverridesParser.create().parse_overrides(list(overrides))
     values = [o for o in parsed if _sets_a_value(o, loader)]
-    others = tuple(str(o.input_line) for o in parsed if not _sets_a_value(o, loader))
+    others = tuple(str(o.input_line) for o in parsed if o not in values)
     key = (str(master.hydra.sweep.dir), others)
     if key not in _COMPOSED:
         _COMPOSED[key] = loader.load_sweep_config(master, list(others))

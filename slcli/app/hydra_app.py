@@ -82,16 +82,12 @@ def split_config_dir(args: list[str]) -> tuple[list[str], Path | None]:
 def prevalidate(args: list[str], user_dir: Path | None = None) -> str | None:
     """The one-line error of a bad command line or config, or None when it is valid."""
     overrides = [a for a in args if not a.startswith("-") and not a.startswith("hydra.")]
-    if any(_is_sweep_value(o) for o in overrides) or any(a in ("-m", "--multirun") for a in args):
-        overrides = [o for o in overrides if not _is_sweep_value(o)]
-        sweep = True
-    else:
-        sweep = False
+    overrides = [o for o in overrides if not _is_sweep_value(o)]  # the sweep's keys stay
     try:
         cfg = compose_config(overrides, user_dir)
     except Exception as error:
         return composition_error(error)
-    if sweep or "+sweep=" in " ".join(args):
+    if is_sweep(args):
         return None  # each job validates its own values and reports them in its row
     return config_problem(cfg)
 
