@@ -9,12 +9,17 @@ nox.options.sessions = ["tests", "boundscheck", "lint", "typecheck"]
 nox.options.reuse_existing_virtualenvs = True
 
 
+#: pytest-xdist: one worker per core, an idle worker takes queued tests from a busy one (the
+#: slow subprocess tests would otherwise end on one worker). ``-- -n 0`` runs in one process.
+PARALLEL = ["-n", "auto", "--dist", "worksteal"]
+
+
 @nox.session
 def tests(session: nox.Session) -> None:
     """All tests, the slow report scenarios too (skip them: nox -s tests -- -m 'not slow')."""
     session.install("-e", ".[test]")
     fresh_numba_cache(session)
-    session.run("pytest", "-q", *session.posargs)
+    session.run("pytest", "-q", *PARALLEL, *session.posargs)
 
 
 def fresh_numba_cache(session: nox.Session) -> None:
@@ -48,7 +53,10 @@ def boundscheck(session: nox.Session) -> None:
     cache = Path(session.create_tmp()) / "numba-boundscheck"
     shutil.rmtree(cache, ignore_errors=True)
     env = {"NUMBA_BOUNDSCHECK": "1", "NUMBA_CACHE_DIR": str(cache)}
-    session.run("pytest", "-q", "-m", "not slow", *COMPILED_CODE_TESTS, *session.posargs, env=env)
+    session.run(
+        "pytest", "-q", *PARALLEL, "-m", "not slow", *COMPILED_CODE_TESTS, *session.posargs,
+        env=env,
+    )  # fmt: skip
 
 
 @nox.session

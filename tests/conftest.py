@@ -17,11 +17,37 @@ import numpy as np
 import pytest
 from omegaconf import DictConfig
 
+from slcli.config.build import assemble
 from slcli.config.compose import compose_config
+from slcli.sim.kernel import kernel_cached
+from slcli.sim.loop import simulate
 from slcli.sim.runlog import RunLog, quadrotor_pairs
 
 #: Overrides that keep an in-process run quiet and free of output files.
 QUIET = ["sim.progress=false", "logging.mcap=false", "logging.figures=false"]
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Compile the simulation kernels into numba's cache once, before any test runs.
+
+    With an empty cache (nox gives each session a fresh one) every process that reaches the
+    kernel first compiles it (~20 s): both pytest-xdist workers and each ``slcli`` subprocess
+    started before one of them has written the cache. Here the main process (xdist's
+    controller, which runs no tests) compiles it alone; the workers and subprocesses load it.
+    """
+    if hasattr(config, "workerinput"):  # an xdist worker: the controller has compiled
+        return
+    if kernel_cached():
+        return
+    start = time.perf_counter()
+    simulate(assemble(compose_config([*QUIET, "scenario=nominal", "scenario.duration_s=0.1"])))
+    print(f"conftest: compiled the simulation kernels in {time.perf_counter() - start:.0f} s")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The slow tests first: pytest-xdist hands tests out in this order, so no worker ends the
+    session alone on a long one while the other idles (the same order in every worker)."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
 
 
 def _yaw_quaternions(yaw_rad: np.ndarray) -> np.ndarray:

@@ -69,7 +69,16 @@ def _study(slcli, out: Path, *extra: str, codes: tuple[int, ...] = (0,)) -> pd.D
     return pd.read_csv(out / "study_summary.csv")
 
 
-def test_study_table_stats_figures_and_reruns(slcli, tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def plain_study(slcli, tmp_path_factory: pytest.TempPathFactory) -> pd.DataFrame:
+    """The table of the SMALL study as it is (the reference of the reproducibility checks)."""
+    return _study(slcli, tmp_path_factory.mktemp("plain"))
+
+
+@pytest.mark.slow
+def test_study_table_stats_figures_and_reruns(
+    slcli, plain_study: pd.DataFrame, tmp_path: Path
+) -> None:
     table = _study(slcli, tmp_path / "a", "study.keep_logs=worst", "study.keep_worst=1")
     assert list(table["sample"]) == list(range(6))
     draws = [c for c in table.columns if c.startswith("draw:")]
@@ -90,9 +99,8 @@ def test_study_table_stats_figures_and_reruns(slcli, tmp_path: Path) -> None:
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert summary["study_samples"] == 6 and summary["status"] == "ok"
 
-    # same seed: the same table, bit for bit
-    again = _study(slcli, tmp_path / "b")
-    pd.testing.assert_frame_equal(table, again)
+    # same seed: the same table, bit for bit (keeping the worst logs changes no row)
+    pd.testing.assert_frame_equal(table, plain_study)
     # sample 4 alone, with its full log: its row of the table
     alone = _study(slcli, tmp_path / "c", "study.only=4", codes=(0, 1))  # 1: not ok (as a run)
     pd.testing.assert_frame_equal(alone, table[table["sample"] == 4].reset_index(drop=True))
@@ -106,10 +114,11 @@ def test_study_table_stats_figures_and_reruns(slcli, tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_shards_merge_into_the_whole_study(slcli, tmp_path: Path) -> None:
+def test_shards_merge_into_the_whole_study(
+    slcli, plain_study: pd.DataFrame, tmp_path: Path
+) -> None:
     """A multirun over study.shard=0,1,2 (the basic launcher standing in for submitit_slurm):
     the sweep dir's merged table is the unsharded study's table."""
-    whole = _study(slcli, tmp_path / "whole")
     sweep = tmp_path / "sweep"
     result = slcli(
         "run", "-m", *SMALL, "study.shards=3", "study.shard=0,1,2", "hydra/launcher=basic",
@@ -117,6 +126,6 @@ def test_shards_merge_into_the_whole_study(slcli, tmp_path: Path) -> None:
     )  # fmt: skip
     assert result.returncode == 0, result.stderr[-2000:]
     merged = pd.read_csv(sweep / "study_summary.csv")
-    pd.testing.assert_frame_equal(merged, whole)
+    pd.testing.assert_frame_equal(merged, plain_study)
     assert json.loads((sweep / "study_stats.json").read_text())["samples"] == 6
     assert (sweep / "sweep_summary.csv").exists()

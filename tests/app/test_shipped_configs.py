@@ -132,6 +132,17 @@ def _ends(key: str, values: Any) -> list[Any]:
     return [sweep]
 
 
+def _corners(ends: list[tuple[Any, Any]]) -> list[tuple[Any, ...]]:
+    """Every corner of a grid of up to three keys; for more keys (tune_lqr has six: 64 corners,
+    each an LQR design, 30 s) all first ends, all last ends, and each key alone at its last end
+    (every value of every key, k + 2 corners)."""
+    if len(ends) <= 3:
+        return list(itertools.product(*ends))
+    first = tuple(low for low, _ in ends)
+    flips = [first[:k] + (ends[k][1],) + first[k + 1 :] for k in range(len(ends))]
+    return [first, tuple(high for _, high in ends), *flips]
+
+
 @pytest.mark.parametrize("name", SWEEPS)
 def test_shipped_sweep_composes_and_validates_at_its_corners(
     compose: Any, make_runlog: Any, name: str
@@ -141,8 +152,7 @@ def test_shipped_sweep_composes_and_validates_at_its_corners(
     spec = yaml.safe_load((conf_dir() / "sweep" / f"{name}.yaml").read_text())
     grid = {key: _ends(key, values) for key, values in spec["hydra"]["sweeper"]["params"].items()}
     assert grid and spec["hydra"]["mode"] == "MULTIRUN"
-    corners = itertools.product(*[(values[0], values[-1]) for values in grid.values()])
-    for corner in corners:
+    for corner in _corners([(values[0], values[-1]) for values in grid.values()]):
         overrides = [f"+sweep={name}", *(f"{k}={v}" for k, v in zip(grid, corner, strict=True))]
         system = assemble(compose(*overrides))
         assert system.settings.duration_s > 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -69,7 +70,12 @@ def test_an_error_while_drawing_stops_both_drawers_and_drops_their_parts(
             pass
         raise KeyboardInterrupt  # what a signal in the run raises while it writes
     assert _gone(pid)
-    assert _running_in_group(pid) == []  # the second drawer (same group) is stopped too
+    # the second drawer (same group) is stopped too: left running it would go on writing its
+    # share of the figures (SIGKILL lands within ms, even on a loaded machine: 1 s is ample)
+    written = sorted(out.glob("*.png"))
+    time.sleep(1.0)
+    assert sorted(out.glob("*.png")) == written
+    assert _running_in_group(pid) == []
     assert not list(out.glob(".*.part"))
 
 
