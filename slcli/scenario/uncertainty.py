@@ -134,6 +134,15 @@ class ParameterUncertainty:
         return apply_draws(plant, drawn), columns
 
 
+def _laid_out_like(nominal: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``values`` in an array of the nominal's shape and memory layout (C or Fortran order):
+    a drawn plant then has the nominal's numba type, so the kernel compiled (and cached) for
+    the nominal serves every sample instead of a second compilation (~20 s)."""
+    out = np.empty_like(nominal)
+    out[...] = np.reshape(values, np.shape(nominal))
+    return out
+
+
 def apply_draws(plant: PlantParams, drawn: Mapping[str, np.ndarray]) -> PlantParams:
     """The plant with the drawn values in place (the nominal plant is not changed)."""
     changes: dict[str, Any] = {}
@@ -141,16 +150,14 @@ def apply_draws(plant: PlantParams, drawn: Mapping[str, np.ndarray]) -> PlantPar
         if name in ("load_cg_offset_m", "lift_constant"):
             continue
         nominal = getattr(plant, name)
-        changes[name] = (
-            float(value[0])
-            if np.ndim(nominal) == 0
-            else np.ascontiguousarray(value.reshape(np.shape(nominal)))
-        )
+        changes[name] = float(value[0]) if np.ndim(nominal) == 0 else _laid_out_like(nominal, value)
     if "load_cg_offset_m" in drawn:  # rho_i are measured from the c.g.: they move by -offset
         rho = changes.get("load_attachment_m", plant.load_attachment_m)
-        changes["load_attachment_m"] = np.ascontiguousarray(rho - drawn["load_cg_offset_m"])
+        changes["load_attachment_m"] = _laid_out_like(rho, rho - drawn["load_cg_offset_m"])
     if "lift_constant" in drawn:  # eq. 4: tau_phi, tau_theta and T are linear in k
         factor = np.array([drawn["lift_constant"][0]] * 2 + [1.0] + [drawn["lift_constant"][0]])
-        changes["mixer"] = np.ascontiguousarray(plant.mixer * factor[:, None])
-        changes["mixer_inverse"] = np.ascontiguousarray(plant.mixer_inverse / factor[None, :])
+        changes["mixer"] = _laid_out_like(plant.mixer, plant.mixer * factor[:, None])
+        changes["mixer_inverse"] = _laid_out_like(
+            plant.mixer_inverse, plant.mixer_inverse / factor[None, :]
+        )
     return plant._replace(**changes)

@@ -95,3 +95,20 @@ def test_bad_spreads_name_the_parameter() -> None:
         ParameterUncertainty({"load_cg_offset_m": {"relative": 0.1}})
     with pytest.raises(ValueError, match=">= 0"):
         ParameterUncertainty({"quad_mass_kg": {"relative": -0.1}})
+
+
+def test_a_drawn_plant_has_the_numba_type_of_the_nominal(nominal) -> None:
+    """Every drawn array keeps the nominal's dtype, shape class and memory layout (M_C^T is
+    Fortran-ordered): otherwise each study compiles the kernel a second time (~20 s)."""
+    from numba import typeof
+
+    plant, _ = nominal
+    spread = ParameterUncertainty(
+        {name: {"relative": 0.05} for name in (
+            "load_mass_kg", "load_inertia_kgm2", "cable_length_m", "load_attachment_m",
+            "quad_attachment_m", "quad_mass_kg", "motor_time_constant_s", "lift_constant",
+        )} | {"load_cg_offset_m": {"absolute": 0.02}}
+    )  # fmt: skip
+    drawn, _ = spread.draw(plant, np.random.default_rng(1))
+    assert typeof(drawn) == typeof(plant)
+    assert not np.array_equal(drawn.mixer_inverse, plant.mixer_inverse)  # it was drawn
