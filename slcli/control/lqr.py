@@ -165,8 +165,9 @@ def tracking_error(
             for k in range(3):
                 relative[a, b] += rotation[k, a] * ref_rotation[k, b]
     error = np.empty(12)
-    error[3:6] = rotation_log(relative)
-    for a in range(3):
+    attitude = rotation_log(relative)
+    for a in range(3):  # (element by element: a slice assignment compiles numba's shape-error
+        error[3 + a] = attitude[a]  # message formatting, ~2.5 s of the first run's compile)
         error[a] = ref_position[a] - position[a]
         error[6 + a] = ref_velocity[a] - velocity[a]
         rate = 0.0
