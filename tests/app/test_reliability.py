@@ -276,7 +276,8 @@ def test_resume_skips_finished_jobs_and_reruns_missing_ones(
     slcli: Any, hover_sweep_args: Any, read_sweep_rows: Any, tmp_path: Path
 ) -> None:
     sweep_dir = tmp_path / "sweep"
-    args = hover_sweep_args(sweep_dir, "plant.load.mass_kg=0.4,0.5")
+    # resume is the job's own check (slcli.app.run): the basic launcher serves, no worker pool
+    args = hover_sweep_args(sweep_dir, "plant.load.mass_kg=0.4,0.5", "hydra/launcher=basic")
     summaries = [sweep_dir / str(job) / "summary.json" for job in (0, 1)]
 
     first = slcli(*args)
