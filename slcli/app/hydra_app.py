@@ -41,7 +41,8 @@ from slcli.errors import (
     first_line,
 )
 from slcli.files import conf_dir, write_json_atomic
-from slcli.outputs.figures.workers import FigureWorkers, helpers_available
+from slcli.outputs.figures.workers import FigureWorkers
+from slcli.processes import second_core_available
 
 CONFIG_DIR_FLAGS = ("--config-dir", "-cd")
 
@@ -254,7 +255,7 @@ def run_command(args: list[str], work: Callable[[DictConfig, Path], JobResult] =
             return fail(problem, EXIT_CONFIG)
     register_configs()
     single = not (sweep or hydra_flags) and work is _run_work
-    if not (single and helpers_available()) or "logging.figures=false" in args:
+    if not (single and second_core_available()) or "logging.figures=false" in args:
         return _launch(args, user_dir, hydra_job(work), sweep, hydra_flags)
     # one run that will draw figures: its helper imports matplotlib while Hydra composes
     with FigureWorkers() as workers:

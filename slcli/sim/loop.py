@@ -25,6 +25,7 @@ from slcli.model.rotation import matrices_to_euler, quaternions_to_matrices, rot
 from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, VEL, state_size
 from slcli.scenario.trajectory import ReferencePoint
 from slcli.scenario.wind import NoWind
+from slcli.sim.compile_ahead import CompileAhead
 from slcli.sim.faults import FaultRuntime
 from slcli.sim.kernel import (
     COMPILE_ESTIMATE_S,
@@ -149,74 +150,85 @@ def simulate(
     wall_start = time.perf_counter()
     p, s = system.plant, system.settings
     n = p.n_quadrotors
-    steps_per_period = round(s.allocation_period_s / s.dt_s)
-    n_steps = round(s.duration_s / s.dt_s)
-    n_periods = -(-n_steps // steps_per_period)  # the last period may be cut short
-    step_times = np.arange(n_steps) * s.dt_s
-    # the quadrotor controllers read the load's desired motion every step (eq. 23), the load
-    # controller its full reference at the start of each period
-    step_reference = system.trajectory.sample(step_times)
-    desired_velocity = np.ascontiguousarray(step_reference.velocity_mps)
-    desired_acceleration = np.ascontiguousarray(step_reference.acceleration_mps2)
-    reference = system.trajectory.sample(step_times[::steps_per_period])
-    disturbance = np.ascontiguousarray(system.disturbance.sample(step_times))
-    ground = None if system.terrain is None else system.terrain.surface.height
-    wind = np.ascontiguousarray(
-        system.wind.sample(
-            step_times, step_reference.position_m, step_reference.velocity_mps, ground
+    with CompileAhead(p, s.limits) as ahead:  # forks a compile child on a cold cache
+        steps_per_period = round(s.allocation_period_s / s.dt_s)
+        n_steps = round(s.duration_s / s.dt_s)
+        n_periods = -(-n_steps // steps_per_period)  # the last period may be cut short
+        step_times = np.arange(n_steps) * s.dt_s
+        # the quadrotor controllers read the load's desired motion every step (eq. 23), the load
+        # controller its full reference at the start of each period
+        step_reference = system.trajectory.sample(step_times)
+        desired_velocity = np.ascontiguousarray(step_reference.velocity_mps)
+        desired_acceleration = np.ascontiguousarray(step_reference.acceleration_mps2)
+        reference = system.trajectory.sample(step_times[::steps_per_period])
+        disturbance = np.ascontiguousarray(system.disturbance.sample(step_times))
+        ground = None if system.terrain is None else system.terrain.surface.height
+        wind = np.ascontiguousarray(
+            system.wind.sample(
+                step_times, step_reference.position_m, step_reference.velocity_mps, ground
+            )
         )
-    )
 
-    model = system.controller_plant  # the controllers' nominal design (issue 16)
-    system.load_controller.reset(model)
-    extra_rows = 0 if system.terrain is None else n  # terrain clearance, one row per quadrotor
-    system.allocator.reset(
-        AllocationGeometry(
-            model.load_attachment_m, model.cable_length_m, model.cable_stiffness_Npm, extra_rows
+        model = system.controller_plant  # the controllers' nominal design (issue 16)
+        system.load_controller.reset(model)
+        extra_rows = 0 if system.terrain is None else n  # terrain clearance, one row per quadrotor
+        system.allocator.reset(
+            AllocationGeometry(
+                model.load_attachment_m, model.cable_length_m, model.cable_stiffness_Npm, extra_rows
+            )
         )
-    )
-    gains = system.quad_controller.gains()
+        gains = system.quad_controller.gains()
 
-    # Hover trim from one allocation at the initial pose (report §5).
-    x = np.zeros(state_size(n))
-    x[POS : POS + 3] = system.initial_position_m
-    x[QUAT : QUAT + 4] = system.initial_quaternion_wxyz
-    for _ in range(3):  # the cable offsets depend on the trimmed attitudes: allocate, trim, again
-        _, wrench, result, forces_world = control_period(system, x, reference.at(0), 0.0)
-        x, attitude_integral = hover_trim(
-            p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world,
-            system.allocator.model_offsets, system.quad_controller.trim_integral,
+        # Hover trim from one allocation at the initial pose (report §5).
+        x = np.zeros(state_size(n))
+        x[POS : POS + 3] = system.initial_position_m
+        x[QUAT : QUAT + 4] = system.initial_quaternion_wxyz
+        for _ in range(
+            3
+        ):  # the cable offsets depend on the trimmed attitudes: allocate, trim, again
+            _, wrench, result, forces_world = control_period(system, x, reference.at(0), 0.0)
+            x, attitude_integral = hover_trim(
+                p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world,
+                system.allocator.model_offsets, system.quad_controller.trim_integral,
+            )  # fmt: skip
+
+        log_steps = log_sample_steps(n_steps, s.dt_s, s.log_rate_hz)
+        n_samples = log_steps.size
+        log = LogBuffers(
+            np.zeros((n_samples, x.size)),
+            np.zeros((n_samples, n, 5)),
+            np.zeros((n_samples, n)),
+            np.zeros((n_samples, 3)),
+        )
+        scratch = Scratch(np.zeros((6, x.size)), np.zeros((n, 4)))
+        runtime = FaultRuntime(system.faults, n, s.dt_s, ground_height(system))
+        faults = runtime.flags
+        # the cable indices the allocation uses; None: all (no fault yet)
+        team: np.ndarray | None = None
+        wrenches = np.zeros((n_periods, 6))
+        allocated = np.zeros((n_periods, n, 3))
+        alloc_results: list[AllocationResult] = []
+        status, reason, end_step = "ok", "", n_steps
+        failing_since: float | None = None
+
+        if not kernel_cached() and s.progress:
+            print(
+                "slcli: compiling the simulation kernels "
+                f"(first run only, ~{COMPILE_ESTIMATE_S} s)",
+                file=sys.stderr,
+                flush=True,
+            )
+        # with an empty cache: this process's share of the compile, then the forked child's
+        ahead.finish(
+            should_stop, x, p, model, gains, forces_world, attitude_integral, disturbance[0], log,
+            scratch, faults,
         )  # fmt: skip
-
-    log_steps = log_sample_steps(n_steps, s.dt_s, s.log_rate_hz)
-    n_samples = log_steps.size
-    log = LogBuffers(
-        np.zeros((n_samples, x.size)),
-        np.zeros((n_samples, n, 5)),
-        np.zeros((n_samples, n)),
-        np.zeros((n_samples, 3)),
-    )
-    scratch = Scratch(np.zeros((6, x.size)), np.zeros((n, 4)))
-    runtime = FaultRuntime(system.faults, n, s.dt_s, ground_height(system))
-    faults = runtime.flags
-    team: np.ndarray | None = None  # cable indices the allocation uses; None: all (no fault yet)
-    wrenches = np.zeros((n_periods, 6))
-    allocated = np.zeros((n_periods, n, 3))
-    alloc_results: list[AllocationResult] = []
-    status, reason, end_step = "ok", "", n_steps
-    failing_since: float | None = None
-
-    if not kernel_cached() and s.progress:
-        print(
-            f"slcli: compiling the simulation kernels (first run only, ~{COMPILE_ESTIMATE_S} s)",
-            file=sys.stderr,
-            flush=True,
-        )
-    advance(  # zero steps: compiles (or loads) the kernel before the progress bar's clock starts
-        x, p, model, gains, s.limits, forces_world, attitude_integral, desired_velocity[:0],
-        desired_acceleration[:0], disturbance[:0], wind[:0], s.dt_s, 0, log_steps, 0, log,
-        scratch, faults,
-    )  # fmt: skip
+        # zero steps: compiles (or loads) the kernel before the progress bar's clock starts
+        advance(
+            x, p, model, gains, s.limits, forces_world, attitude_integral, desired_velocity[:0],
+            desired_acceleration[:0], disturbance[:0], wind[:0], s.dt_s, 0, log_steps, 0, log,
+            scratch, faults,
+        )  # fmt: skip
     bar = tqdm(
         total=n_periods,
         desc=system.scenario,

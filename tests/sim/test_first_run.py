@@ -3,9 +3,11 @@ the run says so in one line before the progress bar, whose clock starts after co
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +15,8 @@ import pytest
 
 import slcli.sim.loop as loop
 from slcli.config.build import assemble
+from slcli.processes import second_core_available
+from slcli.sim import compile_ahead
 
 CACHED = [
     sys.executable,
@@ -64,3 +68,93 @@ def test_a_cold_kernel_is_announced_before_the_bar(
         assert err.splitlines()[0] == message
     else:  # quiet runs (sweep jobs, tests) stay quiet
         assert "compiling" not in err
+
+
+COLD_RUN = """
+from slcli.config.build import assemble
+from slcli.config.compose import compose_config
+from slcli.sim import compile_ahead
+from slcli.sim.kernel import advance
+from slcli.sim.loop import simulate
+
+system = assemble(compose_config(["scenario=nominal", "scenario.duration_s=0.1",
+                                  "sim.progress=false", "logging.mcap=false"]))
+simulate(system)
+child = compile_ahead._child_signatures(system.plant, system.settings.limits)
+for function, _ in child:  # compiled by the child, loaded here from the cache
+    print(function.__name__, len(function.signatures), sum(function.stats.cache_hits.values()))
+for function in compile_ahead.PARENT_SHARE + (advance,):  # compiled here, once each
+    print(function.__name__, len(function.signatures), sum(function.stats.cache_hits.values()))
+"""
+
+
+@pytest.mark.skipif(not second_core_available(), reason="needs Linux, 2 cores")
+def test_a_cold_run_compiles_on_two_cores_with_the_signatures_advance_uses(
+    tmp_path: Path,
+) -> None:
+    """An empty cache: the child's two functions load from the cache in the run (one signature
+    each: the child compiled exactly what ``advance`` calls), the run's own share and
+    ``advance`` are compiled once each. A signature that drifted from ``advance``'s would show
+    as a second one (the run compiling the function again)."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    out = subprocess.run(
+        [sys.executable, "-c", COLD_RUN], env=env, capture_output=True, text=True, timeout=600
+    )
+    assert out.returncode == 0, out.stderr
+    counts = {
+        name: (int(n), int(hits)) for name, n, hits in map(str.split, out.stdout.split("\n")[:-1])
+    }
+    assert counts.pop("rk4_step") == (1, 1) and counts.pop("check_divergence") == (1, 1)
+    assert counts == {name: (1, 0) for name in counts} and len(counts) == 6
+
+
+class _SlowCompile:
+    """Stands in for a dispatcher whose compile takes ``seconds``."""
+
+    def __init__(self, seconds: float) -> None:
+        self.seconds = seconds
+
+    def compile(self, types: tuple[Any, ...]) -> None:
+        time.sleep(self.seconds)
+
+
+def _ahead(monkeypatch: pytest.MonkeyPatch, seconds: float) -> compile_ahead.CompileAhead:
+    monkeypatch.setattr(compile_ahead, "kernel_cached", lambda: False)
+    monkeypatch.setattr(compile_ahead, "second_core_available", lambda: True)
+    monkeypatch.setattr(
+        compile_ahead, "_child_signatures", lambda *_: [(_SlowCompile(seconds), ())]
+    )
+    monkeypatch.setattr(compile_ahead, "_run_signatures", lambda *_: [])
+    return compile_ahead.CompileAhead(None, None)  # type: ignore[arg-type]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_finish_waits_for_the_child(monkeypatch: pytest.MonkeyPatch) -> None:
+    start = time.monotonic()
+    with _ahead(monkeypatch, 0.5) as ahead:
+        pid = ahead._pid
+        assert pid is not None
+        ahead.finish(lambda: False)
+    assert time.monotonic() - start >= 0.5 and not _alive(pid)
+
+
+@pytest.mark.parametrize("how", ["stop", "error"])
+def test_a_stopped_or_failed_run_stops_the_child(monkeypatch: pytest.MonkeyPatch, how: str) -> None:
+    """``should_stop`` while waiting, or an exception before :meth:`finish`: the child (60 s
+    of compile) is killed and reaped at once."""
+    start = time.monotonic()
+    failing = pytest.raises(RuntimeError) if how == "error" else contextlib.nullcontext()
+    with failing, _ahead(monkeypatch, 60.0) as ahead:
+        pid = ahead._pid
+        assert pid is not None
+        if how == "error":
+            raise RuntimeError("the run failed before the kernel")
+        ahead.finish(lambda: True)
+    assert time.monotonic() - start < 10 and not _alive(pid)

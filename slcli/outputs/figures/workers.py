@@ -21,7 +21,6 @@ import os
 import pickle
 import select
 import signal
-import sys
 import threading
 from collections.abc import Sequence
 from pathlib import Path
@@ -48,12 +47,6 @@ def draw_figures(log: RunLog, out_dir: Path, names: Sequence[str] = FIGURES) -> 
     plot_run(log, out_dir, names=[name for name in names if name != "terrain"])
     if "terrain" in names:
         plot_terrain_figures(log, out_dir)  # terrain runs only
-
-
-def helpers_available() -> bool:
-    """Whether a run can draw in forked helpers: Linux (fork is safe there with the libraries
-    slcli loads) and a second core to draw on."""
-    return sys.platform == "linux" and (os.cpu_count() or 1) > 1
 
 
 class FigureWorkers:

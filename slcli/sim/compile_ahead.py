@@ -1,0 +1,157 @@
+"""The first run's compile on two cores (issue 15).
+
+With an empty numba cache the first call of :func:`~slcli.sim.kernel.advance` compiles it and
+every compiled function it calls, one after another (~15 s here). :class:`CompileAhead` forks a
+child as a run starts that compiles the two largest of them, the RK4 step (eq. 1-11, inlined
+system_rhs) and the divergence check, into the cache while the run compiles the load controller
+and the allocation and then the remaining callees of ``advance``; when the run reaches
+``advance`` it loads the child's two from the cache instead of compiling them itself.
+
+Nothing depends on the child: if it fails, or a signature here differs from the one ``advance``
+uses, the run compiles that function itself as before (slower, same machine code).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import time
+from collections.abc import Callable
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+from numba import typeof
+
+from slcli.control.geometric import GeometricGains, geometric_control
+from slcli.model.dynamics import rk4_step
+from slcli.model.faults import FaultFlags, no_faults
+from slcli.model.params import PlantParams
+from slcli.model.state import state_size
+from slcli.processes import second_core_available
+from slcli.sim.kernel import (
+    DivergenceLimits,
+    LogBuffers,
+    Scratch,
+    check_divergence,
+    hold_forces,
+    kernel_cached,
+    land_free_falls,
+    record_acceleration,
+    record_sample,
+)
+
+#: The callees of ``advance`` that the run compiles itself while the child compiles its two.
+PARENT_SHARE = (hold_forces, geometric_control, record_sample, record_acceleration, land_free_falls)
+
+#: How often the run, waiting for the child, checks whether it should stop.
+POLL_S = 0.02
+
+
+def _child_signatures(
+    p: PlantParams, limits: DivergenceLimits
+) -> list[tuple[Any, tuple[Any, ...]]]:
+    """(function, argument types) as ``advance`` calls them, for the child's two functions (the
+    fault flags' types do not depend on their values: a healthy team's serve)."""
+    n = p.n_quadrotors
+    x = typeof(np.zeros(state_size(n)))
+    row = typeof(np.zeros(3))  # a row of the disturbance or the wind table
+    rotor_command = typeof(np.zeros((n, 4)))
+    work = typeof(np.zeros((6, 1)))
+    flags = typeof(no_faults(n))
+    return [
+        (rk4_step, (x, typeof(p), rotor_command, row, row, flags, typeof(0.0), work)),
+        (check_divergence, (x, typeof(p), typeof(limits), flags)),
+    ]
+
+
+def _run_signatures(
+    x: np.ndarray,
+    p: PlantParams,
+    model: PlantParams,
+    gains: GeometricGains,
+    forces: np.ndarray,
+    attitude_integral: np.ndarray,
+    table_row: np.ndarray,
+    log: LogBuffers,
+    scratch: Scratch,
+    faults: FaultFlags,
+) -> list[tuple[Any, tuple[Any, ...]]]:
+    """(function, argument types) of the other callees of ``advance``, from the run's values."""
+    vec3 = typeof((0.0, 0.0, 0.0))
+    step = typeof(0)
+    xt, pt, mt, ft = typeof(x), typeof(p), typeof(model), typeof(faults)
+    forces_t, rotor_command = typeof(forces), typeof(scratch.rotor_command)
+    return [
+        (hold_forces, (xt, mt, typeof(gains), ft, vec3, vec3, forces_t)),
+        (geometric_control, (xt, mt, typeof(gains), forces_t, vec3, vec3,
+                             typeof(attitude_integral), typeof(0.0), rotor_command)),
+        (record_sample, (xt, pt, typeof(table_row), typeof(table_row), typeof(log), step,
+                         typeof(scratch), ft)),
+        (record_acceleration, (typeof(log), step, typeof(scratch))),
+        (land_free_falls, (xt, ft)),
+    ]  # fmt: skip
+
+
+class CompileAhead:
+    """``with CompileAhead(p, limits) as ahead:`` ... ``ahead.finish(...)``.
+
+    On entry, when the kernel is not in numba's cache and a second core is available, forks
+    the child that compiles the RK4 step and the divergence check. :meth:`finish` compiles
+    the other callees of ``advance`` in this process, then waits for the child; leaving the
+    block (an error, or :meth:`finish` never called) stops a child still compiling.
+    """
+
+    def __init__(self, p: PlantParams, limits: DivergenceLimits) -> None:
+        self._pid: int | None = None
+        if kernel_cached() or not second_core_available():
+            return
+        signatures = _child_signatures(p, limits)
+        pid = os.fork()
+        if pid == 0:  # the child: compile into the cache, then leave without any cleanup
+            code = 1
+            try:
+                for signum in (signal.SIGINT, signal.SIGTERM):
+                    signal.signal(signum, signal.SIG_DFL)  # a signal to the run's group ends it
+                for function, types in signatures:
+                    function.compile(types)
+                code = 0
+            finally:
+                os._exit(code)
+        self._pid = pid
+
+    def __enter__(self) -> CompileAhead:
+        return self
+
+    def finish(
+        self,
+        should_stop: Callable[[], bool],
+        *values: Any,
+    ) -> None:
+        """Compile the callees of ``advance`` that are this process's share (``values``: see
+        :func:`_run_signatures`), then wait for the child (or stop it, if ``should_stop``)."""
+        if self._pid is None:
+            return
+        for function, types in _run_signatures(*values):
+            function.compile(types)
+        while not should_stop():
+            done, _ = os.waitpid(self._pid, os.WNOHANG)
+            if done:
+                self._pid = None
+                return
+            time.sleep(POLL_S)
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        error: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if self._pid is None:
+            return
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(self._pid, signal.SIGKILL)
+        with contextlib.suppress(ChildProcessError):
+            os.waitpid(self._pid, 0)
+        self._pid = None
