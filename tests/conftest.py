@@ -214,6 +214,20 @@ def _read_sweep_rows(sweep_dir: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(handle))
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+@pytest.fixture(scope="session")
+def alive() -> Callable[[int], bool]:
+    """``alive(pid)``: whether process ``pid`` exists (a zombie counts: reap it first)."""
+    return _alive
+
+
 @pytest.fixture(scope="session")
 def make_runlog() -> Callable[..., RunLog]:
     """``make_runlog(n=3, duration_s=2.0, rate_hz=100.0)``: a synthetic RunLog."""

@@ -1,11 +1,11 @@
 """The first run's compile on two cores (issue 15).
 
 With an empty numba cache the first call of :func:`~slcli.sim.kernel.advance` compiles it and
-every compiled function it calls, one after another (~15 s here). :class:`CompileAhead` forks a
-child as a run starts that compiles the two largest of them, the RK4 step (eq. 1-11, inlined
-system_rhs) and the divergence check, into the cache while the run compiles the load controller
-and the allocation and then the remaining callees of ``advance``; when the run reaches
-``advance`` it loads the child's two from the cache instead of compiling them itself.
+every compiled function it calls, one after another (~13 s here). :class:`CompileAhead` forks a
+child as a run starts that compiles three of them, the RK4 step (eq. 1-11, inlined system_rhs),
+the divergence check and the quadrotor controller (eq. 23-34), into the cache while the run
+compiles the load controller and the allocation and then the other callees of ``advance``; when
+the run reaches ``advance`` it loads the child's three from the cache instead of compiling them.
 
 Nothing depends on the child: if it fails, or a signature here differs from the one ``advance``
 uses, the run compiles that function itself as before (slower, same machine code).
@@ -13,7 +13,6 @@ uses, the run compiles that function itself as before (slower, same machine code
 
 from __future__ import annotations
 
-import contextlib
 import os
 import signal
 import time
@@ -29,7 +28,7 @@ from slcli.model.dynamics import rk4_step
 from slcli.model.faults import FaultFlags, no_faults
 from slcli.model.params import PlantParams
 from slcli.model.state import state_size
-from slcli.processes import second_core_available
+from slcli.processes import kill_and_reap, second_core_available
 from slcli.sim.kernel import (
     DivergenceLimits,
     LogBuffers,
@@ -43,27 +42,32 @@ from slcli.sim.kernel import (
 )
 
 #: The callees of ``advance`` that the run compiles itself while the child compiles its two.
-PARENT_SHARE = (hold_forces, geometric_control, record_sample, record_acceleration, land_free_falls)
+PARENT_SHARE = (hold_forces, record_sample, record_acceleration, land_free_falls)
 
 #: How often the run, waiting for the child, checks whether it should stop.
 POLL_S = 0.02
 
 
 def _child_signatures(
-    p: PlantParams, limits: DivergenceLimits
+    p: PlantParams, model: PlantParams, gains: GeometricGains, limits: DivergenceLimits
 ) -> list[tuple[Any, tuple[Any, ...]]]:
-    """(function, argument types) as ``advance`` calls them, for the child's two functions (the
-    fault flags' types do not depend on their values: a healthy team's serve)."""
+    """(function, argument types) as ``advance`` calls them, for the child's three functions
+    (array types depend on dtype, rank and layout only, not on the values: a healthy team's
+    fault flags, zero arrays of the run's kinds serve)."""
     n = p.n_quadrotors
     x = typeof(np.zeros(state_size(n)))
     row = typeof(np.zeros(3))  # a row of the disturbance or the wind table
+    per_quadrotor = typeof(np.zeros((n, 3)))  # the held allocation, the attitude integrals
     rotor_command = typeof(np.zeros((n, 4)))
+    vec3 = typeof((0.0, 0.0, 0.0))
     work = typeof(np.zeros((6, 1)))
     flags = typeof(no_faults(n))
     return [
         (rk4_step, (x, typeof(p), rotor_command, row, row, flags, typeof(0.0), work)),
         (check_divergence, (x, typeof(p), typeof(limits), flags)),
-    ]
+        (geometric_control, (x, typeof(model), typeof(gains), per_quadrotor, vec3, vec3,
+                             per_quadrotor, typeof(0.0), rotor_command)),
+    ]  # fmt: skip
 
 
 def _run_signatures(
@@ -72,7 +76,6 @@ def _run_signatures(
     model: PlantParams,
     gains: GeometricGains,
     forces: np.ndarray,
-    attitude_integral: np.ndarray,
     table_row: np.ndarray,
     log: LogBuffers,
     scratch: Scratch,
@@ -82,11 +85,8 @@ def _run_signatures(
     vec3 = typeof((0.0, 0.0, 0.0))
     step = typeof(0)
     xt, pt, mt, ft = typeof(x), typeof(p), typeof(model), typeof(faults)
-    forces_t, rotor_command = typeof(forces), typeof(scratch.rotor_command)
     return [
-        (hold_forces, (xt, mt, typeof(gains), ft, vec3, vec3, forces_t)),
-        (geometric_control, (xt, mt, typeof(gains), forces_t, vec3, vec3,
-                             typeof(attitude_integral), typeof(0.0), rotor_command)),
+        (hold_forces, (xt, mt, typeof(gains), ft, vec3, vec3, typeof(forces))),
         (record_sample, (xt, pt, typeof(table_row), typeof(table_row), typeof(log), step,
                          typeof(scratch), ft)),
         (record_acceleration, (typeof(log), step, typeof(scratch))),
@@ -95,19 +95,22 @@ def _run_signatures(
 
 
 class CompileAhead:
-    """``with CompileAhead(p, limits) as ahead:`` ... ``ahead.finish(...)``.
+    """``with CompileAhead(p, model, gains, limits) as ahead:`` ... ``ahead.finish(...)``.
 
     On entry, when the kernel is not in numba's cache and a second core is available, forks
-    the child that compiles the RK4 step and the divergence check. :meth:`finish` compiles
-    the other callees of ``advance`` in this process, then waits for the child; leaving the
-    block (an error, or :meth:`finish` never called) stops a child still compiling.
+    the child that compiles the RK4 step, the divergence check and the quadrotor controller.
+    :meth:`finish` compiles the other callees of ``advance`` in this process, then waits for
+    the child; leaving the block (an error, or :meth:`finish` never called) stops a child still
+    compiling.
     """
 
-    def __init__(self, p: PlantParams, limits: DivergenceLimits) -> None:
+    def __init__(
+        self, p: PlantParams, model: PlantParams, gains: GeometricGains, limits: DivergenceLimits
+    ) -> None:
         self._pid: int | None = None
         if kernel_cached() or not second_core_available():
             return
-        signatures = _child_signatures(p, limits)
+        signatures = _child_signatures(p, model, gains, limits)
         pid = os.fork()
         if pid == 0:  # the child: compile into the cache, then leave without any cleanup
             code = 1
@@ -148,10 +151,6 @@ class CompileAhead:
         error: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        if self._pid is None:
-            return
-        with contextlib.suppress(ProcessLookupError):
-            os.kill(self._pid, signal.SIGKILL)
-        with contextlib.suppress(ChildProcessError):
-            os.waitpid(self._pid, 0)
-        self._pid = None
+        if self._pid is not None:
+            kill_and_reap(self._pid)
+            self._pid = None

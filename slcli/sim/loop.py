@@ -150,7 +150,9 @@ def simulate(
     wall_start = time.perf_counter()
     p, s = system.plant, system.settings
     n = p.n_quadrotors
-    with CompileAhead(p, s.limits) as ahead:  # forks a compile child on a cold cache
+    model = system.controller_plant  # the controllers' nominal design (issue 16)
+    gains = system.quad_controller.gains()
+    with CompileAhead(p, model, gains, s.limits) as ahead:  # forks a compile child if cold
         steps_per_period = round(s.allocation_period_s / s.dt_s)
         n_steps = round(s.duration_s / s.dt_s)
         n_periods = -(-n_steps // steps_per_period)  # the last period may be cut short
@@ -169,7 +171,6 @@ def simulate(
             )
         )
 
-        model = system.controller_plant  # the controllers' nominal design (issue 16)
         system.load_controller.reset(model)
         extra_rows = 0 if system.terrain is None else n  # terrain clearance, one row per quadrotor
         system.allocator.reset(
@@ -177,7 +178,6 @@ def simulate(
                 model.load_attachment_m, model.cable_length_m, model.cable_stiffness_Npm, extra_rows
             )
         )
-        gains = system.quad_controller.gains()
 
         # Hover trim from one allocation at the initial pose (report §5).
         x = np.zeros(state_size(n))
@@ -220,8 +220,7 @@ def simulate(
             )
         # with an empty cache: this process's share of the compile, then the forked child's
         ahead.finish(
-            should_stop, x, p, model, gains, forces_world, attitude_integral, disturbance[0], log,
-            scratch, faults,
+            should_stop, x, p, model, gains, forces_world, disturbance[0], log, scratch, faults,
         )  # fmt: skip
         # zero steps: compiles (or loads) the kernel before the progress bar's clock starts
         advance(

@@ -3,7 +3,6 @@ in-process, errors reported as the run's own, nothing left behind when the run s
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from pathlib import Path
@@ -45,22 +44,14 @@ def test_a_figure_that_cannot_be_written_is_the_run_s_output_error(
     assert str(blocked) in str(caught.value)
 
 
-def _gone(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return True
-    return False
-
-
-def test_a_run_that_draws_nothing_stops_its_helper(tmp_path: Path) -> None:
+def test_a_run_that_draws_nothing_stops_its_helper(alive: Any) -> None:
     with FigureWorkers() as workers:
         pid = workers._pid
-    assert _gone(pid)
+    assert not alive(pid)
 
 
 def test_an_error_while_drawing_stops_both_drawers_and_drops_their_parts(
-    make_runlog: Any, tmp_path: Path
+    make_runlog: Any, alive: Any, tmp_path: Path
 ) -> None:
     out = tmp_path / "figures"
     with pytest.raises(KeyboardInterrupt), FigureWorkers() as workers:
@@ -69,7 +60,7 @@ def test_an_error_while_drawing_stops_both_drawers_and_drops_their_parts(
         while not list(out.glob(".*.part")):  # a PNG is being written
             pass
         raise KeyboardInterrupt  # what a signal in the run raises while it writes
-    assert _gone(pid)
+    assert not alive(pid)
     # the second drawer (same group) is stopped too: left running it would go on writing its
     # share of the figures (SIGKILL lands within ms, even on a loaded machine: 1 s is ample)
     written = sorted(out.glob("*.png"))

@@ -80,7 +80,8 @@ from slcli.sim.loop import simulate
 system = assemble(compose_config(["scenario=nominal", "scenario.duration_s=0.1",
                                   "sim.progress=false", "logging.mcap=false"]))
 simulate(system)
-child = compile_ahead._child_signatures(system.plant, system.settings.limits)
+child = compile_ahead._child_signatures(
+    system.plant, system.controller_plant, system.quad_controller.gains(), system.settings.limits)
 for function, _ in child:  # compiled by the child, loaded here from the cache
     print(function.__name__, len(function.signatures), sum(function.stats.cache_hits.values()))
 for function in compile_ahead.PARENT_SHARE + (advance,):  # compiled here, once each
@@ -92,7 +93,7 @@ for function in compile_ahead.PARENT_SHARE + (advance,):  # compiled here, once 
 def test_a_cold_run_compiles_on_two_cores_with_the_signatures_advance_uses(
     tmp_path: Path,
 ) -> None:
-    """An empty cache: the child's two functions load from the cache in the run (one signature
+    """An empty cache: the child's three functions load from the cache in the run (one signature
     each: the child compiled exactly what ``advance`` calls), the run's own share and
     ``advance`` are compiled once each. A signature that drifted from ``advance``'s would show
     as a second one (the run compiling the function again)."""
@@ -104,8 +105,9 @@ def test_a_cold_run_compiles_on_two_cores_with_the_signatures_advance_uses(
     counts = {
         name: (int(n), int(hits)) for name, n, hits in map(str.split, out.stdout.split("\n")[:-1])
     }
-    assert counts.pop("rk4_step") == (1, 1) and counts.pop("check_divergence") == (1, 1)
-    assert counts == {name: (1, 0) for name in counts} and len(counts) == 6
+    for name in ("rk4_step", "check_divergence", "geometric_control"):
+        assert counts.pop(name) == (1, 1), name
+    assert counts == {name: (1, 0) for name in counts} and len(counts) == 5
 
 
 class _SlowCompile:
@@ -125,28 +127,22 @@ def _ahead(monkeypatch: pytest.MonkeyPatch, seconds: float) -> compile_ahead.Com
         compile_ahead, "_child_signatures", lambda *_: [(_SlowCompile(seconds), ())]
     )
     monkeypatch.setattr(compile_ahead, "_run_signatures", lambda *_: [])
-    return compile_ahead.CompileAhead(None, None)  # type: ignore[arg-type]
+    return compile_ahead.CompileAhead(None, None, None, None)  # type: ignore[arg-type]
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return True
-
-
-def test_finish_waits_for_the_child(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_finish_waits_for_the_child(monkeypatch: pytest.MonkeyPatch, alive: Any) -> None:
     start = time.monotonic()
     with _ahead(monkeypatch, 0.5) as ahead:
         pid = ahead._pid
         assert pid is not None
         ahead.finish(lambda: False)
-    assert time.monotonic() - start >= 0.5 and not _alive(pid)
+    assert time.monotonic() - start >= 0.5 and not alive(pid)
 
 
 @pytest.mark.parametrize("how", ["stop", "error"])
-def test_a_stopped_or_failed_run_stops_the_child(monkeypatch: pytest.MonkeyPatch, how: str) -> None:
+def test_a_stopped_or_failed_run_stops_the_child(
+    monkeypatch: pytest.MonkeyPatch, alive: Any, how: str
+) -> None:
     """``should_stop`` while waiting, or an exception before :meth:`finish`: the child (60 s
     of compile) is killed and reaped at once."""
     start = time.monotonic()
@@ -157,4 +153,4 @@ def test_a_stopped_or_failed_run_stops_the_child(monkeypatch: pytest.MonkeyPatch
         if how == "error":
             raise RuntimeError("the run failed before the kernel")
         ahead.finish(lambda: True)
-    assert time.monotonic() - start < 10 and not _alive(pid)
+    assert time.monotonic() - start < 10 and not alive(pid)

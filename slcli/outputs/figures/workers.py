@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING
 
 from slcli.errors import EXIT_INTERNAL, EXIT_OK, EXIT_OUTPUT, OutputError
 from slcli.files import remove_part_files
+from slcli.processes import kill_and_reap
 
 if TYPE_CHECKING:
     from slcli.sim.runlog import RunLog
@@ -122,10 +123,7 @@ class FigureWorkers:
         """Stop helpers still running (an exception or a signal in the run; or a run that drew
         nothing) and drop their half-written files."""
         if self._status is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(self._pid, signal.SIGKILL)  # the helper and its second drawer
-            with contextlib.suppress(ChildProcessError):
-                os.waitpid(self._pid, 0)
+            kill_and_reap(self._pid, group=True)  # the helper and its second drawer
         if self._writer is not None:
             self._writer.join()
         else:
