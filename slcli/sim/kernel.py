@@ -262,9 +262,9 @@ def advance(
     return OK, n_steps, -1
 
 
-#: Compiling the kernel and the compiled helpers it reaches into an empty numba cache: ~8 s on
-#: the 2-core reference machine, shared with a forked child (slcli.sim.compile_ahead; ~14 s on
-#: one core): a cold run 9.4 s whole process, a warm one 2.5 s (README "Performance"); later
+#: Compiling the kernel and the compiled helpers it reaches into an empty numba cache: ~6 s on
+#: the 2-core reference machine, shared with a forked child (slcli.sim.compile_ahead; ~13 s on
+#: one core): a cold run 8.2 s whole process, a warm one 2.1 s (README "Performance"); later
 #: runs load the machine code from the cache.
 COMPILE_ESTIMATE_S = 10
 
