@@ -23,7 +23,7 @@ Why not mutmut or cosmic-ray: both generate hundreds of mutants per file from ge
 most of them in logging, formatting or dead-equivalent spots, and neither knows about numba's
 cache; on a shared 2-core machine with a ~1-min cold compile that is hours per session.
 
-    python tools/mutants.py                 # every mutant; writes mutants-report.md
+    python tools/mutants.py                 # every mutant; writes results/mutants/report.md
     python tools/mutants.py --only lqi_integral_sign,cone_loosened
     python tools/mutants.py --list
 """
@@ -674,7 +674,9 @@ def main() -> int:
     parser.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "slcli-mutants")
     parser.add_argument("--only", default="", help="comma-separated mutant names")
     parser.add_argument("--timeout", type=float, default=900.0)
-    parser.add_argument("--report", type=Path, default=ROOT / "mutants-report.md")
+    parser.add_argument(
+        "--report", type=Path, default=ROOT / "results" / "mutants" / "report.md"
+    )  # (and report.json beside it; results/ is ignored by git)
     parser.add_argument("--root", type=Path, default=ROOT, help="checkout whose tests to use")
     parser.add_argument("--list", action="store_true")
     parser.add_argument("--skip-baseline", action="store_true")
@@ -769,6 +771,7 @@ def main() -> int:
             for r in results
         ),  # fmt: skip
     ]
+    opts.report.parent.mkdir(parents=True, exist_ok=True)
     opts.report.write_text("\n".join(lines) + "\n")
     (opts.report.with_suffix(".json")).write_text(json.dumps(results, indent=1))
     print(lines[0])
