@@ -41,9 +41,6 @@ from slcli.sim.kernel import (
     record_sample,
 )
 
-#: The callees of ``advance`` that the run compiles itself while the child compiles its two.
-PARENT_SHARE = (hold_forces, record_sample, record_acceleration, land_free_falls)
-
 #: How often the run, waiting for the child, checks whether it should stop.
 POLL_S = 0.02
 
@@ -70,28 +67,32 @@ def _child_signatures(
     ]  # fmt: skip
 
 
+#: The callees of ``advance`` that the run compiles itself while the child compiles its three
+#: (in the order of :func:`_run_signatures`).
+PARENT_SHARE = (hold_forces, record_sample, record_acceleration, land_free_falls)
+
+
 def _run_signatures(
     x: np.ndarray,
     p: PlantParams,
     model: PlantParams,
     gains: GeometricGains,
     forces: np.ndarray,
-    table_row: np.ndarray,
     log: LogBuffers,
     scratch: Scratch,
     faults: FaultFlags,
 ) -> list[tuple[Any, tuple[Any, ...]]]:
-    """(function, argument types) of the other callees of ``advance``, from the run's values."""
+    """(function, argument types) of :data:`PARENT_SHARE`, from the run's values."""
     vec3 = typeof((0.0, 0.0, 0.0))
     step = typeof(0)
-    xt, pt, mt, ft = typeof(x), typeof(p), typeof(model), typeof(faults)
-    return [
-        (hold_forces, (xt, mt, typeof(gains), ft, vec3, vec3, typeof(forces))),
-        (record_sample, (xt, pt, typeof(table_row), typeof(table_row), typeof(log), step,
-                         typeof(scratch), ft)),
-        (record_acceleration, (typeof(log), step, typeof(scratch))),
-        (land_free_falls, (xt, ft)),
-    ]  # fmt: skip
+    xt, ft, log_t = typeof(x), typeof(faults), typeof(log)
+    types = (
+        (xt, typeof(model), typeof(gains), ft, vec3, vec3, typeof(forces)),
+        (xt, typeof(p), log_t, step, ft),
+        (log_t, step, typeof(scratch)),
+        (xt, ft),
+    )
+    return list(zip(PARENT_SHARE, types, strict=True))
 
 
 class CompileAhead:
@@ -130,13 +131,20 @@ class CompileAhead:
     def finish(
         self,
         should_stop: Callable[[], bool],
-        *values: Any,
+        x: np.ndarray,
+        p: PlantParams,
+        model: PlantParams,
+        gains: GeometricGains,
+        forces: np.ndarray,
+        log: LogBuffers,
+        scratch: Scratch,
+        faults: FaultFlags,
     ) -> None:
-        """Compile the callees of ``advance`` that are this process's share (``values``: see
-        :func:`_run_signatures`), then wait for the child (or stop it, if ``should_stop``)."""
+        """Compile this process's share (:data:`PARENT_SHARE`) for the run's values, then wait
+        for the child (or stop it, if ``should_stop``)."""
         if self._pid is None:
             return
-        for function, types in _run_signatures(*values):
+        for function, types in _run_signatures(x, p, model, gains, forces, log, scratch, faults):
             function.compile(types)
         while not should_stop():
             done, _ = os.waitpid(self._pid, os.WNOHANG)

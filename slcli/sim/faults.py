@@ -41,13 +41,10 @@ class FaultRuntime:
         self._onset_steps = [round(e.time_s / dt_s) for e in self.events]
         self._detected = [False] * len(self.events)
         self._ground = ground_height
-        self._falling = False  # whether a vehicle has its rotors off
         self.reconfigured_time_s: float | None = None
 
     def segments(self, first: int, last: int) -> list[tuple[int, int]]:
         """[start, stop) step ranges of one period, split at the fault onsets inside it."""
-        if not self._onset_steps:
-            return [(first, last)]
         cuts = sorted({s for s in self._onset_steps if first < s < last})
         return list(zip([first, *cuts], [*cuts, last], strict=True))
 
@@ -63,7 +60,6 @@ class FaultRuntime:
                 continue
             if event.kind == "quad_loss":
                 flags.rotors_off[i] = 1
-                self._falling = True
             if event.cable_gone:
                 flags.cable_attached[i] = 0.0
             self.update_landing(x)
@@ -71,8 +67,6 @@ class FaultRuntime:
     def update_landing(self, x: np.ndarray) -> None:
         """Ground height under every falling vehicle (the kernel lands it there); a landed one
         is lifted onto the ground at its own (x, y) (it drifted since the height was taken)."""
-        if not self._falling:  # (every period of a fault-free run: skips 6 us of numpy)
-            return
         for i in np.flatnonzero(self.flags.rotors_off):
             b = quad_base(int(i)) + POS
             ground = self._ground(float(x[b]), float(x[b + 1]))

@@ -62,14 +62,7 @@ class Scratch(NamedTuple):
 
 @kernel_jit
 def record_sample(
-    x: np.ndarray,
-    p: PlantParams,
-    disturbance: np.ndarray,
-    wind: np.ndarray,
-    log: LogBuffers,
-    row: int,
-    scratch: Scratch,
-    faults: FaultFlags,
+    x: np.ndarray, p: PlantParams, log: LogBuffers, row: int, faults: FaultFlags
 ) -> None:
     """Store state, cable forces and rotor thrusts in log row ``row``; the load acceleration
     comes from the next RK4 step's first slope (:func:`record_acceleration`)."""
@@ -113,7 +106,7 @@ def record_final_sample(
 ) -> None:
     """The log row of the run's last state: as in :func:`advance`, the acceleration from the
     first slope of an RK4 step from it (taken on a copy of the state)."""
-    record_sample(x, p, disturbance, wind, log, row, scratch, faults)
+    record_sample(x, p, log, row, faults)
     rk4_step(x.copy(), p, scratch.rotor_command, disturbance, wind, faults, dt_s, scratch.work)
     record_acceleration(log, row, scratch)
 
@@ -250,7 +243,7 @@ def advance(
                     scratch.rotor_command[i, j] = 0.0
         recording = row < log_steps.shape[0] and log_steps[row] == step
         if recording:
-            record_sample(x, p, disturbance[k], wind[k], log, row, scratch, faults)
+            record_sample(x, p, log, row, faults)
         rk4_step(x, p, scratch.rotor_command, disturbance[k], wind[k], faults, dt_s, scratch.work)
         if recording:
             record_acceleration(log, row, scratch)

@@ -183,9 +183,8 @@ def simulate(
         x = np.zeros(state_size(n))
         x[POS : POS + 3] = system.initial_position_m
         x[QUAT : QUAT + 4] = system.initial_quaternion_wxyz
-        for _ in range(
-            3
-        ):  # the cable offsets depend on the trimmed attitudes: allocate, trim, again
+        # the cable offsets depend on the trimmed attitudes: allocate, trim, again
+        for _ in range(3):
             _, wrench, result, forces_world = control_period(system, x, reference.at(0), 0.0)
             x, attitude_integral = hover_trim(
                 p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world,
@@ -220,7 +219,7 @@ def simulate(
             )
         # with an empty cache: this process's share of the compile, then the forked child's
         ahead.finish(
-            should_stop, x, p, model, gains, forces_world, disturbance[0], log, scratch, faults,
+            should_stop, x, p, model, gains, forces_world, log, scratch, faults,
         )  # fmt: skip
         # zero steps: compiles (or loads) the kernel before the progress bar's clock starts
         advance(

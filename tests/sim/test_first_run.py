@@ -120,6 +120,11 @@ class _SlowCompile:
         time.sleep(self.seconds)
 
 
+#: The run's values for :meth:`CompileAhead.finish` (``_run_signatures`` is replaced in these
+#: tests: they are not read).
+UNREAD_VALUES = (None,) * 8
+
+
 def _ahead(monkeypatch: pytest.MonkeyPatch, seconds: float) -> compile_ahead.CompileAhead:
     monkeypatch.setattr(compile_ahead, "kernel_cached", lambda: False)
     monkeypatch.setattr(compile_ahead, "second_core_available", lambda: True)
@@ -135,7 +140,7 @@ def test_finish_waits_for_the_child(monkeypatch: pytest.MonkeyPatch, alive: Any)
     with _ahead(monkeypatch, 0.5) as ahead:
         pid = ahead._pid
         assert pid is not None
-        ahead.finish(lambda: False)
+        ahead.finish(lambda: False, *UNREAD_VALUES)
     assert time.monotonic() - start >= 0.5 and not alive(pid)
 
 
@@ -152,5 +157,5 @@ def test_a_stopped_or_failed_run_stops_the_child(
         assert pid is not None
         if how == "error":
             raise RuntimeError("the run failed before the kernel")
-        ahead.finish(lambda: True)
+        ahead.finish(lambda: True, *UNREAD_VALUES)
     assert time.monotonic() - start < 10 and not alive(pid)

@@ -128,8 +128,7 @@ class FigureWorkers:
             self._writer.join()
         else:
             os.close(self._log_write)
-        if self._error_read >= 0:
-            os.close(self._error_read)
+        os.close(self._error_read)
         if kind is not None and self._out_dir is not None and self._out_dir.exists():
             remove_part_files(self._out_dir)
 
