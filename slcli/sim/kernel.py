@@ -262,6 +262,19 @@ def advance(
 COMPILE_ESTIMATE_S = 10
 
 
+def compiled_overload(dispatcher: Any, args: tuple[Any, ...]) -> Any:
+    """The machine code ``dispatcher`` runs for exactly the types of ``args``, callable without
+    numba's per-call type dispatch (for :func:`advance`'s 18 arguments, seven of them named
+    tuples: ~11 -> ~3 us a call, once per allocation period); ``dispatcher`` itself if it has no
+    overload of these exact types (or JIT is off). Every later call must pass arguments of the
+    same types: the machine code does not check them."""
+    overloads = getattr(dispatcher, "overloads", None)
+    if overloads is None:
+        return dispatcher
+    compiled = overloads.get(tuple(dispatcher.typeof_pyval(value) for value in args))
+    return dispatcher if compiled is None else compiled.entry_point
+
+
 def kernel_cached() -> bool:
     """Whether numba's on-disk cache holds machine code of :func:`advance` for its current
     source (False: the first call compiles). Reads numba's cache index through its private API;

@@ -34,6 +34,7 @@ from slcli.sim.kernel import (
     LogBuffers,
     Scratch,
     advance,
+    compiled_overload,
     kernel_cached,
     record_final_sample,
 )
@@ -222,11 +223,15 @@ def simulate(
             should_stop, x, p, model, gains, forces_world, log, scratch, faults,
         )  # fmt: skip
         # zero steps: compiles (or loads) the kernel before the progress bar's clock starts
-        advance(
+        warm_up = (
             x, p, model, gains, s.limits, forces_world, attitude_integral, desired_velocity[:0],
             desired_acceleration[:0], disturbance[:0], wind[:0], s.dt_s, 0, log_steps, 0, log,
             scratch, faults,
         )  # fmt: skip
+        advance(*warm_up)
+        # every period passes the same objects, or arrays made the same way (the held forces: a
+        # fresh C-ordered float64 (n, 3) product; rows of C-ordered tables): the same types
+        physics = compiled_overload(advance, warm_up)
     bar = tqdm(
         total=n_periods,
         desc=system.scenario,
@@ -282,7 +287,7 @@ def simulate(
         last = min(first + steps_per_period, n_steps)
         for start, stop in runtime.segments(first, last):  # split at fault onsets (issue 17)
             runtime.begin(start, x)
-            code, done, body = advance(
+            code, done, body = physics(
                 x, p, model, gains, s.limits, forces_world, attitude_integral,
                 desired_velocity[start:stop], desired_acceleration[start:stop],
                 disturbance[start:stop], wind[start:stop], s.dt_s, start, log_steps,
