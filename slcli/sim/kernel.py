@@ -15,6 +15,7 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba.core.dispatcher import Dispatcher
 
 from slcli.control.geometric import FEEDFORWARD_LOAD, GeometricGains, geometric_control
 from slcli.model.dynamics import cable_state_oriented, cable_stretch_oriented, rk4_step
@@ -266,12 +267,11 @@ def compiled_overload(dispatcher: Any, args: tuple[Any, ...]) -> Any:
     """The machine code ``dispatcher`` runs for exactly the types of ``args``, callable without
     numba's per-call type dispatch (for :func:`advance`'s 18 arguments, seven of them named
     tuples: ~11 -> ~3 us a call, once per allocation period); ``dispatcher`` itself if it has no
-    overload of these exact types (or JIT is off). Every later call must pass arguments of the
-    same types: the machine code does not check them."""
-    overloads = getattr(dispatcher, "overloads", None)
-    if overloads is None:
+    overload of these exact types or is no numba dispatcher (JIT off, a wrapper). Every later
+    call must pass arguments of the same types: the machine code does not check them."""
+    if not isinstance(dispatcher, Dispatcher):
         return dispatcher
-    compiled = overloads.get(tuple(dispatcher.typeof_pyval(value) for value in args))
+    compiled: Any = dispatcher.overloads.get(tuple(dispatcher.typeof_pyval(v) for v in args))
     return dispatcher if compiled is None else compiled.entry_point
 
 

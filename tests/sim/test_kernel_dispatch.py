@@ -3,6 +3,7 @@ machine code does not check its arguments, so every period must pass the types i
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -37,6 +38,12 @@ def test_without_an_overload_of_these_types_the_dispatcher_is_kept() -> None:
         return float(values.sum())
 
     assert compiled_overload(plain, (np.arange(4.0),)) is plain
+
+    @functools.wraps(_scaled_sum)  # a timing wrapper: it copies the dispatcher's attributes
+    def wrapper(*args: Any) -> Any:
+        return _scaled_sum(*args)
+
+    assert compiled_overload(wrapper, (np.arange(4.0), 2.0)) is wrapper
 
 
 def _type_checked(dispatcher: Any, args: tuple[Any, ...]) -> Callable[..., Any]:
