@@ -398,6 +398,15 @@ MUTANTS: tuple[Mutant, ...] = (
         "a NaN state is not reported as such",
     ),
     Mutant(
+        "kernel_bound_to_any_overload",
+        "slcli/sim/kernel.py",
+        "compiled: Any = dispatcher.overloads.get(tuple(dispatcher.typeof_pyval(v) for v in args))",
+        "compiled: Any = next(iter(dispatcher.overloads.values()), None)",
+        ("tests/sim/test_kernel_dispatch.py",),
+        None,
+        "the kernel's machine code bound without checking the argument types",
+    ),
+    Mutant(
         "infeasible_exits_0",
         "slcli/app/run.py",
         '"infeasible": EXIT_FAILED_RUN,',
