@@ -1,18 +1,34 @@
 """What this process may do with a second core: fork helpers (the figure drawers of a run,
-the first run's compile child)."""
+the first run's compile child, a study's pool of workers), and how signals reach them."""
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import signal
 import sys
+from collections.abc import Iterator
+from types import FrameType
 
 
 def second_core_available() -> bool:
     """Whether a run can fork helpers onto a second core: Linux (fork is safe there with the
     libraries slcli loads) and more than one core."""
     return sys.platform == "linux" and (os.cpu_count() or 1) > 1
+
+
+#: Linux's prctl option: the signal this process gets when its parent thread exits.
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """In a forked helper: be SIGKILLed when the process that forked it ends, however it ends
+    (a study worker that its pool terminates leaves no compile child behind). Linux only, as
+    the helpers are (:func:`second_core_available`); a parent already gone ends it at once."""
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent_pid:  # the parent ended before the request was in place
+        os._exit(1)
 
 
 def kill_and_reap(pid: int, group: bool = False) -> None:
@@ -22,3 +38,38 @@ def kill_and_reap(pid: int, group: bool = False) -> None:
         (os.killpg if group else os.kill)(pid, signal.SIGKILL)
     with contextlib.suppress(ChildProcessError):
         os.waitpid(pid, 0)
+
+
+@contextlib.contextmanager
+def interrupt_on_signals() -> Iterator[None]:
+    """Inside: the first SIGINT or SIGTERM raises KeyboardInterrupt in the main thread (also
+    while it waits for a pool's results), later ones are ignored while the interrupted code
+    cleans up; the previous handlers come back on leaving. Outside the main thread (a
+    launcher's worker thread) nothing is installed."""
+    raised = False
+
+    def interrupt(signum: int, frame: FrameType | None) -> None:
+        nonlocal raised
+        if not raised:
+            raised = True
+            raise KeyboardInterrupt
+
+    previous = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(ValueError):  # (not the main thread)
+            previous[signum] = signal.signal(signum, interrupt)
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def default_worker_signals() -> None:
+    """The initializer of a forked worker pool: a worker ignores SIGINT (a Ctrl-C reaches the
+    whole process group; the parent decides) and dies on SIGTERM, the signal the pool's
+    ``terminate`` sends. A handler inherited from the parent would run only in the worker's
+    main thread, which may never wake for it: blocked in the pool's queue lock while the signal
+    lands on another of its threads (tqdm's monitor), it kept a study's exit waiting forever."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)

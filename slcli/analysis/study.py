@@ -30,6 +30,7 @@ import pandas as pd
 
 from slcli.files import write_json_atomic, write_text_atomic
 from slcli.outputs.summary import summary_for
+from slcli.processes import default_worker_signals, interrupt_on_signals
 from slcli.scenario.uncertainty import ParameterUncertainty
 from slcli.sim.loop import simulate
 from slcli.sim.system import System
@@ -206,17 +207,19 @@ def run_samples(
     start = time.perf_counter()
     rows: list[dict[str, Any]] = []
     try:
-        if workers == 1:
-            results: Iterable[dict[str, Any]] = map(run_sample, indices)
-            for row in results:
-                rows.append(row)
-                progress(len(rows), len(indices))
-        else:
-            context = multiprocessing.get_context("fork")
-            with context.Pool(workers) as pool:
-                for row in pool.imap_unordered(run_sample, indices, settings.chunk_size):
+        with interrupt_on_signals():  # a signal stops the samples (KeyboardInterrupt)
+            if workers == 1:
+                for row in map(run_sample, indices):
                     rows.append(row)
                     progress(len(rows), len(indices))
+            else:
+                context = multiprocessing.get_context("fork")
+                with context.Pool(workers, initializer=default_worker_signals) as pool:
+                    for row in pool.imap_unordered(run_sample, indices, settings.chunk_size):
+                        rows.append(row)
+                        progress(len(rows), len(indices))
+                    pool.close()  # the workers leave on their own (leaving the block any
+                    pool.join()  # other way terminates them)
     finally:
         _WORKER = None
     wall = time.perf_counter() - start

@@ -29,7 +29,7 @@ from slcli.analysis.study import (
 from slcli.app.run import EXIT_CODES, simulate_and_write
 from slcli.config.build import assemble, build_study
 from slcli.config.hashing import config_hash
-from slcli.errors import EXIT_CONFIG, EXIT_OK, ConfigError, fail
+from slcli.errors import EXIT_CONFIG, EXIT_INTERRUPTED, EXIT_OK, ConfigError, fail
 from slcli.files import write_json_atomic
 from slcli.scenario.uncertainty import ParameterUncertainty
 from slcli.sim.system import System
@@ -81,7 +81,14 @@ def run_study(cfg: DictConfig, out_dir: Path) -> int:
         print(f"study: sample {settings.only}: {row['status']}, failed={row['failed']} "
               f"({row['failure'] or 'no criterion crossed'}); outputs in {out_dir}")  # fmt: skip
         return EXIT_CODES.get(str(row["status"]), EXIT_OK)
-    table, timing = run_samples(base, uncertainty, settings, cfg_hash, _progress)
+    try:
+        table, timing = run_samples(base, uncertainty, settings, cfg_hash, _progress)
+    except KeyboardInterrupt:  # SIGINT/SIGTERM: the workers are stopped, nothing half-written
+        reason = "interrupted before the last sample: no study table written (rerun the study)"
+        interrupted = {"status": "interrupted", "status_reason": reason, "config_hash": cfg_hash}
+        write_json_atomic(out_dir / "summary.json", interrupted)
+        print(f"study: {reason}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     extra = {"config_hash": cfg_hash, "shard": settings.shard, "shards": settings.shards,
              "timing": timing}  # fmt: skip
     stats = write_study_outputs(table, settings, out_dir, extra)

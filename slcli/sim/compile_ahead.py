@@ -28,7 +28,7 @@ from slcli.model.dynamics import rk4_step
 from slcli.model.faults import FaultFlags, no_faults
 from slcli.model.params import PlantParams
 from slcli.model.state import state_size
-from slcli.processes import kill_and_reap, second_core_available
+from slcli.processes import die_with_parent, kill_and_reap, second_core_available
 from slcli.sim.kernel import (
     DivergenceLimits,
     LogBuffers,
@@ -112,10 +112,12 @@ class CompileAhead:
         if kernel_cached() or not second_core_available():
             return
         signatures = _child_signatures(p, model, gains, limits)
+        parent = os.getpid()
         pid = os.fork()
         if pid == 0:  # the child: compile into the cache, then leave without any cleanup
             code = 1
             try:
+                die_with_parent(parent)
                 for signum in (signal.SIGINT, signal.SIGTERM):
                     signal.signal(signum, signal.SIG_DFL)  # a signal to the run's group ends it
                 for function, types in signatures:

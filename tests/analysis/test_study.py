@@ -5,7 +5,13 @@ shard; the Wilson interval and the failure correlation."""
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -129,3 +135,87 @@ def test_shards_merge_into_the_whole_study(
     pd.testing.assert_frame_equal(merged, plain_study)
     assert json.loads((sweep / "study_stats.json").read_text())["samples"] == 6
     assert (sweep / "sweep_summary.csv").exists()
+
+
+def _descendants(pid: int) -> list[int]:
+    """The processes ``pid`` forked, and theirs (Linux's /proc children lists)."""
+    found = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        for child in map(int, (task / "children").read_text().split()):
+            found += [child, *_descendants(child)]
+    return found
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_stops_a_study_and_its_workers_cleanly(
+    background: Any, alive: Any, tmp_path: Path, signum: int
+) -> None:
+    """SIGTERM or SIGINT to a study mid-way: exit 130 with one line and an ``interrupted``
+    summary, no table, no traceback, and none of its workers (or their compile children) left.
+    The study is paused (SIGSTOP) at its first progress line, so it is mid-way when signalled."""
+    out = tmp_path / "study"
+    process = background(
+        "run", *SMALL, "study.samples=2000", "study.workers=2", f"hydra.run.dir={out}"
+    )
+    process.pause_when(lambda: "study: " in process.stderr, "a progress line")
+    helpers = _descendants(process.popen.pid)
+    assert len(helpers) >= 2, helpers  # the pool's workers
+    process.signal_and_wait(signum)
+    assert process.popen.returncode == 130, process.stderr
+    assert "Traceback" not in process.stderr, process.stderr
+    assert "study: interrupted before the last sample" in process.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    assert not (out / "study_summary.csv").exists()
+    deadline = time.monotonic() + 10
+    while any(map(alive, helpers)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not [pid for pid in helpers if alive(pid)]
+
+
+POOL_EXIT = """
+import multiprocessing, signal, sys, threading, time
+from slcli.processes import default_worker_signals
+
+def parent_handler(signum, frame):  # as slcli's own: a Python-level handler
+    raise SystemExit(130)
+
+def start_worker():
+    if sys.argv[1] == "slcli":
+        default_worker_signals()
+    threading.Thread(target=time.sleep, args=(600,), daemon=True).start()  # (tqdm's monitor)
+    # the kernel must now hand a SIGTERM to the other thread, as it may do on its own
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+
+def wait_in_a_lock(_):  # the main thread asleep in C, as in the pool's task-queue lock
+    lock = threading.Lock()
+    lock.acquire()
+    lock.acquire()
+
+signal.signal(signal.SIGTERM, parent_handler)
+pool = multiprocessing.get_context("fork").Pool(2, initializer=start_worker)
+pool.map_async(wait_in_a_lock, range(2))
+time.sleep(1.0)
+pool.terminate()  # SIGTERM to each worker, then join them
+print("pool left")
+"""
+
+
+def test_pool_workers_die_on_terminate_whichever_thread_takes_the_signal() -> None:
+    """The hang a cold-cache study once hit: Pool.terminate SIGTERMs workers blocked in the
+    task queue's lock; a worker that kept the parent's Python-level handler only handles it in
+    its main thread, which never wakes when the signal lands on another thread. With the
+    study's initializer the signal's default action ends the worker. (Checked: with ``plain``
+    instead of ``slcli`` as the argument the script hangs and the test fails after 30 s.)"""
+    script = subprocess.Popen(
+        [sys.executable, "-c", POOL_EXIT, "slcli"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    try:
+        out, err = script.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        os.killpg(script.pid, signal.SIGKILL)  # the script and its stuck workers
+        script.communicate()
+        pytest.fail("the pool's workers survived its terminate: the script hung")
+    assert script.returncode == 0, err
+    assert out.splitlines()[-1] == "pool left"

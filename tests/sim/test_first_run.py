@@ -159,3 +159,26 @@ def test_a_stopped_or_failed_run_stops_the_child(
             raise RuntimeError("the run failed before the kernel")
         ahead.finish(lambda: True, *UNREAD_VALUES)
     assert time.monotonic() - start < 10 and not alive(pid)
+
+
+def test_the_child_dies_with_a_run_that_is_killed(
+    monkeypatch: pytest.MonkeyPatch, alive: Any
+) -> None:
+    """A run that ends without leaving the block (a study worker its pool terminates, a
+    SIGKILL) takes the child (60 s of compile) with it: no orphan keeps compiling."""
+    read, write = os.pipe()
+    run = os.fork()
+    if run == 0:  # the run: start the child, say its pid, end at once without any cleanup
+        try:
+            ahead = _ahead(monkeypatch, 60.0)
+            os.write(write, str(ahead._pid).encode())
+        finally:
+            os._exit(0)
+    os.close(write)
+    child = int(os.read(read, 32))
+    os.close(read)
+    os.waitpid(run, 0)
+    deadline = time.monotonic() + 10
+    while alive(child) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not alive(child)

@@ -1,0 +1,47 @@
+"""Signals around forked helpers (slcli.processes): what a study's parent and workers do."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+from slcli.processes import interrupt_on_signals
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_the_first_signal_interrupts_later_ones_wait_and_the_handlers_come_back(
+    signum: int,
+) -> None:
+    before = signal.getsignal(signum)
+    cleaned_up = False
+    with pytest.raises(KeyboardInterrupt), interrupt_on_signals():
+        try:
+            os.kill(os.getpid(), signum)
+            time.sleep(5)  # (the handler raises as soon as os.kill returns)
+        except KeyboardInterrupt:
+            os.kill(os.getpid(), signal.SIGTERM)  # while cleaning up: ignored
+            os.kill(os.getpid(), signal.SIGINT)
+            cleaned_up = True
+            raise
+    assert cleaned_up
+    assert signal.getsignal(signum) is before
+
+
+def test_outside_the_main_thread_nothing_is_installed() -> None:
+    errors: list[BaseException] = []
+
+    def enter() -> None:
+        try:
+            with interrupt_on_signals():
+                pass
+        except BaseException as error:  # noqa: BLE001 (reported below)
+            errors.append(error)
+
+    thread = threading.Thread(target=enter)
+    thread.start()
+    thread.join()
+    assert errors == []
