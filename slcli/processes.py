@@ -26,7 +26,7 @@ def die_with_parent(parent_pid: int) -> None:
     """In a forked helper: be SIGKILLed when the process that forked it ends, however it ends
     (a study worker that its pool terminates leaves no compile child behind). Linux only, as
     the helpers are (:func:`second_core_available`); a parent already gone ends it at once."""
-    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)  # (libc, already loaded)
     if os.getppid() != parent_pid:  # the parent ended before the request was in place
         os._exit(1)
 

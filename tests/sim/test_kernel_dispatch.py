@@ -46,20 +46,20 @@ def test_without_an_overload_of_these_types_the_dispatcher_is_kept() -> None:
     assert compiled_overload(wrapper, (np.arange(4.0), 2.0)) is wrapper
 
 
-def _type_checked(dispatcher: Any, args: tuple[Any, ...]) -> Callable[..., Any]:
+def _type_checked(
+    dispatcher: Any, args: tuple[Any, ...], calls: list[tuple[Any, ...]]
+) -> Callable[..., Any]:
     """A stand-in for the bound machine code that checks each call's types against the
-    warm-up call's, then runs the dispatcher."""
+    warm-up call's, records the call in ``calls``, then runs the dispatcher."""
     bound = tuple(dispatcher.typeof_pyval(value) for value in args)
-    calls = []
 
     def checked(*values: Any) -> Any:
         now = tuple(dispatcher.typeof_pyval(value) for value in values)
         changed = [(k, b, n) for k, (b, n) in enumerate(zip(bound, now, strict=True)) if b != n]
         assert not changed, f"argument (index, bound type, passed type): {changed}"
-        calls.append(1)
+        calls.append(now)
         return dispatcher(*values)
 
-    checked.calls = calls  # type: ignore[attr-defined]
     return checked
 
 
@@ -85,16 +85,17 @@ def _type_checked(dispatcher: Any, args: tuple[Any, ...]) -> Callable[..., Any]:
 def test_every_period_passes_the_types_the_machine_code_was_bound_to(
     overrides: list[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    made: list[Any] = []
+    bindings: list[tuple[Any, ...]] = []
+    calls: list[tuple[Any, ...]] = []
 
     def bind(dispatcher: Any, args: tuple[Any, ...]) -> Callable[..., Any]:
-        made.append(_type_checked(dispatcher, args))
-        return made[-1]
+        bindings.append(args)
+        return _type_checked(dispatcher, args, calls)
 
     monkeypatch.setattr(loop, "compiled_overload", bind)
     outcome = loop.simulate(assemble(compose_config([*overrides, "sim.progress=false"])))
     assert outcome.status == "ok", outcome.status_reason
-    assert len(made) == 1 and len(made[0].calls) >= 40
+    assert len(bindings) == 1 and len(calls) >= 40
 
 
 def test_a_run_through_the_machine_code_equals_one_through_the_dispatcher(
