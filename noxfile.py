@@ -1,12 +1,28 @@
-"""Sessions: tests and boundscheck (the CI gate), lint, typecheck, bench, mutants."""
+"""Sessions: tests and boundscheck (the CI gate), lint, typecheck, bench, mutants; lock,
+tests_latest, tests_lowest and fresh for the reproducible set-up.
+
+Every gate session installs from uv.lock (``uv sync --locked``): the same versions, with their
+hashes, on every machine and every day; ``nox -s lock`` refreshes the lock, ``tests_latest`` and
+``tests_lowest`` run the suite unlocked against the newest and the lowest allowed versions."""
 
 import shutil
+import sys
 from pathlib import Path
 
 import nox
 
 nox.options.sessions = ["tests", "boundscheck", "lint", "typecheck"]
 nox.options.reuse_existing_virtualenvs = True
+nox.options.default_venv_backend = "uv"
+
+
+def sync(session: nox.Session, *selection: str) -> None:
+    """Install the locked versions of the project and ``selection`` (``--extra X``,
+    ``--group Y``, ``--no-install-project``) into the session's venv, and nothing else."""
+    session.run_install(
+        "uv", "sync", "--locked", "--no-default-groups", *selection,
+        env={"UV_PROJECT_ENVIRONMENT": session.virtualenv.location},
+    )  # fmt: skip
 
 
 #: pytest-xdist: one worker per core, an idle worker takes queued tests from a busy one (the
@@ -17,9 +33,40 @@ PARALLEL = ["-n", "auto", "--dist", "worksteal"]
 @nox.session
 def tests(session: nox.Session) -> None:
     """All tests, the slow report scenarios too (skip them: nox -s tests -- -m 'not slow')."""
-    session.install("-e", ".[test]")
+    sync(session, "--extra", "test")
     fresh_numba_cache(session)
     session.run("pytest", "-q", *PARALLEL, *session.posargs)
+
+
+@nox.session
+def tests_latest(session: nox.Session) -> None:
+    """The suite against the newest versions the registry serves today, unlocked: drift shows
+    here before a ``nox -s lock`` takes it into the gate."""
+    session.install("--upgrade", "--resolution", "highest", "-e", ".[test]")
+    fresh_numba_cache(session)
+    session.run("pytest", "-q", *PARALLEL, *session.posargs)
+
+
+@nox.session(python="3.11")
+def tests_lowest(session: nox.Session) -> None:
+    """The suite against the lowest versions pyproject allows for slcli's direct dependencies
+    (what ``pip install slcli`` may give a library user with older packages)."""
+    session.install("--resolution", "lowest-direct", "-e", ".[test]")
+    fresh_numba_cache(session)
+    session.run("pytest", "-q", *PARALLEL, *session.posargs)
+
+
+@nox.session(venv_backend="none")
+def lock(session: nox.Session) -> None:
+    """Refresh uv.lock to the newest versions pyproject allows (commit it after ``nox``)."""
+    session.run("uv", "lock", "--upgrade", *session.posargs)
+
+
+@nox.session(venv_backend="none")
+def fresh(session: nox.Session) -> None:
+    """Clone the committed tree into a temporary folder and run the README's two quick-start
+    blocks there literally, in a new venv, each timed (tools/fresh.py)."""
+    session.run(sys.executable, "tools/fresh.py", *session.posargs)
 
 
 def fresh_numba_cache(session: nox.Session) -> None:
@@ -49,7 +96,7 @@ def boundscheck(session: nox.Session) -> None:
     """The compiled-code tests with numba's bounds checks on (an out-of-range index raises
     IndexError instead of corrupting memory), JIT-compiled afresh into their own cache: code
     cached without the checks would be reused otherwise. The slow report run is left out."""
-    session.install("-e", ".[test]")
+    sync(session, "--extra", "test")
     cache = Path(session.create_tmp()) / "numba-boundscheck"
     shutil.rmtree(cache, ignore_errors=True)
     env = {"NUMBA_BOUNDSCHECK": "1", "NUMBA_CACHE_DIR": str(cache)}
@@ -62,7 +109,7 @@ def boundscheck(session: nox.Session) -> None:
 @nox.session
 def lint(session: nox.Session) -> None:
     """ruff, and the import contracts of pyproject.toml (layers; Hydra only in config and app)."""
-    session.install("ruff>=0.6", "import-linter>=2.1")
+    sync(session, "--group", "lint")
     session.run("ruff", "check", ".")
     session.run("ruff", "format", "--check", ".")
     session.run("lint-imports")
@@ -70,7 +117,7 @@ def lint(session: nox.Session) -> None:
 
 @nox.session
 def typecheck(session: nox.Session) -> None:
-    session.install("-e", ".", "mypy>=1.10", "pandas-stubs", "types-PyYAML", "types-tqdm")
+    sync(session, "--group", "typecheck")
     session.run("mypy")
 
 
@@ -78,7 +125,7 @@ def typecheck(session: nox.Session) -> None:
 def bench(session: nox.Session) -> None:
     """The scaling grid, then the whole-process targets (a run, a sweep, the first run; pass
     ``-- --udaan PATH`` for the peer comparison), with a numba cache of the session's own."""
-    session.install("-e", ".")
+    sync(session)
     fresh_numba_cache(session)
     session.run("python", "benchmarks/run_benchmarks.py")
     session.run("python", "benchmarks/whole_process.py", *session.posargs)
@@ -89,5 +136,5 @@ def mutants(session: nox.Session) -> None:
     """Mutation score of the suite: curated one-line bugs (tools/mutants.py), each with only the
     tests that could kill it and a numba cache without anything the edit reaches. About an hour on
     two busy cores: run it sparingly (``-- --only NAME,...`` for a few)."""
-    session.install("-e", ".[test]")
+    sync(session, "--extra", "test")
     session.run("python", "tools/mutants.py", *session.posargs)

@@ -100,11 +100,11 @@ def run_logs(
     allocations: st.SearchStrategy[int] = ANY_ALLOCATIONS,
 ) -> RunLog:
     """A RunLog of random size, times and values (no terrain)."""
-    n = draw(quadrotors, label="n_quadrotors")
-    n_samples = draw(st.integers(1, 40), label="samples")
-    rate_hz = draw(st.floats(1.0, 1000.0), label="log rate")
+    n = draw(quadrotors)
+    n_samples = draw(st.integers(1, 40))
+    rate_hz = draw(st.floats(1.0, 1000.0))
     t_s = draw(st.floats(0.0, 100.0)) + np.arange(n_samples) / rate_hz
-    n_alloc = draw(allocations, label="allocation events")
+    n_alloc = draw(allocations)
 
     def values(*shape: int) -> np.ndarray:
         return draw(arrays(np.float64, shape, elements=ANY_DOUBLE))
