@@ -19,6 +19,7 @@ import pytest
 
 from slcli.analysis.study import StudySettings, failure_correlations, study_stats, wilson_interval
 from slcli.outputs.mcap import read_topic_messages
+from tests.images import assert_drawn_png
 
 #: A short, cheap study: 6 samples of 3 s of the nominal maneuver in light turbulence.
 SMALL = [
@@ -97,7 +98,7 @@ def test_study_table_stats_figures_and_reruns(
     assert stats["controllers"].startswith("nominal design")
     for key in ("mean", "p5", "p50", "p95", "max"):
         assert key in stats["metrics"]["pos_err_max_m"]
-    assert (tmp_path / "a" / "figures" / "study_cdfs.png").stat().st_size > 10_000
+    assert_drawn_png(tmp_path / "a" / "figures" / "study_cdfs.png")
     if stats["most_influential_parameter"] is not None:
         assert (tmp_path / "a" / "figures" / "failure_vs_parameter.png").exists()
     worst = list((tmp_path / "a" / "worst").iterdir())
@@ -187,15 +188,20 @@ def start_worker():
     # the kernel must now hand a SIGTERM to the other thread, as it may do on its own
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
 
+context = multiprocessing.get_context("fork")
+blocking = context.Semaphore(0)  # each worker says it is about to block
+
 def wait_in_a_lock(_):  # the main thread asleep in C, as in the pool's task-queue lock
     lock = threading.Lock()
     lock.acquire()
+    blocking.release()
     lock.acquire()
 
 signal.signal(signal.SIGTERM, parent_handler)
-pool = multiprocessing.get_context("fork").Pool(2, initializer=start_worker)
+pool = context.Pool(2, initializer=start_worker)
 pool.map_async(wait_in_a_lock, range(2))
-time.sleep(1.0)
+for _ in range(2):
+    blocking.acquire()
 pool.terminate()  # SIGTERM to each worker, then join them
 print("pool left")
 """

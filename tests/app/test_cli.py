@@ -12,6 +12,7 @@ import pytest
 
 from slcli.app.sweep_callback import stop_idle_workers
 from slcli.outputs.mcap import read_topic_messages
+from tests.images import assert_drawn_png
 
 SUMMARY_KEYS = [
     "status",
@@ -42,7 +43,6 @@ SUMMARY_KEYS = [
     "lqr_gain",
     "config_hash",
 ]
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 def _finite_tree(value: object) -> bool:
@@ -73,7 +73,7 @@ def test_run_each_scenario_writes_complete_outputs(
     assert len(summary["lqr_gain"]) == 6 and len(summary["lqr_gain"][0]) == 12
     for name in ("states", "errors", "forces_separation", "trajectory_3d"):
         png = out / "figures" / f"{name}.png"
-        assert png.read_bytes()[:8] == PNG_SIGNATURE and png.stat().st_size > 20_000
+        assert_drawn_png(png)
     assert (out / ".hydra" / "config.yaml").exists()
     assert "pos err RMS" in result.stdout  # the terminal summary table
 
@@ -165,7 +165,7 @@ def test_report_writes_twelve_figures_and_both_columns(slcli: Any, tmp_path: Pat
     assert result.returncode == 0, result.stderr
     for number in range(2, 14):
         png = tmp_path / f"fig{number:02d}.png"
-        assert png.read_bytes()[:8] == PNG_SIGNATURE
+        assert_drawn_png(png)
     text = (tmp_path / "report.md").read_text()
     assert "| default | agrees | faithful | agrees |" in text and "fig13.png" in text
     rows = [line for line in text.splitlines() if line.startswith("| §5")]

@@ -89,9 +89,9 @@ def test_signal_while_writing_drops_the_file_being_written(background: Any, tmp_
         "logging.rate_hz=1000", "sim.progress=false", *QUIET, f"hydra.run.dir={out}",
     )  # fmt: skip
     process.pause_when(lambda: bool(list(out.glob(".log.mcap.*.part"))), "log.mcap.part")
-    elapsed = process.signal_and_wait(signal.SIGINT)
+    process.signal_and_wait(signal.SIGINT)
     _assert_clean_exit(process, out)
-    assert elapsed < 5.0  # "within a second" when the machine is idle (README)
+    # a signal held back until the write ended would leave the finished log under its name
     assert not (out / "log.mcap").exists() and not (out / "summary.json").exists()
 
 

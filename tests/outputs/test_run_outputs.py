@@ -13,6 +13,7 @@ import resource
 import signal
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -142,26 +143,39 @@ def test_resume_reruns_a_job_whose_physics_changed(
     assert json.loads(summary_path.read_text())["status"] == "ok"
 
 
-def _limit_file_size() -> None:
-    """In the child: files may not grow past 200 kB (writes beyond fail with EFBIG)."""
-    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-    resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
+def _file_size_limit(limit_bytes: int) -> Callable[[], None]:
+    """In the child: files may not grow past ``limit_bytes`` (writes beyond fail with EFBIG)."""
+
+    def limit() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, limit_bytes))
+
+    return limit
 
 
-def test_a_write_failing_mid_file_leaves_no_file_under_its_name(
-    compose: Any, tmp_path: Path
-) -> None:
-    """A real run whose log write fails half-way (the process may not write files beyond
-    200 kB; the 3-s hover log is ~0.5 MB): no log.mcap and no temporary file is left, the
-    failure is exit 4 with one line naming the path and the OS error, and summary.json (small
-    enough to be written) keeps the run's real status with the output error beside it."""
-    warm = tmp_path / "warm"  # the compiled kernels are in numba's cache (never written here)
-    assert run_config(compose("scenario=hover", "scenario.duration_s=0.3"), warm) == 0
+def test_a_write_failing_mid_file_leaves_no_file_under_its_name(tmp_path: Path) -> None:
+    """A real run whose log write fails half-way (the process may not write files beyond half
+    the size the same run's log has when nothing limits it): no log.mcap and no temporary file
+    is left, the failure is exit 4 with one line naming the path and the OS error, and
+    summary.json (small enough to be written) keeps the run's real status with the output error
+    beside it."""
+    command = [
+        sys.executable, "-m", "slcli", "run", "scenario=hover", "scenario.duration_s=3",
+        "logging.figures=false", "sim.progress=false",
+    ]  # fmt: skip
+    unlimited = tmp_path / "unlimited"  # also compiles the kernels into numba's cache
+    first = subprocess.run(
+        [*command, f"hydra.run.dir={unlimited}"], capture_output=True, text=True, timeout=300
+    )
+    assert first.returncode == 0, first.stderr[-2000:]
+    log_bytes = (unlimited / "log.mcap").stat().st_size
+    summary_bytes = (unlimited / "summary.json").stat().st_size
+    limit_bytes = log_bytes // 2
+    assert summary_bytes < limit_bytes  # what the run must still be able to write
     out = tmp_path / "full"
     result = subprocess.run(
-        [sys.executable, "-m", "slcli", "run", "scenario=hover", "scenario.duration_s=3",
-         "logging.figures=false", "sim.progress=false", f"hydra.run.dir={out}"],
-        capture_output=True, text=True, timeout=300, preexec_fn=_limit_file_size,
+        [*command, f"hydra.run.dir={out}"], capture_output=True, text=True, timeout=300,
+        preexec_fn=_file_size_limit(limit_bytes),
     )  # fmt: skip
     assert result.returncode == 4, result.stderr[-2000:]
     assert result.stderr.strip().splitlines() == [

@@ -36,6 +36,7 @@ from slcli.scenario.terrain.dem import PAD_CELLS, GeoTiffTerrain, JacksboroTerra
 from slcli.scenario.terrain.following import TerrainFollowingTrajectory
 from slcli.scenario.terrain.surfaces import FlatTerrain, resolve_path
 from slcli.scenario.trajectory import Move
+from tests.images import assert_drawn_png
 
 QUIET = ["sim.progress=false", "logging.mcap=false", "logging.figures=false"]
 A_WGS84, F_WGS84 = 6378137.0, 1 / 298.257223563
@@ -441,7 +442,8 @@ def test_terrain_following_real_scenario(lookahead: bool, tmp_path: Path) -> Non
     log = outcome.log
     figures = plot_terrain_figures(log, tmp_path)
     assert {p.name for p in figures.values()} == {"terrain_profile.png", "terrain_3d.png"}
-    assert all(p.stat().st_size > 20_000 for p in figures.values())
+    for png in figures.values():
+        assert_drawn_png(png)
     entity = terrain_mesh_entity(log)
     assert entity is not None
     points = np.array([(p.x, p.y, p.z) for p in entity.triangles[0].points])

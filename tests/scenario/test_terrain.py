@@ -39,6 +39,7 @@ from slcli.scenario.terrain.surfaces import (
     TerrainValueError,
 )
 from slcli.scenario.trajectory import Move, PoseTrajectory
+from tests.images import assert_drawn_png
 
 QUIET = ["sim.progress=false", "logging.mcap=false", "logging.figures=false"]
 RNG = np.random.default_rng(7)
@@ -493,7 +494,8 @@ def test_hills_scenario_tracks_the_terrain(
     assert np.ptp(track.ground_load_m) > 3.0  # the load did go over hills
     written = plot_terrain_figures(outcome.log, tmp_path)
     assert sorted(written) == ["terrain_3d", "terrain_profile"]
-    assert all(p.stat().st_size > 10_000 for p in written.values())
+    for png in written.values():
+        assert_drawn_png(png)
 
 
 def test_terrain_mesh_in_the_mcap_scene(
@@ -561,5 +563,5 @@ def test_terrain_sweep_config_and_heat_map(tmp_path: Path) -> None:
     table = write_sweep_outputs(tmp_path, plots)
     assert len(table) == 4 and {"params.speed_mps", "params.hill_height_m"} <= set(table)
     for spec in plots:
-        assert (tmp_path / f"{spec['name']}.png").stat().st_size > 5_000
+        assert_drawn_png(tmp_path / f"{spec['name']}.png")
     assert (tmp_path / "sweep_summary.csv").exists()
