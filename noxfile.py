@@ -47,11 +47,21 @@ def tests_latest(session: nox.Session) -> None:
     session.run("pytest", "-q", *PARALLEL, *session.posargs)
 
 
+#: Dependencies with compiled code (direct or transitive).
+COMPILED_PACKAGES = [
+    "numpy", "scipy", "pandas", "matplotlib", "contourpy", "kiwisolver", "pillow", "numba",
+    "llvmlite", "piqp", "zstandard", "lz4", "protobuf", "pyyaml", "rasterio",
+]  # fmt: skip
+
+
 @nox.session(python="3.11")
 def tests_lowest(session: nox.Session) -> None:
     """The suite against the lowest versions pyproject allows for slcli's direct dependencies
-    (what ``pip install slcli`` may give a library user with older packages)."""
-    session.install("--resolution", "lowest-direct", "-e", ".[test]")
+    (what ``pip install slcli`` may give a library user with older packages). The compiled
+    packages come as wheels: the oldest releases of some have none for Python 3.11 and do not
+    build from source with today's build tools, so pip would not pick them either."""
+    wheels_only = [arg for name in COMPILED_PACKAGES for arg in ("--only-binary", name)]
+    session.install("--resolution", "lowest-direct", *wheels_only, "-e", ".[test]")
     fresh_numba_cache(session)
     session.run("pytest", "-q", *PARALLEL, *session.posargs)
 
