@@ -1,0 +1,555 @@
+"""Linear MPC of the load wrench on the eq. 12 model with position-error integral (report §3).
+
+The report (§3) examined MPC for the top level and set it aside; this is that alternative, on
+the LQR's simplified model (eq. 12-15) augmented with the integral of the position error (the
+"more accurate way" §3.1 leaves for future work). Every period it solves
+
+    min  sum_{k=1}^{N-1} |X_k - X_ref,k|_Q^2 + |X_N - X_ref,N|_P^2
+         + sum_{k=0}^{N-1} |u_k - u_ff,k|_R^2
+    s.t. X_0 = X(t),  X_{k+1} = A_d X_k + B_d u_k + E_d w_k,  the wrench bounds on u_k,
+
+with X = (position, attitude, velocity, body rates, integral of the position error) (15), u the
+wrench of eq. 15 (F world, M body), (A_d, B_d, E_d) the zero-order hold of the model over the
+horizon step (E_d carries gravity and the desired position that drives the integral), u_ff the
+LQR's feed-forward m_l (g e_z + a_des) + A_l v_des on the reference preview and P the discrete
+Riccati solution of the same weights (``terminal_cost: lqr``; ``stage`` uses Q). With no bound
+active the first move is the discrete LQR law u_0 = u_ff,0 + K e_0 (``gain``).
+
+Attitude is linearised about the measured attitude R_0: step k's reference attitude is
+log(R_0^T R_des,k) and its body rate R_0^T R_des,k omega_des,k, so step 0 carries exactly the
+LQR's error vector (:func:`slcli.control.lqr.tracking_error`). The decision variable of step k is
+the wrench in the load frame, v_k = (R_k^T F_k, M_k), with R_k the measured attitude at k = 0 and
+the preview's desired attitude later: the allocation's limits are load-frame limits.
+
+Wrench bounds, derived from the allocation's cable limits (:func:`least_norm_wrench_rows`):
+``polytope``: the load-frame wrenches whose least-norm split F_LN = G^+ v (eq. 20) keeps every
+cable in the cone polygon with T_min <= F_z,i <= F_max cos(alpha). Inside the polygon (inscribed
+in the cone of half-angle alpha) |F_i| cos(alpha) <= F_z,i, so the rows imply
+T_min <= |F_i| <= F_max: an exact H-polytope in the wrench and an inner approximation of what
+eq. 22 can realise (separation is the null-space term's job, left to the allocation). ``box``:
+the largest-volume box inside that polytope around the hover wrench (:func:`inner_box`), simple
+bounds on v_k, which an interior-point method handles at almost no cost. ``none``: unbounded.
+
+Formulation: sparse and stage-ordered ([X_0 v_0 X_1 ... X_N], :class:`HorizonQp`). At N = 40 the
+condensed problem has a dense 240 x 240 Hessian and, for the polytope, a dense 1200 x 240 row
+block; the sparse KKT system is banded (``benchmarks/mpc_solve.py`` measures both bounds). The
+PIQP solver is set up once and then only updated (vectors and the values of the attitude-
+dependent blocks): the symbolic factorisation and the scaling carry over between periods.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Annotated
+
+import numpy as np
+import piqp
+import scipy.linalg
+import scipy.optimize
+import scipy.sparse
+
+from slcli.control.allocation import SolveStatus, geometry_matrix
+from slcli.control.constraints import cone_polygon
+from slcli.control.lqr import (
+    DESIGN_MODELS,
+    LoadState,
+    augment_with_position_integral,
+    simplified_model,
+    tracking_error,
+)
+from slcli.model.params import PlantParams
+from slcli.rules import NON_NEGATIVE, POSITIVE, Length, OneOf, Range
+from slcli.scenario.trajectory import ReferencePoint
+
+STATES, WRENCH = 15, 6  # X = (p, attitude, v, rates, int e_p); u = (F, M)
+TERMINAL_COSTS = ("lqr", "stage")
+WRENCH_BOUNDS = ("box", "polytope", "none")
+
+
+# ---------------------------------------------------------------------------------------------
+# the model and the bounds
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DiscreteLoadModel:
+    """Zero-order hold of eq. 12 + position integral: X+ = a X + b u + e w, w = (g, p_des)."""
+
+    a: np.ndarray  # (15, 15)
+    b: np.ndarray  # (15, 6)
+    e: np.ndarray  # (15, 4)
+
+
+def discrete_load_model(plant: PlantParams, design_model: str, dt_s: float) -> DiscreteLoadModel:
+    """Eq. 12 (``design_model`` as the LQR's) with z_dot = p_des - p, held over ``dt_s``."""
+    a, b = augment_with_position_integral(*simplified_model(plant, design_model))
+    exogenous = np.zeros((STATES, 4))
+    exogenous[8, 0] = -1.0  # gravity on the vertical acceleration
+    exogenous[12:15, 1:4] = np.eye(3)  # the integral's desired position
+    continuous = np.zeros((STATES + WRENCH + 4,) * 2)
+    continuous[:STATES, :STATES] = a
+    continuous[:STATES, STATES : STATES + WRENCH] = b
+    continuous[:STATES, STATES + WRENCH :] = exogenous
+    held = scipy.linalg.expm(continuous * dt_s)
+    clean = np.where(np.abs(held) > 1e-15, held, 0.0)  # exact zeros keep the KKT system sparse
+    return DiscreteLoadModel(
+        clean[:STATES, :STATES],
+        clean[:STATES, STATES : STATES + WRENCH],
+        clean[:STATES, STATES + WRENCH :],
+    )
+
+
+def least_norm_wrench_rows(
+    load_attachment_m: np.ndarray,
+    min_tension_N: float,
+    max_force_N: float,
+    cone_half_angle_deg: float,
+    cone_faces: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(H, h): load-frame wrenches v with H v <= h are split by eq. 20 into cable forces in
+    the cone polygon with T_min <= F_z,i <= F_max cos(alpha) (hence T_min <= |F_i| <= F_max)."""
+    g = geometry_matrix(load_attachment_m)
+    split = g.T @ np.linalg.inv(g @ g.T)  # eq. 20
+    vertical = np.array([[0.0, 0.0, 1.0]])
+    per_cable = np.vstack([cone_polygon(cone_half_angle_deg, cone_faces), -vertical, vertical])
+    top = max_force_N * math.cos(math.radians(cone_half_angle_deg))
+    bounds = np.concatenate([np.zeros(cone_faces), [-min_tension_N, top]])
+    n = load_attachment_m.shape[0]
+    rows = np.vstack([per_cable @ split[3 * i : 3 * i + 3] for i in range(n)])
+    return rows, np.tile(bounds, n)
+
+
+def inner_box(
+    rows: np.ndarray, bounds: np.ndarray, centre: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The largest-volume box centre +- extent inside {v : rows v <= bounds}.
+
+    With slack = bounds - rows centre, the box lies in the polytope iff |rows| extent <= slack:
+    linear in the extents; the log-volume sum log(extent) is concave and does not depend on the
+    units of the axes (N against N m). Centred on the hover wrench, so that the controller keeps
+    authority in both directions of every axis there.
+    """
+    slack = bounds - rows @ centre
+    if (slack <= 0.0).any():
+        raise ValueError("the hover wrench is not strictly inside the wrench polytope")
+    reach = np.abs(rows)
+    start = float(slack.min()) / max(float(reach.sum(axis=1).max()), 1e-12)
+    result = scipy.optimize.minimize(
+        lambda extent: -float(np.sum(np.log(extent))),
+        np.full(centre.size, 0.5 * start),
+        jac=lambda extent: -1.0 / extent,
+        method="SLSQP",
+        bounds=[(1e-9 * start, None)] * centre.size,
+        constraints=[{"type": "ineq", "fun": lambda extent: slack - reach @ extent,
+                      "jac": lambda extent: -reach}],
+        options={"maxiter": 500, "ftol": 1e-12},
+    )  # fmt: skip
+    extent = np.asarray(result.x)
+    extent *= min(1.0, float(np.min(slack / (reach @ extent))))  # exact containment
+    return centre - extent, centre + extent
+
+
+# ---------------------------------------------------------------------------------------------
+# the stage-ordered sparse QP
+# ---------------------------------------------------------------------------------------------
+
+
+def index_map(
+    rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]
+) -> tuple[scipy.sparse.csc_matrix, np.ndarray]:
+    """A CSC matrix with the given entries (all ones) and, for each CSC entry, the index of its
+    (row, col) pair, so that ``csc.data[:] = values[order]`` refreshes it in place."""
+    numbered = scipy.sparse.coo_matrix(
+        (np.arange(1, rows.size + 1, dtype=float), (rows, cols)), shape
+    ).tocsc()
+    order = numbered.data.astype(np.int64) - 1
+    numbered.data[:] = 1.0
+    return numbered, order
+
+
+class HorizonQp:
+    """A stage-ordered sparse QP over N steps, z = [x_0 v_0 x_1 v_1 ... v_{N-1} x_N]:
+
+        min  sum_{k=1}^{N} (1/2 x_k^T S_k x_k + s_k^T x_k)
+             + sum_{k=0}^{N-1} (1/2 v_k^T H_k v_k + g_k^T v_k)
+        s.t. x_0 = x(t),  x_{k+1} = a x_k + B_k v_k + d_k,  C_k v_k <= c_k,  lo_k <= v_k <= up_k
+
+    S_k and a are fixed; H_k, B_k (entries in ``input_mask``) and C_k (entries in ``row_mask``)
+    may change every call, with a fixed sparsity. PIQP is set up once and then only updated.
+    Every call is checked for shape and finiteness before PIQP sees it (a ``solve`` after a bad
+    ``setup`` can take the interpreter down); after a failed solve the solver is rebuilt on the
+    next call (a failure can leave PIQP's internal state unusable).
+    """
+
+    def __init__(
+        self,
+        a: np.ndarray,
+        state_hessians: Sequence[np.ndarray],
+        input_mask: np.ndarray,
+        row_mask: np.ndarray | None,
+        max_iter: int,
+    ):
+        self.steps = len(state_hessians)
+        self.nx, self.nv = a.shape[0], input_mask.shape[1]
+        self.rows = 0 if row_mask is None else row_mask.shape[0]
+        n, nx, nv = self.steps, self.nx, self.nv
+        self.size = n * (nx + nv) + nx
+        x_at = [k * (nx + nv) for k in range(n + 1)]
+        v_at = [k * (nx + nv) + nx for k in range(n)]
+        dense_r, dense_c = np.nonzero(np.ones((nv, nv)))
+        p_r, p_c, p_fixed = [], [], []
+        for k, hessian in enumerate(state_hessians, start=1):
+            r, c = np.nonzero(hessian)
+            p_r += [r + x_at[k]]
+            p_c += [c + x_at[k]]
+            p_fixed += [hessian[r, c]]
+        p_r += [dense_r + v_at[k] for k in range(n)]
+        p_c += [dense_c + v_at[k] for k in range(n)]
+        self._p_fixed = np.concatenate(p_fixed)
+        self.p, self._p_order = index_map(
+            np.concatenate(p_r), np.concatenate(p_c), (self.size,) * 2
+        )
+        a_r, a_c = np.nonzero(a)
+        eye = np.arange(nx)
+        e_r, e_c, e_fixed = [eye], [eye], [np.ones(nx)]
+        for k in range(n):
+            e_r += [a_r + nx * (k + 1), eye + nx * (k + 1)]
+            e_c += [a_c + x_at[k], eye + x_at[k + 1]]
+            e_fixed += [-a[a_r, a_c], np.ones(nx)]
+        self._input_mask = input_mask
+        m_r, m_c = np.nonzero(input_mask)
+        e_r += [m_r + nx * (k + 1) for k in range(n)]
+        e_c += [m_c + v_at[k] for k in range(n)]
+        self._a_fixed = np.concatenate(e_fixed)
+        self.a, self._a_order = index_map(
+            np.concatenate(e_r), np.concatenate(e_c), (nx * (n + 1), self.size)
+        )
+        self.g: scipy.sparse.csc_matrix | None = None
+        self._row_mask = row_mask
+        if row_mask is not None:
+            g_r, g_c = np.nonzero(row_mask)
+            self.g, self._g_order = index_map(
+                np.concatenate([g_r + k * self.rows for k in range(n)]),
+                np.concatenate([g_c + v_at[k] for k in range(n)]),
+                (n * self.rows, self.size),
+            )
+        self._x_at, self._v_at = np.array(x_at), np.array(v_at)
+        self._max_iter = max_iter
+        self._solver: piqp.SparseSolver | None = None
+
+    def reset(self) -> None:
+        """Forget the set-up solver: the next solve starts cold (new setup, new scaling)."""
+        self._solver = None
+
+    def solve(
+        self,
+        x0: np.ndarray,
+        offsets: np.ndarray,
+        state_linear: np.ndarray,
+        input_hessians: np.ndarray,
+        input_linear: np.ndarray,
+        input_matrices: np.ndarray,
+        input_lower: np.ndarray,
+        input_upper: np.ndarray,
+        rows: np.ndarray | None = None,
+        row_bounds: np.ndarray | None = None,
+    ) -> tuple[tuple[np.ndarray, np.ndarray] | None, int]:
+        """((states (N+1, nx), inputs (N, nv)) or None, interior-point iterations).
+
+        ``offsets`` d_k (N, nx), ``state_linear`` s_k of x_1..x_N (N, nx), ``input_hessians``
+        H_k (N, nv, nv), ``input_linear`` g_k (N, nv), ``input_matrices`` B_k (N, nx, nv),
+        input bounds (N, nv), ``rows`` C_k (N, rows, nv) and ``row_bounds`` c_k (N, rows).
+        """
+        n, nx, nv = self.steps, self.nx, self.nv
+        shapes = [
+            (x0, (nx,)), (offsets, (n, nx)), (state_linear, (n, nx)),
+            (input_hessians, (n, nv, nv)), (input_linear, (n, nv)), (input_matrices, (n, nx, nv)),
+            (input_lower, (n, nv)), (input_upper, (n, nv)),
+        ]  # fmt: skip
+        if self.g is not None:
+            if rows is None or row_bounds is None:
+                return None, 0
+            shapes += [(rows, (n, self.rows, nv)), (row_bounds, (n, self.rows))]
+        if any(np.shape(value) != shape for value, shape in shapes):
+            return None, 0
+        bounds = (input_lower, input_upper)  # may be infinite, never NaN
+        if any(np.isnan(value).any() for value in bounds) or not all(
+            np.isfinite(value).all()
+            for value, _ in shapes
+            if value is not bounds[0] and (value is not bounds[1])
+        ):
+            return None, 0
+        c = np.zeros(self.size)
+        lower, upper = np.full(self.size, -np.inf), np.full(self.size, np.inf)
+        for k in range(n):
+            c[self._x_at[k + 1] : self._x_at[k + 1] + nx] = state_linear[k]
+            c[self._v_at[k] : self._v_at[k] + nv] = input_linear[k]
+            lower[self._v_at[k] : self._v_at[k] + nv] = input_lower[k]
+            upper[self._v_at[k] : self._v_at[k] + nv] = input_upper[k]
+        b = np.concatenate([x0, offsets.ravel()])
+        self.p.data[:] = np.concatenate([self._p_fixed, input_hessians.ravel()])[self._p_order]
+        self.a.data[:] = np.concatenate(
+            [self._a_fixed, -input_matrices[:, self._input_mask].ravel()]
+        )[self._a_order]
+        h_u = None
+        if self.g is not None and rows is not None and row_bounds is not None:
+            assert self._row_mask is not None
+            self.g.data[:] = rows[:, self._row_mask].ravel()[self._g_order]
+            h_u = row_bounds.ravel()
+        if self._solver is None:
+            self._solver = piqp.SparseSolver()
+            self._solver.settings.verbose = False
+            self._solver.settings.max_iter = self._max_iter
+            self._solver.settings.preconditioner_reuse_on_update = True
+            # the block-tridiagonal KKT of a horizon: PIQP's stage-wise factorisation
+            self._solver.settings.kkt_solver = piqp.sparse_multistage
+            self._solver.setup(self.p, c, self.a, b, self.g, None, h_u, lower, upper)
+        else:
+            self._solver.update(
+                P=self.p, c=c, A=self.a, b=b, G=self.g, h_u=h_u, x_l=lower, x_u=upper
+            )
+        status = self._solver.solve()
+        result = self._solver.result
+        iterations = int(result.info.iter)
+        if status != piqp.PIQP_SOLVED:
+            self._solver = None
+            return None, iterations
+        z = np.array(result.x)
+        states = np.array([z[i : i + nx] for i in self._x_at])
+        inputs = np.array([z[i : i + nv] for i in self._v_at])
+        return (states, inputs), iterations
+
+
+# ---------------------------------------------------------------------------------------------
+# the shared load MPC
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class ModelPreview:
+    """The reference preview in the MPC's coordinates, steps k = 0..N (module docstring)."""
+
+    initial_state: np.ndarray  # X_0 (15)
+    reference_states: np.ndarray  # X_ref,k (N + 1, 15), integral reference 0
+    feedforward: np.ndarray  # u_ff,k (N, 6): F world, M body
+    offsets: np.ndarray  # E_d w_k (N, 15): gravity and the integral's desired position
+    load_rotations: np.ndarray  # R_k (N, 3, 3): measured at k = 0, desired later
+    tracking_error: np.ndarray  # the LQR's error vector at k = 0 (12)
+
+
+@dataclass
+class MpcState:
+    """What an MPC carries from one period to the next (read and set by analyses/restarts)."""
+
+    integral_ms: np.ndarray  # int e_p [m s] (3)
+    plan: np.ndarray | None  # the last plan's decision variables v_k (N, nv), None before one
+
+
+def frame_matrix(rotation: np.ndarray) -> np.ndarray:
+    """W(R) (6 x 6): (F world, M body) = W(R) (F load frame, M body)."""
+    w = np.eye(WRENCH)
+    w[:3, :3] = rotation
+    return w
+
+
+@dataclass
+class LoadMpcBase:
+    """Settings and machinery shared by the wrench MPC and the cable-force MPC."""
+
+    horizon_steps: Annotated[int, Range(1)] = 40  # N: 2 s at T_opt = 0.05 s
+    step_s: Annotated[float, POSITIVE] = 0.05  # the horizon step (T_opt of Table 3)
+    # Table 4, as the LQR
+    state_weights: Annotated[Sequence[float], Length(12), NON_NEGATIVE] = (
+        100, 100, 100, 400, 400, 400, 4, 4, 4, 4, 4, 4,
+    )  # fmt: skip
+    input_weights: Annotated[Sequence[float], Length(6), POSITIVE] = (400, 400, 400, 625, 625, 625)
+    integral_weights: Annotated[Sequence[float], Length(3), POSITIVE] = (10.0, 10.0, 10.0)
+    design_model: Annotated[str, OneOf(*DESIGN_MODELS)] = "physical"
+    terminal_cost: Annotated[str, OneOf(*TERMINAL_COSTS)] = "lqr"
+    integral_limit_ms: Annotated[float, NON_NEGATIVE] = 40.0  # anti-windup |int e_p| [m s]
+    max_qp_iterations: Annotated[int, Range(1)] = 100
+    gain: np.ndarray = field(init=False, repr=False, default_factory=lambda: np.zeros((6, 15)))
+
+    def __post_init__(self) -> None:
+        self._integral = np.zeros(3)
+        self._plan: np.ndarray | None = None
+        self.status = SolveStatus.SOLVED
+        self.iterations = 0
+        self.solve_time_us = 0.0
+
+    def _reset_model(self, plant: PlantParams) -> None:
+        """Discretise the model, weights, the Riccati terminal cost and ``gain``."""
+        self._mass = plant.load_mass_kg
+        self._drag = np.asarray(plant.load_drag_Nspm, dtype=float)
+        self._gravity = plant.gravity_mps2
+        self.model = m = discrete_load_model(plant, self.design_model, self.step_s)
+        self._q = np.diag(np.concatenate([self.state_weights, self.integral_weights]).astype(float))
+        self._r = np.diag(np.asarray(self.input_weights, dtype=float))
+        riccati = scipy.linalg.solve_discrete_are(m.a, m.b, self._q, self._r)
+        # u = u_ff + K e with e = X_ref - X: the unconstrained first move (lqr terminal cost)
+        self.gain = np.linalg.solve(self._r + m.b.T @ riccati @ m.b, m.b.T @ riccati @ m.a)
+        terminal = riccati if self.terminal_cost == "lqr" else self._q
+        self._state_hessians = [2.0 * self._q] * (self.horizon_steps - 1) + [2.0 * terminal]
+        self._integral = np.zeros(3)
+        self._plan = None
+
+    def model_preview(self, state: LoadState, preview: Sequence[ReferencePoint]) -> ModelPreview:
+        """Reference samples at t, t + step_s, ... (the last one held if the preview is
+        short) -> :class:`ModelPreview`, attitude about the measured R_0 (module docstring)."""
+        if not preview:
+            raise ValueError("the MPC needs a reference preview of at least one sample")
+        n = self.horizon_steps
+        samples = [preview[min(k, len(preview) - 1)] for k in range(n + 1)]
+        x0 = np.concatenate(
+            [state.position_m, np.zeros(3), state.velocity_mps, state.angular_velocity_radps,
+             self._integral]
+        )  # fmt: skip
+        reference = np.zeros((n + 1, STATES))
+        for k, ref in enumerate(samples):
+            reference[k, :12] = x0[:12] + tracking_error(
+                state.position_m, state.velocity_mps, state.rotation,
+                state.angular_velocity_radps, ref.position_m, ref.velocity_mps, ref.rotation,
+                ref.body_rate_radps,
+            )  # fmt: skip
+        feedforward = np.zeros((n, WRENCH))
+        rotations = np.empty((n, 3, 3))
+        exogenous = np.empty((n, 4))
+        for k, ref in enumerate(samples[:n]):
+            feedforward[k, :3] = self._mass * ref.acceleration_mps2 + self._drag * ref.velocity_mps
+            feedforward[k, 2] += self._mass * self._gravity
+            rotations[k] = state.rotation if k == 0 else ref.rotation
+            exogenous[k] = (self._gravity, *ref.position_m)
+        return ModelPreview(
+            x0, reference, feedforward, exogenous @ self.model.e.T, rotations,
+            reference[0, :12] - x0[:12],
+        )  # fmt: skip
+
+    def _wrench_cost(
+        self, preview: ModelPreview, maps: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Hessians and linear terms of |maps_k v_k - u_ff,k|_R^2 (1/2 v^T H v + g^T v form)."""
+        hessians = 2.0 * np.einsum("kij,il,klm->kjm", maps, self._r, maps)
+        linear = -2.0 * np.einsum("kij,il,kl->kj", maps, self._r, preview.feedforward)
+        return hessians, linear
+
+    def _state_linear(self, preview: ModelPreview) -> np.ndarray:
+        return -np.einsum(
+            "kij,kj->ki", np.array(self._state_hessians), preview.reference_states[1:]
+        )
+
+    def _advance_integral(self, preview: ModelPreview, dt_s: float) -> None:
+        """int e_p += e_p dt_s, clipped to +-integral_limit_ms (the LQR's anti-windup)."""
+        limit = self.integral_limit_ms
+        self._integral = np.clip(self._integral + preview.tracking_error[0:3] * dt_s, -limit, limit)
+
+    def get_state(self) -> MpcState:
+        """The integral and the last plan (copies)."""
+        return MpcState(self._integral.copy(), None if self._plan is None else self._plan.copy())
+
+    def set_state(self, state: MpcState) -> None:
+        self._integral = np.array(state.integral_ms, dtype=float)
+        self._plan = None if state.plan is None else np.array(state.plan, dtype=float)
+
+    @property
+    def integral_state(self) -> np.ndarray:
+        """The position-error integral int e_p [m s] (the LQR's name for it)."""
+        return self._integral
+
+    @integral_state.setter
+    def integral_state(self, value: np.ndarray) -> None:
+        self._integral = np.array(value, dtype=float)
+
+
+@dataclass
+class MpcLoadController(LoadMpcBase):
+    """Linear MPC of the load wrench (module docstring); a load-controller plugin.
+
+    ``wrench(state, preview, dt_s)`` returns (F world [3], M body [3]) for the load state and
+    the reference preview (samples at t, t + step_s, ...); ``dt_s``, the time since the last
+    call, advances the position-error integral. The cable limits are the allocation's.
+    """
+
+    wrench_bounds: Annotated[str, OneOf(*WRENCH_BOUNDS)] = "box"
+    min_tension_N: Annotated[float, NON_NEGATIVE] = 0.2
+    max_force_N: Annotated[float, POSITIVE] = 6.0
+    cone_half_angle_deg: Annotated[float, Range(0.0, 90.0, low_open=True, high_open=True)] = 45.0
+    cone_faces: Annotated[int, Range(3)] = 8
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        floor = self.min_tension_N / math.cos(math.radians(self.cone_half_angle_deg))
+        if self.max_force_N <= floor:
+            raise ValueError(
+                f"load_controller.max_force_N={self.max_force_N:g}: must exceed "
+                f"min_tension_N / cos(cone_half_angle_deg) = {floor:g}"
+            )
+
+    def reset(self, plant: PlantParams) -> None:
+        """Discretise the model, derive the bounds, build the QP; forget the state."""
+        self._reset_model(plant)
+        n = self.horizon_steps
+        self.rows, self.row_bounds = least_norm_wrench_rows(
+            plant.load_attachment_m, self.min_tension_N, self.max_force_N,
+            self.cone_half_angle_deg, self.cone_faces,
+        )  # fmt: skip
+        hover = np.array([0.0, 0.0, plant.load_mass_kg * plant.gravity_mps2, 0.0, 0.0, 0.0])
+        if (self.rows @ hover >= self.row_bounds).any():
+            raise ValueError(
+                f"load_controller.max_force_N={self.max_force_N:g}: the cables cannot hold the "
+                "load at hover within the cone and tension limits"
+            )
+        self.lower, self.upper = np.full(WRENCH, -np.inf), np.full(WRENCH, np.inf)
+        if self.wrench_bounds == "box":
+            self.lower, self.upper = inner_box(self.rows, self.row_bounds, hover)
+        mask = np.abs(self.model.b) > 0  # B_d W(R_k): the load-frame force acts on all axes
+        mask[np.ix_([0, 1, 2, 6, 7, 8, 12, 13, 14], [0, 1, 2])] = True
+        row_mask = np.ones((self.rows.shape[0], WRENCH), dtype=bool)
+        self._qp = HorizonQp(
+            self.model.a, self._state_hessians, mask,
+            row_mask if self.wrench_bounds == "polytope" else None, self.max_qp_iterations,
+        )  # fmt: skip
+        self._bounds = (np.tile(self.lower, (n, 1)), np.tile(self.upper, (n, 1)))
+
+    def solve(self, preview: ModelPreview) -> np.ndarray | None:
+        """The wrench sequence u_0..u_{N-1} (N, 6; F world, M body), None if the QP failed."""
+        start = time.perf_counter()
+        n = self.horizon_steps
+        maps = np.array([frame_matrix(rotation) for rotation in preview.load_rotations])
+        hessians, linear = self._wrench_cost(preview, maps)
+        rows = bounds = None
+        if self.wrench_bounds == "polytope":
+            rows, bounds = np.tile(self.rows, (n, 1, 1)), np.tile(self.row_bounds, (n, 1))
+        solution, self.iterations = self._qp.solve(
+            preview.initial_state, preview.offsets, self._state_linear(preview), hessians, linear,
+            self.model.b @ maps, *self._bounds, rows, bounds,
+        )  # fmt: skip
+        self.solve_time_us = (time.perf_counter() - start) * 1e6
+        if solution is None:
+            return None
+        self._plan = solution[1]
+        return np.einsum("kij,kj->ki", maps, solution[1])
+
+    def wrench(
+        self, state: LoadState, preview: Sequence[ReferencePoint], dt_s: float
+    ) -> np.ndarray:
+        """(F world, M body) of the first move; the integral then advances by e_p dt_s. A failed
+        QP (``status`` NUMERICAL_ERROR) falls back to the last plan's next move, or before any
+        plan to the unconstrained law u_ff + K e."""
+        model_preview = self.model_preview(state, preview)
+        previous = self._plan
+        inputs = self.solve(model_preview)
+        if inputs is not None:
+            self.status = SolveStatus.SOLVED
+            wrench = inputs[0]
+        else:
+            self.status = SolveStatus.NUMERICAL_ERROR
+            if previous is not None and previous.shape[0] > 1:
+                wrench = frame_matrix(state.rotation) @ previous[1]
+            else:
+                error = np.concatenate([model_preview.tracking_error, -self._integral])
+                wrench = model_preview.feedforward[0] + self.gain @ error
+        self._advance_integral(model_preview, dt_s)
+        return wrench

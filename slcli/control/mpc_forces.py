@@ -1,0 +1,230 @@
+"""MPC whose decision variables are the cable forces themselves (report §3: "directly the desired
+forces that each quadrotor should provide such that it will fulfill certain constraints").
+
+It predicts the load with the wrench MPC's model (:mod:`slcli.control.mpc`), driven by the cable
+forces through eq. 17-19: the wrench of step k is W(R_k) G F_k, F_k (3n) the cable forces in the
+load frame, G the geometry matrix and W(R_k) the rotation of the force into the world. It
+minimises the wrench MPC's cost plus eq. 22's least-norm cost per step, ``nullspace_weight``
+|N^T F_k|^2 (N an orthonormal basis of null(G): the part of F_k that moves no wrench), subject to
+the allocation's rows h(F_k) <= 0 at every step (:func:`slcli.control.constraints.constraint_rows`:
+separation of the predicted quadrotor positions, no crossing, taut cables, force limit, cone
+polygon). The non-convex rows are linearised at the previous solution shifted by one step (a
+real-time iteration: ``iterations_per_period`` QPs per period, more on the first), with a trust
+region, exactly as the allocation's SQP does per period.
+
+Infeasibility: each step k has one elastic slack s_k >= 0 shared by its linearised rows,
+h + J (F_k - F_bar_k) <= s_k, priced ``elastic_penalty`` per unit, so the QP is always feasible
+and the least-violating forces are used; a period whose first step needed slack is RELAXED
+(the allocation's status), a failed QP falls back to the previous plan (NUMERICAL_ERROR):
+never a crash.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Annotated
+
+import numpy as np
+
+from slcli.control.allocation import (
+    AllocationGeometry,
+    AllocationResult,
+    NullspaceQpAllocator,
+    SolveStatus,
+)
+from slcli.control.constraints import (
+    ConstraintLimits,
+    cone_polygon,
+    constraint_count,
+    constraint_rows,
+)
+from slcli.control.lqr import LoadState
+from slcli.control.mpc import STATES, HorizonQp, LoadMpcBase, ModelPreview, frame_matrix
+from slcli.model.params import PlantParams
+from slcli.rules import POSITIVE, Range
+from slcli.scenario.trajectory import ReferencePoint
+
+SLACK_HESSIAN = 1e-6  # keeps the slack's Hessian block definite; its price is linear
+
+
+def structural_row_mask(geometry: AllocationGeometry, faces: int) -> np.ndarray:
+    """Which cable forces each row of :func:`constraint_rows` can depend on (rows x 3n), plus
+    the slack column: a fixed sparsity for the QP (the values move with the linearisation)."""
+    n = geometry.n
+    mask = np.zeros((constraint_count(n, faces), 3 * n + 1), dtype=bool)
+    row = 0
+    for _ in range(2):  # separation, then no crossing: the pair's two cables
+        for i, j in geometry.pairs:
+            mask[row, 3 * i : 3 * i + 3] = mask[row, 3 * j : 3 * j + 3] = True
+            row += 1
+    for block in (1, 1, faces):  # taut, force limit, cone: the cable's own force
+        for i in range(n):
+            mask[row : row + block, 3 * i : 3 * i + 3] = True
+            row += block
+    mask[:, -1] = True
+    return mask
+
+
+@dataclass
+class MpcForceController(LoadMpcBase):
+    """Cable-force MPC (module docstring): a load controller and an allocation in one plugin.
+
+    ``forces(state, preview, dt_s, quad_offsets_body)`` returns the first step's cable forces
+    (n, 3, load frame) with the allocation's status; ``constraints`` holds the allocation's
+    limits (the same keys as ``allocation=nullspace_qp``) and makes the first linearisation
+    point (its own multi-start solve of eq. 22 for the feed-forward wrench).
+    """
+
+    constraints: NullspaceQpAllocator = field(default_factory=NullspaceQpAllocator)
+    nullspace_weight: Annotated[float, POSITIVE] = 1.0  # eq. 22's |c|^2 per step
+    elastic_penalty: Annotated[float, POSITIVE] = 1000.0  # per unit of a step's violation
+    trust_region_N: Annotated[float, POSITIVE] = 1.0
+    iterations_per_period: Annotated[int, Range(1)] = 1
+    initial_iterations: Annotated[int, Range(1)] = 10
+    step_tolerance_N: Annotated[float, POSITIVE] = 1e-6
+
+    def reset(self, plant: PlantParams) -> None:
+        """Model, geometry (eq. 18-19), limits and the QP's sparsity; forget the state."""
+        self._reset_model(plant)
+        self.geometry = geo = AllocationGeometry(
+            plant.load_attachment_m, plant.cable_length_m, plant.cable_stiffness_Npm
+        )
+        self.constraints.reset(geo)
+        lim = self.constraints
+        self.limits = ConstraintLimits(
+            lim.safety_distance_m, lim.min_tension_N, lim.max_force_N,
+            cone_polygon(lim.cone_half_angle_deg, lim.cone_faces),
+        )  # fmt: skip
+        n_forces = 3 * geo.n
+        input_mask = np.zeros((STATES, n_forces + 1), dtype=bool)
+        input_mask[np.abs(self.model.b).sum(axis=1) > 0, :n_forces] = True
+        self._row_mask = structural_row_mask(geo, lim.cone_faces)
+        self._qp = HorizonQp(
+            self.model.a, self._state_hessians, input_mask, self._row_mask,
+            self.max_qp_iterations,
+        )  # fmt: skip
+        self._nullspace_cost = 2.0 * self.nullspace_weight * geo.null_basis @ geo.null_basis.T
+        self._no_offsets = np.zeros((geo.n, 3))
+        rows = self._row_mask.shape[0]
+        self._values = np.zeros(rows)
+        self._jacobian = np.zeros((rows, n_forces))
+        self._no_null = np.zeros((n_forces, 0))
+        self._no_c = np.zeros(0)
+        self._no_null_jacobian = np.zeros((rows, 0))
+        self.wrench_command = np.zeros(6)
+
+    def rows_at(self, forces: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of h(F) and dh/dF (rows x 3n) of eq. 22's constraints at flat forces F."""
+        geo, lim = self.geometry, self.limits
+        constraint_rows(
+            forces, self._no_c, self._no_null, geo.load_attachment_m, offsets,
+            geo.cable_length_m, geo.cable_stiffness_Npm, geo.pairs, geo.order_directions,
+            lim.safety_distance_m, lim.min_tension_N, lim.max_force_N, lim.cone_normals,
+            self._values, self._jacobian, self._no_null_jacobian,
+        )  # fmt: skip
+        return self._values.copy(), self._jacobian.copy()
+
+    def _first_linearisation(self, preview: ModelPreview, offsets: np.ndarray) -> np.ndarray:
+        """Every step at the allocation's eq. 22 solution for the first feed-forward wrench."""
+        wrench_body = np.linalg.solve(
+            frame_matrix(preview.load_rotations[0]), preview.feedforward[0]
+        )
+        forces = self.constraints.allocate(wrench_body, offsets).forces_body_N.ravel()
+        return np.tile(forces, (self.horizon_steps, 1))
+
+    def solve(
+        self, preview: ModelPreview, offsets: np.ndarray, linearisation: np.ndarray, iterations: int
+    ) -> tuple[np.ndarray, np.ndarray, int] | None:
+        """SQP of the module docstring from ``linearisation`` (N, 3n): (forces (N, 3n), slacks
+        (N,), QP iterations), or None if a QP failed."""
+        n_forces = 3 * self.geometry.n
+        maps = np.array([frame_matrix(rot) @ self.geometry.g for rot in preview.load_rotations])
+        wrench_hessians, wrench_linear = self._wrench_cost(preview, maps)
+        steps = self.horizon_steps
+        hessians = np.zeros((steps, n_forces + 1, n_forces + 1))
+        hessians[:, :n_forces, :n_forces] = wrench_hessians + self._nullspace_cost
+        hessians[:, -1, -1] = SLACK_HESSIAN
+        linear = np.zeros((steps, n_forces + 1))
+        linear[:, :n_forces] = wrench_linear
+        linear[:, -1] = self.elastic_penalty
+        inputs = np.zeros((steps, STATES, n_forces + 1))
+        inputs[:, :, :n_forces] = self.model.b @ maps
+        state_linear = self._state_linear(preview)
+        rows = np.zeros((steps, self._row_mask.shape[0], n_forces + 1))
+        rows[:, :, -1] = -1.0
+        bounds = np.zeros((steps, self._row_mask.shape[0]))
+        lower, upper = np.zeros((steps, n_forces + 1)), np.full((steps, n_forces + 1), np.inf)
+        total = 0
+        current = linearisation.copy()
+        slacks = np.zeros(steps)
+        for _ in range(iterations):
+            for k in range(steps):
+                values, jacobian = self.rows_at(current[k], offsets)
+                rows[k, :, :n_forces] = jacobian
+                bounds[k] = jacobian @ current[k] - values
+            lower[:, :n_forces] = current - self.trust_region_N
+            upper[:, :n_forces] = current + self.trust_region_N
+            solution, used = self._qp.solve(
+                preview.initial_state, preview.offsets, state_linear, hessians, linear, inputs,
+                lower, upper, rows, bounds,
+            )  # fmt: skip
+            total += used
+            if solution is None:
+                return None
+            step = float(np.abs(solution[1][:, :n_forces] - current).max())
+            current = solution[1][:, :n_forces]
+            slacks = solution[1][:, -1]
+            if step < self.step_tolerance_N:
+                break
+        return current, slacks, total
+
+    def forces(
+        self,
+        state: LoadState,
+        preview: Sequence[ReferencePoint],
+        dt_s: float,
+        quad_offsets_body: np.ndarray | None = None,
+    ) -> AllocationResult:
+        """First-step cable forces (n, 3, load frame) for the load state and the reference
+        preview; ``quad_offsets_body``: the quadrotors' cable offsets o_i (load frame; zeros
+        when absent or ``constraints.model_offsets`` is false). Advances the integral."""
+        start = time.perf_counter()
+        n = self.geometry.n
+        offsets = (
+            self._no_offsets
+            if quad_offsets_body is None or not self.constraints.model_offsets
+            else np.asarray(quad_offsets_body, dtype=float)
+        )
+        model_preview = self.model_preview(state, preview)
+        first = self._plan is None
+        if first:
+            linearisation = self._first_linearisation(model_preview, offsets)
+        else:
+            assert self._plan is not None
+            shifted = np.vstack([self._plan[1:], self._plan[-1:]])
+            linearisation = shifted[:, : 3 * n]
+        solved = self.solve(
+            model_preview, offsets, linearisation,
+            self.initial_iterations if first else self.iterations_per_period,
+        )  # fmt: skip
+        if solved is None:
+            status, iterations = SolveStatus.NUMERICAL_ERROR, 0
+            forces = linearisation[0]
+        else:
+            plan, slacks, iterations = solved
+            self._plan = np.column_stack([plan, slacks])
+            forces = plan[0]
+            tolerance = self.constraints.feasibility_tolerance
+            exact = float(self.rows_at(forces, offsets)[0].max())
+            status = SolveStatus.SOLVED
+            if slacks[0] > tolerance:
+                status = SolveStatus.RELAXED
+            elif exact > tolerance:
+                status = SolveStatus.MAX_ITERATIONS
+        self.status, self.iterations = status, iterations
+        self.wrench_command = frame_matrix(state.rotation) @ self.geometry.g @ forces
+        self._advance_integral(model_preview, dt_s)
+        self.solve_time_us = (time.perf_counter() - start) * 1e6
+        return AllocationResult(forces.reshape(n, 3), status, iterations, self.solve_time_us)
