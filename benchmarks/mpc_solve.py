@@ -59,7 +59,7 @@ def fly(
                    for k in range(controller.horizon_steps + 1)]  # fmt: skip
         rotation = reference.rotation[period]
         if cold:
-            controller._qp.reset()
+            controller.restart_solver()
         start = time.process_time()
         wrench = command(_load_state(x, rotation), preview)
         times.append((time.process_time() - start) * 1e6)

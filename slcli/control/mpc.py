@@ -30,11 +30,14 @@ eq. 22 can realise (separation is the null-space term's job, left to the allocat
 the largest-volume box inside that polytope around the hover wrench (:func:`inner_box`), simple
 bounds on v_k, which an interior-point method handles at almost no cost. ``none``: unbounded.
 
-Formulation: sparse and stage-ordered ([X_0 v_0 X_1 ... X_N], :class:`HorizonQp`). At N = 40 the
-condensed problem has a dense 240 x 240 Hessian and, for the polytope, a dense 1200 x 240 row
-block; the sparse KKT system is banded (``benchmarks/mpc_solve.py`` measures both bounds). The
-PIQP solver is set up once and then only updated (vectors and the values of the attitude-
-dependent blocks): the symbolic factorisation and the scaling carry over between periods.
+Formulation: sparse and stage-ordered ([X_0 v_0 X_1 ... X_N], :class:`HorizonQp`); with box
+or no bounds the force and the moment problems are independent (eq. 12 is block-diagonal and so
+are the weights) and are solved as two QPs of 9 and 6 states. At N = 40 the condensed problem
+has a dense 240 x 240 Hessian and, for the polytope, a dense 1200 x 240 row block; the sparse
+KKT system is banded and factorised stage by stage (PIQP's multistage KKT solver);
+``benchmarks/mpc_solve.py`` times both formulations on the same periods. The PIQP solver is set
+up once and then only updated (vectors and the values of the attitude-dependent blocks): the
+symbolic factorisation and the scaling carry over between periods.
 """
 
 from __future__ import annotations
@@ -60,11 +63,15 @@ from slcli.control.lqr import (
     simplified_model,
     tracking_error,
 )
+from slcli.model.frames import rotation_log
 from slcli.model.params import PlantParams
 from slcli.rules import NON_NEGATIVE, POSITIVE, Length, OneOf, Range
 from slcli.scenario.trajectory import ReferencePoint
 
 STATES, WRENCH = 15, 6  # X = (p, attitude, v, rates, int e_p); u = (F, M)
+TRANSLATION_STATES = np.array([0, 1, 2, 6, 7, 8, 12, 13, 14])  # p, v, int e_p: driven by F
+ROTATION_STATES = np.array([3, 4, 5, 9, 10, 11])  # attitude, rates: driven by M
+FORCE_INPUTS, MOMENT_INPUTS = np.arange(3), np.arange(3, 6)
 TERMINAL_COSTS = ("lqr", "stage")
 WRENCH_BOUNDS = ("box", "polytope", "none")
 
@@ -236,7 +243,8 @@ class HorizonQp:
                 np.concatenate([g_c + v_at[k] for k in range(n)]),
                 (n * self.rows, self.size),
             )
-        self._x_at, self._v_at = np.array(x_at), np.array(v_at)
+        self._x_index = (np.array(x_at)[:, None] + np.arange(nx)).ravel()  # x_0..x_N in z
+        self._v_index = (np.array(v_at)[:, None] + np.arange(nv)).ravel()  # v_0..v_{N-1} in z
         self._max_iter = max_iter
         self._solver: piqp.SparseSolver | None = None
 
@@ -284,11 +292,9 @@ class HorizonQp:
             return None, 0
         c = np.zeros(self.size)
         lower, upper = np.full(self.size, -np.inf), np.full(self.size, np.inf)
-        for k in range(n):
-            c[self._x_at[k + 1] : self._x_at[k + 1] + nx] = state_linear[k]
-            c[self._v_at[k] : self._v_at[k] + nv] = input_linear[k]
-            lower[self._v_at[k] : self._v_at[k] + nv] = input_lower[k]
-            upper[self._v_at[k] : self._v_at[k] + nv] = input_upper[k]
+        c[self._x_index[nx:]] = state_linear.ravel()
+        c[self._v_index] = input_linear.ravel()
+        lower[self._v_index], upper[self._v_index] = input_lower.ravel(), input_upper.ravel()
         b = np.concatenate([x0, offsets.ravel()])
         self.p.data[:] = np.concatenate([self._p_fixed, input_hessians.ravel()])[self._p_order]
         self.a.data[:] = np.concatenate(
@@ -318,9 +324,7 @@ class HorizonQp:
             self._solver = None
             return None, iterations
         z = np.array(result.x)
-        states = np.array([z[i : i + nx] for i in self._x_at])
-        inputs = np.array([z[i : i + nv] for i in self._v_at])
-        return (states, inputs), iterations
+        return (z[self._x_index].reshape(n + 1, nx), z[self._v_index].reshape(n, nv)), iterations
 
 
 # ---------------------------------------------------------------------------------------------
@@ -349,9 +353,11 @@ class MpcState:
 
 
 def frame_matrix(rotation: np.ndarray) -> np.ndarray:
-    """W(R) (6 x 6): (F world, M body) = W(R) (F load frame, M body)."""
-    w = np.eye(WRENCH)
-    w[:3, :3] = rotation
+    """W(R) (6 x 6, or a stack (K, 6, 6) for rotations (K, 3, 3)): (F world, M body) =
+    W(R) (F load frame, M body)."""
+    w = np.zeros((*rotation.shape[:-2], WRENCH, WRENCH))
+    w[..., :3, :3] = rotation
+    w[..., 3:, 3:] = np.eye(3)
     return w
 
 
@@ -403,36 +409,43 @@ class LoadMpcBase:
             raise ValueError("the MPC needs a reference preview of at least one sample")
         n = self.horizon_steps
         samples = [preview[min(k, len(preview) - 1)] for k in range(n + 1)]
+        error0 = tracking_error(
+            state.position_m, state.velocity_mps, state.rotation, state.angular_velocity_radps,
+            samples[0].position_m, samples[0].velocity_mps, samples[0].rotation,
+            samples[0].body_rate_radps,
+        )  # fmt: skip
+        desired = np.array([ref.rotation for ref in samples])
+        relative = state.rotation.T @ desired  # R_0^T R_des,k
+        reference = np.zeros((n + 1, STATES))
+        reference[:, 0:3] = [ref.position_m for ref in samples]
+        reference[:, 3:6] = [rotation_log(m) for m in relative]
+        reference[:, 6:9] = [ref.velocity_mps for ref in samples]
+        reference[:, 9:12] = np.einsum(
+            "kab,kb->ka", relative, np.array([ref.body_rate_radps for ref in samples])
+        )
+        velocity = reference[:n, 6:9]
+        acceleration = np.array([ref.acceleration_mps2 for ref in samples[:n]])
+        feedforward = np.zeros((n, WRENCH))
+        feedforward[:, :3] = self._mass * acceleration + self._drag * velocity
+        feedforward[:, 2] += self._mass * self._gravity
+        rotations = desired[:n].copy()
+        rotations[0] = state.rotation
+        exogenous = np.column_stack([np.full(n, self._gravity), reference[:n, 0:3]])
         x0 = np.concatenate(
             [state.position_m, np.zeros(3), state.velocity_mps, state.angular_velocity_radps,
              self._integral]
         )  # fmt: skip
-        reference = np.zeros((n + 1, STATES))
-        for k, ref in enumerate(samples):
-            reference[k, :12] = x0[:12] + tracking_error(
-                state.position_m, state.velocity_mps, state.rotation,
-                state.angular_velocity_radps, ref.position_m, ref.velocity_mps, ref.rotation,
-                ref.body_rate_radps,
-            )  # fmt: skip
-        feedforward = np.zeros((n, WRENCH))
-        rotations = np.empty((n, 3, 3))
-        exogenous = np.empty((n, 4))
-        for k, ref in enumerate(samples[:n]):
-            feedforward[k, :3] = self._mass * ref.acceleration_mps2 + self._drag * ref.velocity_mps
-            feedforward[k, 2] += self._mass * self._gravity
-            rotations[k] = state.rotation if k == 0 else ref.rotation
-            exogenous[k] = (self._gravity, *ref.position_m)
         return ModelPreview(
-            x0, reference, feedforward, exogenous @ self.model.e.T, rotations,
-            reference[0, :12] - x0[:12],
-        )  # fmt: skip
+            x0, reference, feedforward, exogenous @ self.model.e.T, rotations, error0
+        )
 
     def _wrench_cost(
         self, preview: ModelPreview, maps: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """Hessians and linear terms of |maps_k v_k - u_ff,k|_R^2 (1/2 v^T H v + g^T v form)."""
-        hessians = 2.0 * np.einsum("kij,il,klm->kjm", maps, self._r, maps)
-        linear = -2.0 * np.einsum("kij,il,kl->kj", maps, self._r, preview.feedforward)
+        weighted = np.swapaxes(maps, 1, 2) @ self._r  # W_k^T R
+        hessians = 2.0 * weighted @ maps
+        linear = -2.0 * np.einsum("kij,kj->ki", weighted, preview.feedforward)
         return hessians, linear
 
     def _state_linear(self, preview: ModelPreview) -> np.ndarray:
@@ -505,32 +518,74 @@ class MpcLoadController(LoadMpcBase):
         if self.wrench_bounds == "box":
             self.lower, self.upper = inner_box(self.rows, self.row_bounds, hover)
         mask = np.abs(self.model.b) > 0  # B_d W(R_k): the load-frame force acts on all axes
-        mask[np.ix_([0, 1, 2, 6, 7, 8, 12, 13, 14], [0, 1, 2])] = True
-        row_mask = np.ones((self.rows.shape[0], WRENCH), dtype=bool)
-        self._qp = HorizonQp(
-            self.model.a, self._state_hessians, mask,
-            row_mask if self.wrench_bounds == "polytope" else None, self.max_qp_iterations,
-        )  # fmt: skip
+        mask[np.ix_(TRANSLATION_STATES, FORCE_INPUTS)] = True
+        every_state, every_input = np.arange(STATES), np.arange(WRENCH)
+        parts: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = [
+            (every_state, every_input, np.ones((self.rows.shape[0], WRENCH), dtype=bool))
+        ]
+        if self.wrench_bounds != "polytope" and self._separable():
+            parts = [(TRANSLATION_STATES, FORCE_INPUTS, None),
+                     (ROTATION_STATES, MOMENT_INPUTS, None)]  # fmt: skip
+        self._parts = [
+            (states, inputs, HorizonQp(
+                self.model.a[np.ix_(states, states)],
+                [hessian[np.ix_(states, states)] for hessian in self._state_hessians],
+                mask[np.ix_(states, inputs)], row_mask, self.max_qp_iterations,
+            ))
+            for states, inputs, row_mask in parts
+        ]  # fmt: skip
         self._bounds = (np.tile(self.lower, (n, 1)), np.tile(self.upper, (n, 1)))
+
+    def _separable(self) -> bool:
+        """Whether force and moment problems are independent: no coupling of the translational
+        and rotational states in the model, the weights or the terminal cost (eq. 12's model
+        is block-diagonal; only a polytope's rows couple F and M)."""
+        t, r = (
+            np.ix_(TRANSLATION_STATES, ROTATION_STATES),
+            np.ix_(ROTATION_STATES, TRANSLATION_STATES),
+        )
+        blocks = [self.model.a, *self._state_hessians[-1:], self._q]
+        return (
+            all(
+                np.abs(m[t]).max() <= 1e-12 * np.abs(m).max()
+                and np.abs(m[r]).max() <= 1e-12 * (np.abs(m).max())
+                for m in blocks
+            )
+            and not self.model.b[np.ix_(ROTATION_STATES, FORCE_INPUTS)].any()
+        )
+
+    def restart_solver(self) -> None:
+        """Forget PIQP's set-up problems: the next period starts cold (same result, slower)."""
+        for _, _, qp in self._parts:
+            qp.reset()
 
     def solve(self, preview: ModelPreview) -> np.ndarray | None:
         """The wrench sequence u_0..u_{N-1} (N, 6; F world, M body), None if the QP failed."""
         start = time.perf_counter()
         n = self.horizon_steps
-        maps = np.array([frame_matrix(rotation) for rotation in preview.load_rotations])
+        maps = frame_matrix(preview.load_rotations)
         hessians, linear = self._wrench_cost(preview, maps)
         rows = bounds = None
         if self.wrench_bounds == "polytope":
             rows, bounds = np.tile(self.rows, (n, 1, 1)), np.tile(self.row_bounds, (n, 1))
-        solution, self.iterations = self._qp.solve(
-            preview.initial_state, preview.offsets, self._state_linear(preview), hessians, linear,
-            self.model.b @ maps, *self._bounds, rows, bounds,
-        )  # fmt: skip
+        matrices, state_linear = self.model.b @ maps, self._state_linear(preview)
+        plan = np.zeros((n, WRENCH))
+        self.iterations = 0
+        for states, inputs, qp in self._parts:
+            solution, iterations = qp.solve(
+                preview.initial_state[states], preview.offsets[:, states],
+                state_linear[:, states], hessians[:, inputs][:, :, inputs], linear[:, inputs],
+                matrices[:, states][:, :, inputs], self._bounds[0][:, inputs],
+                self._bounds[1][:, inputs], rows, bounds,
+            )  # fmt: skip
+            self.iterations += iterations
+            if solution is None:
+                self.solve_time_us = (time.perf_counter() - start) * 1e6
+                return None
+            plan[:, inputs] = solution[1]
         self.solve_time_us = (time.perf_counter() - start) * 1e6
-        if solution is None:
-            return None
-        self._plan = solution[1]
-        return np.einsum("kij,kj->ki", maps, solution[1])
+        self._plan = plan
+        return np.einsum("kij,kj->ki", maps, plan)
 
     def wrench(
         self, state: LoadState, preview: Sequence[ReferencePoint], dt_s: float

@@ -115,6 +115,10 @@ class MpcForceController(LoadMpcBase):
         self._no_null_jacobian = np.zeros((rows, 0))
         self.wrench_command = np.zeros(6)
 
+    def restart_solver(self) -> None:
+        """Forget PIQP's set-up problem: the next QP starts cold (same result, slower)."""
+        self._qp.reset()
+
     def rows_at(self, forces: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Copies of h(F) and dh/dF (rows x 3n) of eq. 22's constraints at flat forces F."""
         geo, lim = self.geometry, self.limits
@@ -140,7 +144,7 @@ class MpcForceController(LoadMpcBase):
         """SQP of the module docstring from ``linearisation`` (N, 3n): (forces (N, 3n), slacks
         (N,), QP iterations), or None if a QP failed."""
         n_forces = 3 * self.geometry.n
-        maps = np.array([frame_matrix(rot) @ self.geometry.g for rot in preview.load_rotations])
+        maps = frame_matrix(preview.load_rotations) @ self.geometry.g
         wrench_hessians, wrench_linear = self._wrench_cost(preview, maps)
         steps = self.horizon_steps
         hessians = np.zeros((steps, n_forces + 1, n_forces + 1))

@@ -214,7 +214,7 @@ def _track(controller: MpcLoadController, cold: bool, periods: int = 12) -> np.n
             for k in range(controller.horizon_steps + 1)
         ]
         if cold:
-            controller._qp.reset()
+            controller.restart_solver()
         out.append(controller.wrench(state, preview, 0.05))
         state.position_m[2] += 0.004
     return np.array(out)
@@ -302,7 +302,7 @@ def test_force_mpc_warm_start_changes_time_not_result(plant) -> None:
         forces = []
         for _ in range(5):
             if cold:
-                controller._qp.reset()
+                controller.restart_solver()
             forces.append(controller.forces(state, preview, 0.05).forces_body_N)
             state.position_m[0] -= 0.01
         runs.append(np.array(forces))
