@@ -16,6 +16,7 @@ but the maneuver still fails: the ``+sweep=attitude_limits`` map).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,6 +29,9 @@ from slcli.files import write_text_atomic
 from slcli.model.params import PlantParams
 from slcli.model.rotation import euler_to_matrix
 from slcli.outputs.figures.common import new_figure, save_figure
+
+#: Rows h(F) <= 0 and dh/dF at flat cable forces F (3n,), beyond the allocator's own.
+ExtraRowsFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
 @dataclass(frozen=True)
@@ -51,30 +55,45 @@ def least_violation(
     offsets_body: np.ndarray,
     starts: int,
     seed: int = 0,
-) -> float:
-    """The least max h(F) that SLSQP's phase-1 problem reaches from ``starts`` starts."""
+    more_rows: ExtraRowsFunction | None = None,
+    warm: np.ndarray | None = None,
+) -> tuple[float, np.ndarray]:
+    """(the least max h(F) that SLSQP's phase-1 problem reaches from ``starts`` starts, the
+    forces (n, 3) that reach it).
+
+    ``more_rows``: rows h(F) <= 0 beyond the allocator's, with dh/dF, at flat forces F (the wind
+    envelope's thrust and tilt rows); ``warm``: forces (n, 3) tried first (a nearby solution)."""
     geometry = allocator._geometry
     f_ln = geometry.least_norm(wrench_body)
     rng = np.random.default_rng(seed)
     guesses = allocator.initial_guesses(f_ln)
+    if warm is not None:
+        guesses.insert(0, geometry.null_basis.T @ (np.ravel(warm) - f_ln))
     scale = max(float(np.linalg.norm(f_ln)), 1e-3)
     while len(guesses) < starts:
         guesses.append(scale * rng.standard_normal(geometry.null_basis.shape[1]))
 
+    def all_rows(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        values, jacobian = allocator.constraint_values(f_ln, c, offsets_body)
+        if more_rows is None:
+            return values, jacobian
+        extra, extra_jacobian = more_rows(allocator.forces_from(f_ln, c))
+        return np.concatenate([values, extra]), np.vstack(
+            [jacobian, extra_jacobian @ geometry.null_basis]
+        )
+
     def rows(z: np.ndarray) -> np.ndarray:
-        values, _ = allocator.constraint_values(f_ln, z[:-1], offsets_body)
-        return z[-1] - values
+        return z[-1] - all_rows(z[:-1])[0]
 
     def rows_jacobian(z: np.ndarray) -> np.ndarray:
-        _, jacobian = allocator.constraint_values(f_ln, z[:-1], offsets_body)
+        jacobian = all_rows(z[:-1])[1]
         return np.hstack([-jacobian, np.ones((jacobian.shape[0], 1))])
 
     objective_gradient = np.zeros(geometry.null_basis.shape[1] + 1)
     objective_gradient[-1] = 1.0
-    best = math.inf
+    best, best_c = math.inf, guesses[0]
     for guess in guesses[:starts]:
-        values, _ = allocator.constraint_values(f_ln, guess, offsets_body)
-        z0 = np.append(guess, float(values.max()) + 1.0)
+        z0 = np.append(guess, float(all_rows(guess)[0].max()) + 1.0)
         result = scipy.optimize.minimize(
             lambda z: float(z[-1]),
             z0,
@@ -83,11 +102,12 @@ def least_violation(
             constraints=[{"type": "ineq", "fun": rows, "jac": rows_jacobian}],
             options={"maxiter": 200, "ftol": 1e-10},
         )
-        values, _ = allocator.constraint_values(f_ln, result.x[:-1], offsets_body)
-        best = min(best, float(values.max()))
+        worst = float(all_rows(result.x[:-1])[0].max())
+        if worst < best:
+            best, best_c = worst, result.x[:-1]
         if best <= 0.0:
             break
-    return best
+    return best, allocator.forces_from(f_ln, best_c).reshape(-1, 3)
 
 
 def static_map(
@@ -108,7 +128,7 @@ def static_map(
     for roll in roll_deg:
         for pitch in pitch_deg:
             wrench = hover_wrench_body(plant, float(roll), float(pitch))
-            worst = least_violation(allocator, wrench, offsets, starts)
+            worst = least_violation(allocator, wrench, offsets, starts)[0]
             points.append(FeasibilityPoint(float(roll), float(pitch), worst, worst <= tolerance))
     return points
 

@@ -5,6 +5,12 @@
 
 writes ``static_feasibility.csv`` and ``attitude_feasibility.png`` into DIR (default
 ``results/feasibility``); other ``key=value`` pairs are config overrides (team, allocation).
+
+    slcli feasibility mode=wind [out=DIR] [direction_step_deg=15] [max_tilt_deg=45]
+                      [max_speed_mps=40] [plants=report,four_corners] [key=value ...]
+
+writes the static wind envelope (:mod:`slcli.analysis.wind_envelope`) of each team:
+``wind_envelope_<plant>.csv`` / ``.md`` and one polar figure ``wind_envelope.png``.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from slcli.analysis.feasibility import (
     write_static_csv,
 )
 from slcli.analysis.sweep import collect
+from slcli.analysis.wind_envelope import WindEnvelope, plot_envelopes, write_envelope_tables
 from slcli.app.arguments import key_values
 from slcli.config.build import assemble
 from slcli.config.compose import compose_config
@@ -38,12 +45,26 @@ def _positive(key: str, value: str) -> float:
     return number
 
 
+MODES = ("attitude", "wind")
+WIND_KEYS = ("direction_step_deg", "max_tilt_deg", "max_speed_mps")
+
+
 def feasibility_command(args: list[str]) -> int:
     out, sweep, step, largest = Path("results/feasibility"), None, 2.5, 45.0
+    mode, plants = "attitude", ["report", "four_corners"]
+    wind = {"direction_step_deg": 15.0, "max_tilt_deg": 45.0, "max_speed_mps": 40.0}
     overrides = []
     try:
         for arg, key, value in key_values(args, "feasibility takes key=value arguments"):
-            if key == "out":
+            if key == "mode":
+                if value not in MODES:
+                    raise ConfigError(f"mode={value}: one of {', '.join(MODES)}")
+                mode = value
+            elif key == "plants":
+                plants = value.split(",")
+            elif key in WIND_KEYS:
+                wind[key] = _positive(key, value)
+            elif key == "out":
                 out = Path(value)
             elif key == "sweep":
                 sweep = Path(value)
@@ -55,6 +76,8 @@ def feasibility_command(args: list[str]) -> int:
                 largest = _positive(key, value)
             else:
                 overrides.append(arg)
+        if mode == "wind":
+            return wind_envelope_command(out, plants, wind, overrides)
         system = assemble(compose_config([*overrides, "sim.progress=false"]))
     except ConfigError as error:
         return fail(str(error))
@@ -75,4 +98,35 @@ def feasibility_command(args: list[str]) -> int:
                                 "both+": (1, 1), "both-": (1, -1)}.items()
     }  # fmt: skip
     print(" ".join(f"{k}={v:g}" for k, v in limits.items()), f"(deg; outputs in {out})")
+    return 0
+
+
+def wind_envelope_command(
+    out: Path, plants: list[str], wind: dict[str, float], overrides: list[str]
+) -> int:
+    """The static wind envelope of each team in ``plants``: tables and one polar figure."""
+    systems = {
+        plant: assemble(compose_config([*overrides, f"plant={plant}", "sim.progress=false"]))
+        for plant in plants
+    }
+    for system in systems.values():
+        if not isinstance(system.allocator, ConstrainedAllocatorBase):
+            raise ConfigError("allocation: the wind envelope needs a constrained allocation "
+                              "(nullspace_qp, slsqp)")  # fmt: skip
+    directions = np.arange(-180.0, 180.0 - 1e-9, wind["direction_step_deg"])
+    out.mkdir(parents=True, exist_ok=True)
+    envelopes = {}
+    for plant, system in systems.items():
+        assert isinstance(system.allocator, ConstrainedAllocatorBase)
+        envelope = WindEnvelope(system.plant, system.allocator, system.max_thrust_N,
+                                wind["max_tilt_deg"], wind["max_speed_mps"])  # fmt: skip
+        points = envelope.sweep(directions)
+        envelopes[f"plant={plant}"] = points
+        write_envelope_tables(points, out / f"wind_envelope_{plant}",
+                              f"Static wind envelope, plant={plant}")  # fmt: skip
+        limits = np.array([p.limit_mps for p in points])
+        print(f"plant={plant}: limit min {limits.min():.2f} median {np.median(limits):.2f} "
+              f"max {limits.max():.2f} m/s")  # fmt: skip
+    plot_envelopes(envelopes, out / "wind_envelope.png")
+    print(f"outputs in {out}")
     return 0

@@ -1,0 +1,204 @@
+"""Static wind envelope: the strongest steady horizontal wind in which the team can hold the load
+at rest, from each direction (the physical limit a controller in wind is held to).
+
+The report's drag model (eq. 1, 8) acts on the airspeed v - w, so at rest in a wind w the load
+feels A_l w and each quadrotor A w (both at their c.g.: no moment). The equilibrium is then
+
+* load: sum F_i = m_l g e_z - A_l w and sum rho_i x F_i = 0 (eq. 15, 19: F_CG with M = 0);
+* quadrotor i: thrust vector t_i = F_i + m g e_z - A w, with |t_i| <= T_max = 4 k_f omega_max^2
+  (eq. 4) and its tilt angle(t_i, e_z) <= the tilt limit;
+
+plus eq. 22's rows on the cable forces F_i (separation of the quadrotors at the ends of the
+straight cables along F_i, no crossing, taut, force limit, cone about the load z axis). At rest
+the cables are straight along their forces, so eq. 22's predicted positions are exact here.
+
+The load is held level: the drag acts at its c.g., so every attitude balances the same wrench
+and level is the attitude the load controller keeps in hover (its reference); a tilted load
+would turn the cone with it and could widen the envelope, which is not searched.
+
+Each speed is a phase-1 problem on the null-space term (:func:`least_violation` with the thrust
+and tilt rows added); the limit is found by bisection on the speed, warm-started from the
+previous speed's forces. The allocation uses the load frame with yaw 0, so the wind direction is
+measured from the load's +x axis (0 deg: blowing towards +x, i.e. from behind the load).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.projections.polar import PolarAxes
+
+from slcli.analysis.feasibility import ExtraRowsFunction, least_violation
+from slcli.control.allocation import AllocationGeometry, ConstrainedAllocatorBase
+from slcli.files import write_text_atomic
+from slcli.model.params import PlantParams
+from slcli.outputs.figures.common import new_figure, save_figure
+
+
+@dataclass(frozen=True)
+class EnvelopePoint:
+    direction_deg: float  # towards which the wind blows, from the load's +x axis
+    limit_mps: float  # largest feasible speed (within the bisection tolerance)
+    binding: str  # the row group that limits (at the first infeasible speed)
+    capped: bool  # feasible up to the search's largest speed: the limit is beyond it
+
+
+def wind_vector(speed_mps: float, direction_deg: float) -> np.ndarray:
+    """A horizontal wind of ``speed_mps`` blowing towards ``direction_deg`` (load frame, yaw 0)."""
+    angle = math.radians(direction_deg)
+    return speed_mps * np.array([math.cos(angle), math.sin(angle), 0.0])
+
+
+def wind_wrench_body(plant: PlantParams, wind_mps: np.ndarray) -> np.ndarray:
+    """F_CG (load frame, load level, yaw 0) that holds the load at rest in wind ``wind_mps``:
+    its weight less its drag A_l w, no moment (the drag acts at the c.g.)."""
+    force = -plant.load_drag_Nspm * wind_mps
+    force[2] += plant.load_mass_kg * plant.gravity_mps2
+    return np.concatenate([force, np.zeros(3)])
+
+
+def quadrotor_rows(
+    plant: PlantParams, wind_mps: np.ndarray, max_tilt_deg: float, max_thrust_N: float
+) -> ExtraRowsFunction:
+    """Thrust rows |t_i| - T_max <= 0 and tilt rows |t_i,xy| - tan(tilt) t_i,z <= 0 of every
+    quadrotor at rest, t_i = F_i + m g e_z - A w, with dh/dF (flat forces)."""
+    offset = -plant.quad_drag_Nspm * wind_mps
+    offset[2] += plant.quad_mass_kg * plant.gravity_mps2
+    slope = math.tan(math.radians(max_tilt_deg))
+    n = plant.n_quadrotors
+
+    def rows(forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        values = np.zeros(2 * n)
+        jacobian = np.zeros((2 * n, 3 * n))
+        for i in range(n):
+            thrust = forces[3 * i : 3 * i + 3] + offset
+            magnitude = float(np.linalg.norm(thrust))
+            values[i] = magnitude - max_thrust_N
+            jacobian[i, 3 * i : 3 * i + 3] = thrust / max(magnitude, 1e-12)
+            horizontal = math.sqrt(thrust[0] ** 2 + thrust[1] ** 2 + 1e-12)
+            values[n + i] = horizontal - slope * thrust[2]
+            jacobian[n + i, 3 * i : 3 * i + 3] = (
+                thrust[0] / horizontal, thrust[1] / horizontal, -slope,
+            )  # fmt: skip
+        return values, jacobian
+
+    return rows
+
+
+def row_groups(n: int, faces: int) -> list[str]:
+    """Names of the rows of :func:`least_violation` with :func:`quadrotor_rows`, in order."""
+    pairs = n * (n - 1) // 2
+    names = ["separation"] * pairs + ["no crossing"] * pairs + ["taut"] * n
+    return names + ["force limit"] * n + ["cone"] * (n * faces) + ["thrust"] * n + ["tilt"] * n
+
+
+@dataclass
+class WindEnvelope:
+    """Bisection on the wind speed of the static equilibrium problem, direction by direction."""
+
+    plant: PlantParams
+    allocator: ConstrainedAllocatorBase
+    max_thrust_N: float  # T_max, one quadrotor's rotors at the speed limit (eq. 4)
+    max_tilt_deg: float = 45.0
+    max_speed_mps: float = 40.0
+    tolerance_mps: float = 0.05
+    starts: int = 24  # fewer starts miss the feasible family: envelope(90) != envelope(-90)
+
+    def __post_init__(self) -> None:
+        p = self.plant
+        self.allocator.reset(
+            AllocationGeometry(p.load_attachment_m, p.cable_length_m, p.cable_stiffness_Npm)
+        )
+        self._offsets = np.zeros_like(p.load_attachment_m)
+        self._groups = np.array(row_groups(p.n_quadrotors, self.allocator.cone_faces))
+
+    def violation(
+        self, speed_mps: float, direction_deg: float, warm: np.ndarray | None = None
+    ) -> tuple[float, np.ndarray]:
+        """(least max row, the forces (n, 3) reaching it) at one wind speed and direction."""
+        wind = wind_vector(speed_mps, direction_deg)
+        return least_violation(
+            self.allocator,
+            wind_wrench_body(self.plant, wind),
+            self._offsets,
+            self.starts,
+            more_rows=quadrotor_rows(self.plant, wind, self.max_tilt_deg, self.max_thrust_N),
+            warm=warm,
+        )
+
+    def binding_row(self, speed_mps: float, direction_deg: float, forces: np.ndarray) -> str:
+        """The row group of the largest row at ``forces``."""
+        wind = wind_vector(speed_mps, direction_deg)
+        flat = np.ravel(forces)
+        f_ln = self.allocator._geometry.least_norm(wind_wrench_body(self.plant, wind))
+        c = self.allocator._geometry.null_basis.T @ (flat - f_ln)
+        values, _ = self.allocator.constraint_values(f_ln, c, self._offsets)
+        extra, _ = quadrotor_rows(self.plant, wind, self.max_tilt_deg, self.max_thrust_N)(flat)
+        return str(self._groups[int(np.argmax(np.concatenate([values, extra])))])
+
+    def limit(self, direction_deg: float) -> EnvelopePoint:
+        """The largest feasible speed towards ``direction_deg`` (0 if even still air is not)."""
+        tol = self.allocator.feasibility_tolerance
+        worst, forces = self.violation(0.0, direction_deg)
+        if worst > tol:
+            return EnvelopePoint(direction_deg, 0.0, self.binding_row(0.0, direction_deg, forces),
+                                 False)  # fmt: skip
+        low, high = 0.0, self.max_speed_mps
+        worst, top = self.violation(high, direction_deg, forces)
+        if worst <= tol:
+            return EnvelopePoint(direction_deg, high, "-", True)
+        binding = self.binding_row(high, direction_deg, top)
+        while high - low > self.tolerance_mps:
+            middle = 0.5 * (low + high)
+            worst, candidate = self.violation(middle, direction_deg, forces)
+            if worst <= tol:
+                low, forces = middle, candidate
+            else:
+                high, binding = middle, self.binding_row(middle, direction_deg, candidate)
+        return EnvelopePoint(direction_deg, low, binding, False)
+
+    def sweep(self, directions_deg: np.ndarray) -> list[EnvelopePoint]:
+        return [self.limit(float(d)) for d in directions_deg]
+
+
+def write_envelope_tables(points: list[EnvelopePoint], stem: Path, title: str) -> list[Path]:
+    """``stem``.csv and ``stem``.md: direction, limit speed, binding row group."""
+    csv = ["direction_deg,limit_mps,binding,capped"]
+    csv += [f"{p.direction_deg:g},{p.limit_mps:.3f},{p.binding},{p.capped}" for p in points]
+    limits = np.array([p.limit_mps for p in points])
+    md = [
+        f"# {title}",
+        "",
+        f"min {limits.min():.2f} m/s, median {np.median(limits):.2f} m/s, "
+        f"max {limits.max():.2f} m/s",
+        "",
+        "| wind towards [deg, load frame] | limit [m/s] | binding rows |",
+        "|---:|---:|---|",
+    ]
+    md += [
+        f"| {p.direction_deg:g} | {'≥ ' if p.capped else ''}{p.limit_mps:.2f} | {p.binding} |"
+        for p in points
+    ]
+    csv_path, md_path = stem.with_suffix(".csv"), stem.with_suffix(".md")
+    write_text_atomic(csv_path, "\n".join(csv) + "\n")
+    write_text_atomic(md_path, "\n".join(md) + "\n")
+    return [csv_path, md_path]
+
+
+def plot_envelopes(envelopes: dict[str, list[EnvelopePoint]], out_path: Path) -> Path:
+    """Polar plot of the limit speed against the wind direction, one curve per team."""
+    fig = new_figure(6.5, 6.5)
+    ax: PolarAxes = fig.add_subplot(projection="polar")  # type: ignore[assignment]
+    for name, points in envelopes.items():
+        angles = np.radians([p.direction_deg for p in points] + [points[0].direction_deg])
+        speeds = [p.limit_mps for p in points] + [points[0].limit_mps]
+        ax.plot(angles, speeds, marker="o", markersize=3, label=name)
+    ax.set_title("static wind envelope: largest steady wind [m/s] with a constrained\n"
+                 "equilibrium, against the direction it blows to (deg from load +x)")  # fmt: skip
+    ax.set_rlabel_position(100)
+    ax.text(math.radians(100), ax.get_rmax() * 1.08, "m/s", fontsize=8)
+    ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.12), fontsize="small")
+    return save_figure(fig, out_path, 110)

@@ -1,0 +1,107 @@
+"""Static wind envelope (slcli.analysis.wind_envelope, ``slcli feasibility mode=wind``): the
+mirror symmetry of the report's team, the thrust-limit closed form, monotonicity in the speed,
+the drag sign, and the command's files."""
+
+from __future__ import annotations
+
+import csv
+import math
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from slcli.analysis.wind_envelope import WindEnvelope, wind_vector, wind_wrench_body
+from slcli.config.build import assemble
+from slcli.control.allocation import SlsqpAllocator
+from slcli.sim.system import System
+
+
+@pytest.fixture(scope="module")
+def report(compose: Any) -> System:
+    return assemble(compose("scenario=hover"))
+
+
+def _envelope(system: System, **settings: Any) -> WindEnvelope:
+    return WindEnvelope(system.plant, SlsqpAllocator(), system.max_thrust_N, **settings)
+
+
+def test_wrench_opposes_the_load_drag(report: System) -> None:
+    """At rest the air pushes the load along the wind (A_l w): the cables pull against it."""
+    p = report.plant
+    wrench = wind_wrench_body(p, wind_vector(2.0, 0.0))
+    np.testing.assert_allclose(wrench, [-0.6, 0, p.load_mass_kg * p.gravity_mps2, 0, 0, 0])
+
+
+def test_report_team_is_mirror_symmetric_in_y(report: System) -> None:
+    """The report's team is symmetric about the load's x-z plane: wind towards +theta and
+    -theta have the same limit."""
+    envelope = _envelope(report)
+    for direction in (30.0, 90.0, 150.0):
+        plus, minus = envelope.limit(direction), envelope.limit(-direction)
+        assert plus.limit_mps == pytest.approx(minus.limit_mps, abs=2 * envelope.tolerance_mps)
+        assert 5.0 < plus.limit_mps < 20.0
+
+
+def test_feasible_below_the_limit_and_not_above(report: System) -> None:
+    """Monotone in the speed: feasible at every speed up to the limit, infeasible past it."""
+    envelope = _envelope(report)
+    point = envelope.limit(0.0)
+    tolerance = envelope.allocator.feasibility_tolerance
+    for speed in np.linspace(0.0, point.limit_mps, 5):
+        assert envelope.violation(float(speed), 0.0)[0] <= tolerance
+    for speed in (point.limit_mps + 0.3, point.limit_mps + 2.0):
+        assert envelope.violation(speed, 0.0)[0] > tolerance
+
+
+def test_without_constraints_the_thrust_limit_binds_as_by_hand(report: System) -> None:
+    """Four cables at the corners of a plane through the load c.g. (sum rho_i = 0), every row but
+    the thrust limit removed: equal thrusts t_i = ((m_l + n m) g e_z - (A_l + n A) w) / n are
+    optimal (max |t_i| >= |sum t_i| / n), so the limit is |sum t_i| = n T_max:
+    V = sqrt((n T_max)^2 - ((m_l + n m) g)^2) / (A_l + n A), the same from every direction."""
+    corners = np.array([[0.4, 0.2, 0.0], [0.4, -0.2, 0.0], [-0.4, -0.2, 0.0], [-0.4, 0.2, 0.0]])
+    p = report.plant._replace(
+        load_attachment_m=corners,
+        quad_attachment_m=np.zeros((4, 3)),
+        cable_length_m=np.full(4, 3.0),
+    )
+    allocator = SlsqpAllocator(
+        safety_distance_m=0.0, min_tension_N=0.0, max_force_N=1e3, cone_half_angle_deg=89.9
+    )
+    envelope = WindEnvelope(p, allocator, report.max_thrust_N, max_tilt_deg=89.9)
+    n, weight = 4, (p.load_mass_kg + 4 * p.quad_mass_kg) * p.gravity_mps2
+    drag = p.load_drag_Nspm[0] + n * p.quad_drag_Nspm[0]
+    by_hand = math.sqrt((n * report.max_thrust_N) ** 2 - weight**2) / drag
+    for direction in (0.0, 60.0):
+        point = envelope.limit(direction)
+        assert point.binding == "thrust"
+        assert point.limit_mps == pytest.approx(by_hand, abs=2 * envelope.tolerance_mps)
+
+
+def test_command_writes_tables_and_polar_figure(tmp_path: Path) -> None:
+    out = tmp_path / "env"
+    result = subprocess.run(
+        [sys.executable, "-m", "slcli", "feasibility", "mode=wind", f"out={out}",
+         "direction_step_deg=90", "plants=report"],
+        capture_output=True, text=True, timeout=600, check=False,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    rows = list(csv.DictReader((out / "wind_envelope_report.csv").open()))
+    assert [float(r["direction_deg"]) for r in rows] == [-180.0, -90.0, 0.0, 90.0]
+    assert all(5.0 < float(r["limit_mps"]) < 20.0 for r in rows)
+    assert "| 90 |" in (out / "wind_envelope_report.md").read_text()
+    assert (out / "wind_envelope.png").read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
+    assert "plant=report: limit min" in result.stdout
+
+
+def test_command_rejects_a_bad_mode(tmp_path: Path) -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "slcli", "feasibility", "mode=windy", f"out={tmp_path / 'x'}"],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert result.returncode == 2
+    assert "mode=windy" in result.stderr
+    assert not (tmp_path / "x").exists()
