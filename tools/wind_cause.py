@@ -14,6 +14,7 @@ Runs one scenario in-process (``slcli run``'s config and loop) and prints, from 
 
     python tools/wind_cause.py wind=constant 'wind.mean_mps=[2,0,0]'
     python tools/wind_cause.py wind=constant 'wind.mean_mps=[2,0,0]' scenario=hover
+    python tools/wind_cause.py --unknown-envelope   # the allocation's limit without A w fed forward
 """
 
 from __future__ import annotations
@@ -172,5 +173,28 @@ def main(overrides: list[str]) -> None:
     )
 
 
+def unknown_wind_envelope(directions_deg: list[float]) -> None:
+    """The allocation's static limit when eq. 23 does not feed the quadrotors' drag forward:
+    their drag A w ends in the cables, so the load wrench must carry (A_l + n A) w (level load,
+    thrust rows without the quadrotors' own drag)."""
+    from slcli.analysis.wind_envelope import WindEnvelope
+
+    system = assemble(compose_config(["scenario=hover", "allocation=slsqp"]))
+    p = system.plant
+    unknown = p._replace(
+        load_drag_Nspm=p.load_drag_Nspm + p.n_quadrotors * p.quad_drag_Nspm,
+        quad_drag_Nspm=np.zeros(3),
+    )
+    assert isinstance(system.allocator, ConstrainedAllocatorBase)
+    envelope = WindEnvelope(unknown, system.allocator, system.max_thrust_N)
+    for direction in directions_deg:
+        point = envelope.limit(direction)
+        print(f"wind unknown to eq. 23, towards {direction:g} deg: static limit "
+              f"{point.limit_mps:.2f} m/s ({point.binding})")  # fmt: skip
+
+
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    if sys.argv[1:] == ["--unknown-envelope"]:
+        unknown_wind_envelope([0.0, 90.0, 180.0])
+    else:
+        main(sys.argv[1:])
