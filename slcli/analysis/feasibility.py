@@ -30,8 +30,8 @@ from slcli.model.params import PlantParams
 from slcli.model.rotation import euler_to_matrix
 from slcli.outputs.figures.common import new_figure, save_figure
 
-#: Rows h(F) <= 0 and dh/dF at flat cable forces F (3n,), beyond the allocator's own.
-ExtraRowsFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+#: Rows h(y) <= 0 and dh/dy at a vector y (null-space terms c, and any further unknowns).
+RowsFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
 @dataclass(frozen=True)
@@ -55,59 +55,52 @@ def least_violation(
     offsets_body: np.ndarray,
     starts: int,
     seed: int = 0,
-    more_rows: ExtraRowsFunction | None = None,
-    warm: np.ndarray | None = None,
-) -> tuple[float, np.ndarray]:
-    """(the least max h(F) that SLSQP's phase-1 problem reaches from ``starts`` starts, the
-    forces (n, 3) that reach it).
-
-    ``more_rows``: rows h(F) <= 0 beyond the allocator's, with dh/dF, at flat forces F (the wind
-    envelope's thrust and tilt rows); ``warm``: forces (n, 3) tried first (a nearby solution)."""
+) -> float:
+    """The least max h(F) that SLSQP's phase-1 problem reaches from ``starts`` starts."""
     geometry = allocator._geometry
     f_ln = geometry.least_norm(wrench_body)
     rng = np.random.default_rng(seed)
     guesses = allocator.initial_guesses(f_ln)
-    if warm is not None:
-        guesses.insert(0, geometry.null_basis.T @ (np.ravel(warm) - f_ln))
     scale = max(float(np.linalg.norm(f_ln)), 1e-3)
     while len(guesses) < starts:
         guesses.append(scale * rng.standard_normal(geometry.null_basis.shape[1]))
 
-    def all_rows(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        values, jacobian = allocator.constraint_values(f_ln, c, offsets_body)
-        if more_rows is None:
-            return values, jacobian
-        extra, extra_jacobian = more_rows(allocator.forces_from(f_ln, c))
-        return np.concatenate([values, extra]), np.vstack(
-            [jacobian, extra_jacobian @ geometry.null_basis]
-        )
+    def rows(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return allocator.constraint_values(f_ln, c, offsets_body)
 
-    def rows(z: np.ndarray) -> np.ndarray:
-        return z[-1] - all_rows(z[:-1])[0]
+    return phase_one(rows, guesses[:starts])[0]
 
-    def rows_jacobian(z: np.ndarray) -> np.ndarray:
-        jacobian = all_rows(z[:-1])[1]
+
+def phase_one(rows: RowsFunction, guesses: list[np.ndarray]) -> tuple[float, np.ndarray]:
+    """min s subject to h(y) <= s by SLSQP from each guess y0 in turn, until one reaches
+    max h <= 0. Returns (the least max h reached, the y that reaches it)."""
+
+    def constraint(z: np.ndarray) -> np.ndarray:
+        return z[-1] - rows(z[:-1])[0]
+
+    def constraint_jacobian(z: np.ndarray) -> np.ndarray:
+        jacobian = rows(z[:-1])[1]
         return np.hstack([-jacobian, np.ones((jacobian.shape[0], 1))])
 
-    objective_gradient = np.zeros(geometry.null_basis.shape[1] + 1)
+    objective_gradient = np.zeros(guesses[0].size + 1)
     objective_gradient[-1] = 1.0
-    best, best_c = math.inf, guesses[0]
-    for guess in guesses[:starts]:
-        z0 = np.append(guess, float(all_rows(guess)[0].max()) + 1.0)
+    best, best_y = math.inf, guesses[0]
+    for guess in guesses:
+        z0 = np.append(guess, float(rows(guess)[0].max()) + 1.0)
         result = scipy.optimize.minimize(
             lambda z: float(z[-1]),
             z0,
             jac=lambda z: objective_gradient,
             method="SLSQP",
-            constraints=[{"type": "ineq", "fun": rows, "jac": rows_jacobian}],
+            constraints=[{"type": "ineq", "fun": constraint, "jac": constraint_jacobian}],
             options={"maxiter": 200, "ftol": 1e-10},
         )
-        worst = float(all_rows(result.x[:-1])[0].max())
+        worst = float(rows(result.x[:-1])[0].max())
         if worst < best:
-            best, best_c = worst, result.x[:-1]
+            best, best_y = worst, result.x[:-1]
         if best <= 0.0:
             break
-    return best, allocator.forces_from(f_ln, best_c).reshape(-1, 3)
+    return best, best_y
 
 
 def static_map(
@@ -128,7 +121,7 @@ def static_map(
     for roll in roll_deg:
         for pitch in pitch_deg:
             wrench = hover_wrench_body(plant, float(roll), float(pitch))
-            worst = least_violation(allocator, wrench, offsets, starts)[0]
+            worst = least_violation(allocator, wrench, offsets, starts)
             points.append(FeasibilityPoint(float(roll), float(pitch), worst, worst <= tolerance))
     return points
 

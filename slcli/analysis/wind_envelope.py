@@ -12,14 +12,17 @@ plus eq. 22's rows on the cable forces F_i (separation of the quadrotors at the 
 straight cables along F_i, no crossing, taut, force limit, cone about the load z axis). At rest
 the cables are straight along their forces, so eq. 22's predicted positions are exact here.
 
-The load is held level: the drag acts at its c.g., so every attitude balances the same wrench
-and level is the attitude the load controller keeps in hover (its reference); a tilted load
-would turn the cone with it and could widen the envelope, which is not searched.
+The drag acts at the load's c.g., so every attitude balances the same wrench. ``level`` holds
+the load level, the attitude its controller keeps in hover (the reference): the limit the
+report's controllers are held to. ``free`` adds the load's roll and pitch as unknowns (tilt at
+most ``max_load_tilt_deg``): a load leaning into the wind turns the cone with the cables, so
+its limit is higher, but a controller must then be told to tilt the load.
 
-Each speed is a phase-1 problem on the null-space term (:func:`least_violation` with the thrust
-and tilt rows added); the limit is found by bisection on the speed, warm-started from the
-previous speed's forces. The allocation uses the load frame with yaw 0, so the wind direction is
-measured from the load's +x axis (0 deg: blowing towards +x, i.e. from behind the load).
+Each speed is a phase-1 problem (:func:`slcli.analysis.feasibility.phase_one`) on the
+null-space term (and the load's angles), with the thrust and tilt rows added; the limit is
+found by bisection on the speed, warm-started from the last feasible speed's equilibrium. The
+allocation uses the load frame with yaw 0, so the wind direction is measured from the load's
++x axis (0 deg: blowing towards +x, i.e. from behind the load).
 """
 
 from __future__ import annotations
@@ -31,10 +34,11 @@ from pathlib import Path
 import numpy as np
 from matplotlib.projections.polar import PolarAxes
 
-from slcli.analysis.feasibility import ExtraRowsFunction, least_violation
+from slcli.analysis.feasibility import RowsFunction, phase_one
 from slcli.control.allocation import AllocationGeometry, ConstrainedAllocatorBase
 from slcli.files import write_text_atomic
 from slcli.model.params import PlantParams
+from slcli.model.rotation import euler_to_matrix
 from slcli.outputs.figures.common import new_figure, save_figure
 
 
@@ -42,8 +46,10 @@ from slcli.outputs.figures.common import new_figure, save_figure
 class EnvelopePoint:
     direction_deg: float  # towards which the wind blows, from the load's +x axis
     limit_mps: float  # largest feasible speed (within the bisection tolerance)
-    binding: str  # the row group that limits (at the first infeasible speed)
+    binding: str  # the largest row group just past the limit (several may tie there)
     capped: bool  # feasible up to the search's largest speed: the limit is beyond it
+    roll_deg: float = 0.0  # the load's attitude at the limit
+    pitch_deg: float = 0.0
 
 
 def wind_vector(speed_mps: float, direction_deg: float) -> np.ndarray:
@@ -62,7 +68,7 @@ def wind_wrench_body(plant: PlantParams, wind_mps: np.ndarray) -> np.ndarray:
 
 def quadrotor_rows(
     plant: PlantParams, wind_mps: np.ndarray, max_tilt_deg: float, max_thrust_N: float
-) -> ExtraRowsFunction:
+) -> RowsFunction:
     """Thrust rows |t_i| - T_max <= 0 and tilt rows |t_i,xy| - tan(tilt) t_i,z <= 0 of every
     quadrotor at rest, t_i = F_i + m g e_z - A w, with dh/dF (flat forces)."""
     offset = -plant.quad_drag_Nspm * wind_mps
@@ -89,15 +95,33 @@ def quadrotor_rows(
 
 
 def row_groups(n: int, faces: int) -> list[str]:
-    """Names of the rows of :func:`least_violation` with :func:`quadrotor_rows`, in order."""
+    """Names of the rows of :meth:`WindEnvelope.rows`, in order."""
     pairs = n * (n - 1) // 2
     names = ["separation"] * pairs + ["no crossing"] * pairs + ["taut"] * n
-    return names + ["force limit"] * n + ["cone"] * (n * faces) + ["thrust"] * n + ["tilt"] * n
+    names += ["force limit"] * n + ["cone"] * (n * faces) + ["thrust"] * n + ["tilt"] * n
+    return names + ["load tilt"]
+
+
+LOAD_ATTITUDES = ("level", "free")
+FINITE_STEP_RAD = 1e-6
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """A candidate equilibrium: cable forces (world) and the load's roll and pitch."""
+
+    forces_world_N: np.ndarray  # (n, 3)
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
 
 
 @dataclass
 class WindEnvelope:
-    """Bisection on the wind speed of the static equilibrium problem, direction by direction."""
+    """Bisection on the wind speed of the static equilibrium problem, direction by direction.
+
+    ``load_attitude``: ``level`` holds the load level (the attitude its controller keeps in
+    hover); ``free`` adds its roll and pitch as unknowns, tilted at most ``max_load_tilt_deg``.
+    """
 
     plant: PlantParams
     allocator: ConstrainedAllocatorBase
@@ -106,68 +130,137 @@ class WindEnvelope:
     max_speed_mps: float = 40.0
     tolerance_mps: float = 0.05
     starts: int = 24  # fewer starts miss the feasible family: envelope(90) != envelope(-90)
+    load_attitude: str = "level"
+    max_load_tilt_deg: float = 30.0
+    seed: int = 0
 
     def __post_init__(self) -> None:
+        if self.load_attitude not in LOAD_ATTITUDES:
+            raise ValueError(f"load_attitude={self.load_attitude}: one of {LOAD_ATTITUDES}")
         p = self.plant
         self.allocator.reset(
             AllocationGeometry(p.load_attachment_m, p.cable_length_m, p.cable_stiffness_Npm)
         )
+        self._geometry = self.allocator._geometry
         self._offsets = np.zeros_like(p.load_attachment_m)
         self._groups = np.array(row_groups(p.n_quadrotors, self.allocator.cone_faces))
+        self._free = self.load_attitude == "free"
+
+    def _split(self, y: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """(null-space term c, roll, pitch) of the unknowns y."""
+        if self._free:
+            return y[:-2], float(y[-2]), float(y[-1])
+        return y, 0.0, 0.0
+
+    def _rows_at(
+        self, wind: np.ndarray, y: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, Equilibrium]:
+        """Every row h(y), dh/dc, and the equilibrium at the unknowns y."""
+        c, roll, pitch = self._split(y)
+        rotation = euler_to_matrix(roll, pitch, 0.0)
+        world = wind_wrench_body(self.plant, wind)
+        f_ln = self._geometry.least_norm(np.concatenate([rotation.T @ world[:3], world[3:]]))
+        values, jacobian = self.allocator.constraint_values(f_ln, c, self._offsets)
+        forces = self.allocator.forces_from(f_ln, c).reshape(-1, 3) @ rotation.T
+        thrust_rows = quadrotor_rows(self.plant, wind, self.max_tilt_deg, self.max_thrust_N)
+        extra, extra_jacobian = thrust_rows(forces.ravel())
+        body = np.kron(np.eye(self.plant.n_quadrotors), rotation) @ self._geometry.null_basis
+        load_tilt = math.cos(math.radians(self.max_load_tilt_deg)) - math.cos(roll) * math.cos(
+            pitch
+        )
+        values = np.concatenate([values, extra, [load_tilt]])
+        jacobian = np.vstack([jacobian, extra_jacobian @ body, np.zeros((1, c.size))])
+        return values, jacobian, Equilibrium(forces, roll, pitch)
+
+    def rows(self, wind: np.ndarray) -> RowsFunction:
+        """h(y) and dh/dy for the wind ``wind``; the load's angles by central differences."""
+
+        def rows(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            values, jacobian, _ = self._rows_at(wind, y)
+            if not self._free:
+                return values, jacobian
+            columns = []
+            for k in (-2, -1):
+                step = np.zeros_like(y)
+                step[k] = FINITE_STEP_RAD
+                upper = self._rows_at(wind, y + step)[0]
+                lower = self._rows_at(wind, y - step)[0]
+                columns.append((upper - lower) / (2 * FINITE_STEP_RAD))
+            return values, np.hstack([jacobian, np.stack(columns, axis=1)])
+
+        return rows
+
+    def _unknowns(self, wind: np.ndarray, warm: Equilibrium) -> np.ndarray:
+        """The unknowns y of an equilibrium (its forces on the present wind's f_LN)."""
+        rotation = euler_to_matrix(warm.roll_rad, warm.pitch_rad, 0.0)
+        world = wind_wrench_body(self.plant, wind)
+        f_ln = self._geometry.least_norm(np.concatenate([rotation.T @ world[:3], world[3:]]))
+        c = self._geometry.null_basis.T @ ((warm.forces_world_N @ rotation).ravel() - f_ln)
+        return np.concatenate([c, [warm.roll_rad, warm.pitch_rad]]) if self._free else c
 
     def violation(
-        self, speed_mps: float, direction_deg: float, warm: np.ndarray | None = None
-    ) -> tuple[float, np.ndarray]:
-        """(least max row, the forces (n, 3) reaching it) at one wind speed and direction."""
+        self, speed_mps: float, direction_deg: float, warm: Equilibrium | None = None
+    ) -> tuple[float, Equilibrium]:
+        """(least max row, the equilibrium reaching it) at one wind speed and direction."""
         wind = wind_vector(speed_mps, direction_deg)
-        return least_violation(
-            self.allocator,
-            wind_wrench_body(self.plant, wind),
-            self._offsets,
-            self.starts,
-            more_rows=quadrotor_rows(self.plant, wind, self.max_tilt_deg, self.max_thrust_N),
-            warm=warm,
-        )
+        level = self._geometry.least_norm(wind_wrench_body(self.plant, wind))
+        guesses = self.allocator.initial_guesses(level)
+        rng = np.random.default_rng(self.seed)
+        scale = max(float(np.linalg.norm(level)), 1e-3)
+        while len(guesses) < self.starts:
+            guesses.append(scale * rng.standard_normal(level.size - 6))
+        if self._free:
+            spread = 0.5 * math.radians(self.max_load_tilt_deg)
+            angles = [np.zeros(2)] + [rng.uniform(-spread, spread, 2) for _ in guesses[1:]]
+            guesses = [np.concatenate([g, a]) for g, a in zip(guesses, angles, strict=True)]
+        if warm is not None:
+            guesses.insert(0, self._unknowns(wind, warm))
+        worst, y = phase_one(self.rows(wind), guesses[: self.starts])
+        return worst, self._rows_at(wind, y)[2]
 
-    def binding_row(self, speed_mps: float, direction_deg: float, forces: np.ndarray) -> str:
-        """The row group of the largest row at ``forces``."""
+    def binding_row(self, speed_mps: float, direction_deg: float, point: Equilibrium) -> str:
+        """The row group of the largest row at the equilibrium ``point``."""
         wind = wind_vector(speed_mps, direction_deg)
-        flat = np.ravel(forces)
-        f_ln = self.allocator._geometry.least_norm(wind_wrench_body(self.plant, wind))
-        c = self.allocator._geometry.null_basis.T @ (flat - f_ln)
-        values, _ = self.allocator.constraint_values(f_ln, c, self._offsets)
-        extra, _ = quadrotor_rows(self.plant, wind, self.max_tilt_deg, self.max_thrust_N)(flat)
-        return str(self._groups[int(np.argmax(np.concatenate([values, extra])))])
+        values = self._rows_at(wind, self._unknowns(wind, point))[0]
+        return str(self._groups[int(np.argmax(values))])
 
     def limit(self, direction_deg: float) -> EnvelopePoint:
         """The largest feasible speed towards ``direction_deg`` (0 if even still air is not)."""
         tol = self.allocator.feasibility_tolerance
-        worst, forces = self.violation(0.0, direction_deg)
+        worst, best = self.violation(0.0, direction_deg)
         if worst > tol:
-            return EnvelopePoint(direction_deg, 0.0, self.binding_row(0.0, direction_deg, forces),
-                                 False)  # fmt: skip
+            binding = self.binding_row(0.0, direction_deg, best)
+            return EnvelopePoint(direction_deg, 0.0, binding, False)
         low, high = 0.0, self.max_speed_mps
-        worst, top = self.violation(high, direction_deg, forces)
+        worst, top = self.violation(high, direction_deg, best)
         if worst <= tol:
-            return EnvelopePoint(direction_deg, high, "-", True)
+            return EnvelopePoint(direction_deg, high, "-", True, *_degrees(top))
         binding = self.binding_row(high, direction_deg, top)
         while high - low > self.tolerance_mps:
             middle = 0.5 * (low + high)
-            worst, candidate = self.violation(middle, direction_deg, forces)
+            worst, candidate = self.violation(middle, direction_deg, best)
             if worst <= tol:
-                low, forces = middle, candidate
+                low, best = middle, candidate
             else:
                 high, binding = middle, self.binding_row(middle, direction_deg, candidate)
-        return EnvelopePoint(direction_deg, low, binding, False)
+        return EnvelopePoint(direction_deg, low, binding, False, *_degrees(best))
 
     def sweep(self, directions_deg: np.ndarray) -> list[EnvelopePoint]:
         return [self.limit(float(d)) for d in directions_deg]
 
 
+def _degrees(point: Equilibrium) -> tuple[float, float]:
+    return math.degrees(point.roll_rad), math.degrees(point.pitch_rad)
+
+
 def write_envelope_tables(points: list[EnvelopePoint], stem: Path, title: str) -> list[Path]:
     """``stem``.csv and ``stem``.md: direction, limit speed, binding row group."""
-    csv = ["direction_deg,limit_mps,binding,capped"]
-    csv += [f"{p.direction_deg:g},{p.limit_mps:.3f},{p.binding},{p.capped}" for p in points]
+    csv = ["direction_deg,limit_mps,binding,capped,load_roll_deg,load_pitch_deg"]
+    csv += [
+        f"{p.direction_deg:g},{p.limit_mps:.3f},{p.binding},{p.capped},"
+        f"{p.roll_deg:.2f},{p.pitch_deg:.2f}"
+        for p in points
+    ]
     limits = np.array([p.limit_mps for p in points])
     md = [
         f"# {title}",
@@ -175,11 +268,13 @@ def write_envelope_tables(points: list[EnvelopePoint], stem: Path, title: str) -
         f"min {limits.min():.2f} m/s, median {np.median(limits):.2f} m/s, "
         f"max {limits.max():.2f} m/s",
         "",
-        "| wind towards [deg, load frame] | limit [m/s] | binding rows |",
-        "|---:|---:|---|",
+        "| wind towards [deg, load frame] | limit [m/s] | largest row past it "
+        "| load roll / pitch at the limit [deg] |",
+        "|---:|---:|---|---|",
     ]
     md += [
-        f"| {p.direction_deg:g} | {'≥ ' if p.capped else ''}{p.limit_mps:.2f} | {p.binding} |"
+        f"| {p.direction_deg:g} | {'≥ ' if p.capped else ''}{p.limit_mps:.2f} | {p.binding} "
+        f"| {p.roll_deg:.1f} / {p.pitch_deg:.1f} |"
         for p in points
     ]
     csv_path, md_path = stem.with_suffix(".csv"), stem.with_suffix(".md")

@@ -7,10 +7,12 @@ writes ``static_feasibility.csv`` and ``attitude_feasibility.png`` into DIR (def
 ``results/feasibility``); other ``key=value`` pairs are config overrides (team, allocation).
 
     slcli feasibility mode=wind [out=DIR] [direction_step_deg=15] [max_tilt_deg=45]
-                      [max_speed_mps=40] [plants=report,four_corners] [key=value ...]
+                      [max_speed_mps=40] [plants=report,four_corners]
+                      [load_attitude=level|free] [max_load_tilt_deg=30] [key=value ...]
 
 writes the static wind envelope (:mod:`slcli.analysis.wind_envelope`) of each team:
-``wind_envelope_<plant>.csv`` / ``.md`` and one polar figure ``wind_envelope.png``.
+``wind_envelope_<plant>.csv`` / ``.md`` and one polar figure ``wind_envelope.png`` (with
+``load_attitude=free``: ``wind_envelope_<plant>_free.*``, ``wind_envelope_free.png``).
 """
 
 from __future__ import annotations
@@ -27,7 +29,12 @@ from slcli.analysis.feasibility import (
     write_static_csv,
 )
 from slcli.analysis.sweep import collect
-from slcli.analysis.wind_envelope import WindEnvelope, plot_envelopes, write_envelope_tables
+from slcli.analysis.wind_envelope import (
+    LOAD_ATTITUDES,
+    WindEnvelope,
+    plot_envelopes,
+    write_envelope_tables,
+)
 from slcli.app.arguments import key_values
 from slcli.config.build import assemble
 from slcli.config.compose import compose_config
@@ -46,13 +53,15 @@ def _positive(key: str, value: str) -> float:
 
 
 MODES = ("attitude", "wind")
-WIND_KEYS = ("direction_step_deg", "max_tilt_deg", "max_speed_mps")
+WIND_KEYS = ("direction_step_deg", "max_tilt_deg", "max_speed_mps", "max_load_tilt_deg")
 
 
 def feasibility_command(args: list[str]) -> int:
     out, sweep, step, largest = Path("results/feasibility"), None, 2.5, 45.0
     mode, plants = "attitude", ["report", "four_corners"]
-    wind = {"direction_step_deg": 15.0, "max_tilt_deg": 45.0, "max_speed_mps": 40.0}
+    wind = {"direction_step_deg": 15.0, "max_tilt_deg": 45.0, "max_speed_mps": 40.0,
+            "max_load_tilt_deg": 30.0}  # fmt: skip
+    load_attitude = "level"
     overrides = []
     try:
         for arg, key, value in key_values(args, "feasibility takes key=value arguments"):
@@ -60,6 +69,10 @@ def feasibility_command(args: list[str]) -> int:
                 if value not in MODES:
                     raise ConfigError(f"mode={value}: one of {', '.join(MODES)}")
                 mode = value
+            elif key == "load_attitude":
+                if value not in LOAD_ATTITUDES:
+                    raise ConfigError(f"load_attitude={value}: one of {', '.join(LOAD_ATTITUDES)}")
+                load_attitude = value
             elif key == "plants":
                 plants = value.split(",")
             elif key in WIND_KEYS:
@@ -77,7 +90,7 @@ def feasibility_command(args: list[str]) -> int:
             else:
                 overrides.append(arg)
         if mode == "wind":
-            return wind_envelope_command(out, plants, wind, overrides)
+            return wind_envelope_command(out, plants, wind, load_attitude, overrides)
         system = assemble(compose_config([*overrides, "sim.progress=false"]))
     except ConfigError as error:
         return fail(str(error))
@@ -102,7 +115,7 @@ def feasibility_command(args: list[str]) -> int:
 
 
 def wind_envelope_command(
-    out: Path, plants: list[str], wind: dict[str, float], overrides: list[str]
+    out: Path, plants: list[str], wind: dict[str, float], load_attitude: str, overrides: list[str]
 ) -> int:
     """The static wind envelope of each team in ``plants``: tables and one polar figure."""
     systems = {
@@ -116,17 +129,21 @@ def wind_envelope_command(
     directions = np.arange(-180.0, 180.0 - 1e-9, wind["direction_step_deg"])
     out.mkdir(parents=True, exist_ok=True)
     envelopes = {}
+    suffix = "" if load_attitude == "level" else f"_{load_attitude}"
     for plant, system in systems.items():
         assert isinstance(system.allocator, ConstrainedAllocatorBase)
-        envelope = WindEnvelope(system.plant, system.allocator, system.max_thrust_N,
-                                wind["max_tilt_deg"], wind["max_speed_mps"])  # fmt: skip
+        envelope = WindEnvelope(
+            system.plant, system.allocator, system.max_thrust_N, wind["max_tilt_deg"],
+            wind["max_speed_mps"], load_attitude=load_attitude,
+            max_load_tilt_deg=wind["max_load_tilt_deg"],
+        )  # fmt: skip
         points = envelope.sweep(directions)
         envelopes[f"plant={plant}"] = points
-        write_envelope_tables(points, out / f"wind_envelope_{plant}",
-                              f"Static wind envelope, plant={plant}")  # fmt: skip
+        title = f"Static wind envelope, plant={plant}, load attitude {load_attitude}"
+        write_envelope_tables(points, out / f"wind_envelope_{plant}{suffix}", title)
         limits = np.array([p.limit_mps for p in points])
         print(f"plant={plant}: limit min {limits.min():.2f} median {np.median(limits):.2f} "
               f"max {limits.max():.2f} m/s")  # fmt: skip
-    plot_envelopes(envelopes, out / "wind_envelope.png")
+    plot_envelopes(envelopes, out / f"wind_envelope{suffix}.png")
     print(f"outputs in {out}")
     return 0

@@ -48,9 +48,9 @@ def test_level_hover_is_feasible_and_a_tilt_beyond_the_cone_is_not(system: Syste
     at rest the load cannot tilt further than the cone's half-angle (35 deg here)."""
     allocator = _allocator(system, cone_half_angle_deg=35.0)
     offsets = np.zeros((3, 3))
-    level = least_violation(allocator, hover_wrench_body(system.plant, 0, 0), offsets, 8)[0]
+    level = least_violation(allocator, hover_wrench_body(system.plant, 0, 0), offsets, 8)
     assert level <= allocator.feasibility_tolerance
-    beyond = least_violation(allocator, hover_wrench_body(system.plant, 0, 38.0), offsets, 8)[0]
+    beyond = least_violation(allocator, hover_wrench_body(system.plant, 0, 38.0), offsets, 8)
     assert beyond > 0.01
 
 

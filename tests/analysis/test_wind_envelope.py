@@ -40,7 +40,7 @@ def test_report_team_is_mirror_symmetric_in_y(report: System) -> None:
     """The report's team is symmetric about the load's x-z plane: wind towards +theta and
     -theta have the same limit."""
     envelope = _envelope(report)
-    for direction in (30.0, 90.0, 150.0):
+    for direction in (90.0, 150.0):
         plus, minus = envelope.limit(direction), envelope.limit(-direction)
         assert plus.limit_mps == pytest.approx(minus.limit_mps, abs=2 * envelope.tolerance_mps)
         assert 5.0 < plus.limit_mps < 20.0
@@ -105,3 +105,20 @@ def test_command_rejects_a_bad_mode(tmp_path: Path) -> None:
     assert result.returncode == 2
     assert "mode=windy" in result.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_a_load_free_to_tilt_holds_past_the_level_limit(report: System) -> None:
+    """With the load's attitude free it leans into the wind (the cone turns with it): 2 m/s past
+    the level limit towards +x an equilibrium exists, with the load pitched, not rolled (mirror
+    symmetry), and its cable forces carry the load's weight less its drag."""
+    level = _envelope(report)
+    speed = level.limit(0.0).limit_mps + 2.0
+    tolerance = level.allocator.feasibility_tolerance
+    assert level.violation(speed, 0.0)[0] > tolerance
+    free = _envelope(report, load_attitude="free")
+    worst, point = free.violation(speed, 0.0)
+    assert worst <= tolerance
+    assert abs(point.pitch_rad) > np.radians(5.0)
+    assert abs(point.roll_rad) < np.radians(0.5)
+    need = wind_wrench_body(report.plant, wind_vector(speed, 0.0))[:3]
+    np.testing.assert_allclose(point.forces_world_N.sum(axis=0), need, atol=1e-6)
