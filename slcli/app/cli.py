@@ -32,6 +32,8 @@ commands:
                              benchmark a scenario; prints one JSON object
   feasibility [out=DIR] [step_deg=2.5] [sweep=DIR] [key=value ...]
                              static attitude-feasibility map (beside a sweep's map)
+  feasibility mode=wind [out=DIR] [direction_step_deg=15] [load_attitude=level|free]
+                             static wind envelope of plant=report and four_corners
   run --help                 config groups and options (Hydra help)
 
 scenarios: hover, nominal, offset_attachment, constant_velocity_disturbance, terrain_following
