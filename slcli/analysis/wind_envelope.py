@@ -58,9 +58,10 @@ def wind_vector(speed_mps: float, direction_deg: float) -> np.ndarray:
     return speed_mps * np.array([math.cos(angle), math.sin(angle), 0.0])
 
 
-def wind_wrench_body(plant: PlantParams, wind_mps: np.ndarray) -> np.ndarray:
-    """F_CG (load frame, load level, yaw 0) that holds the load at rest in wind ``wind_mps``:
-    its weight less its drag A_l w, no moment (the drag acts at the c.g.)."""
+def wind_wrench(plant: PlantParams, wind_mps: np.ndarray) -> np.ndarray:
+    """(F_CG world, M) that holds the load at rest in wind ``wind_mps``: its weight less its
+    drag A_l w, no moment (the drag acts at the c.g.). For a level load at yaw 0 the world is
+    its body frame."""
     force = -plant.load_drag_Nspm * wind_mps
     force[2] += plant.load_mass_kg * plant.gravity_mps2
     return np.concatenate([force, np.zeros(3)])
@@ -158,7 +159,7 @@ class WindEnvelope:
         """Every row h(y), dh/dc, and the equilibrium at the unknowns y."""
         c, roll, pitch = self._split(y)
         rotation = euler_to_matrix(roll, pitch, 0.0)
-        world = wind_wrench_body(self.plant, wind)
+        world = wind_wrench(self.plant, wind)
         f_ln = self._geometry.least_norm(np.concatenate([rotation.T @ world[:3], world[3:]]))
         values, jacobian = self.allocator.constraint_values(f_ln, c, self._offsets)
         forces = self.allocator.forces_from(f_ln, c).reshape(-1, 3) @ rotation.T
@@ -193,7 +194,7 @@ class WindEnvelope:
     def _unknowns(self, wind: np.ndarray, warm: Equilibrium) -> np.ndarray:
         """The unknowns y of an equilibrium (its forces on the present wind's f_LN)."""
         rotation = euler_to_matrix(warm.roll_rad, warm.pitch_rad, 0.0)
-        world = wind_wrench_body(self.plant, wind)
+        world = wind_wrench(self.plant, wind)
         f_ln = self._geometry.least_norm(np.concatenate([rotation.T @ world[:3], world[3:]]))
         c = self._geometry.null_basis.T @ ((warm.forces_world_N @ rotation).ravel() - f_ln)
         return np.concatenate([c, [warm.roll_rad, warm.pitch_rad]]) if self._free else c
@@ -203,7 +204,7 @@ class WindEnvelope:
     ) -> tuple[float, Equilibrium]:
         """(least max row, the equilibrium reaching it) at one wind speed and direction."""
         wind = wind_vector(speed_mps, direction_deg)
-        level = self._geometry.least_norm(wind_wrench_body(self.plant, wind))
+        level = self._geometry.least_norm(wind_wrench(self.plant, wind))
         guesses = self.allocator.initial_guesses(level)
         rng = np.random.default_rng(self.seed)
         scale = max(float(np.linalg.norm(level)), 1e-3)

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from slcli.analysis.wind_envelope import WindEnvelope, wind_vector, wind_wrench_body
+from slcli.analysis.wind_envelope import WindEnvelope, wind_vector, wind_wrench
 from slcli.config.build import assemble
 from slcli.control.allocation import SlsqpAllocator
 from slcli.sim.system import System
@@ -32,7 +32,7 @@ def _envelope(system: System, **settings: Any) -> WindEnvelope:
 def test_wrench_opposes_the_load_drag(report: System) -> None:
     """At rest the air pushes the load along the wind (A_l w): the cables pull against it."""
     p = report.plant
-    wrench = wind_wrench_body(p, wind_vector(2.0, 0.0))
+    wrench = wind_wrench(p, wind_vector(2.0, 0.0))
     np.testing.assert_allclose(wrench, [-0.6, 0, p.load_mass_kg * p.gravity_mps2, 0, 0, 0])
 
 
@@ -120,5 +120,5 @@ def test_a_load_free_to_tilt_holds_past_the_level_limit(report: System) -> None:
     assert worst <= tolerance
     assert abs(point.pitch_rad) > np.radians(5.0)
     assert abs(point.roll_rad) < np.radians(0.5)
-    need = wind_wrench_body(report.plant, wind_vector(speed, 0.0))[:3]
+    need = wind_wrench(report.plant, wind_vector(speed, 0.0))[:3]
     np.testing.assert_allclose(point.forces_world_N.sum(axis=0), need, atol=1e-6)
