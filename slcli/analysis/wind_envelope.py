@@ -100,7 +100,7 @@ def row_groups(n: int, faces: int) -> list[str]:
     pairs = n * (n - 1) // 2
     names = ["separation"] * pairs + ["no crossing"] * pairs + ["taut"] * n
     names += ["force limit"] * n + ["cone"] * (n * faces) + ["thrust"] * n + ["tilt"] * n
-    return names + ["load tilt"]
+    return names + ["load tilt"] * 3
 
 
 LOAD_ATTITUDES = ("level", "free")
@@ -169,8 +169,11 @@ class WindEnvelope:
         load_tilt = math.cos(math.radians(self.max_load_tilt_deg)) - math.cos(roll) * math.cos(
             pitch
         )
-        values = np.concatenate([values, extra, [load_tilt]])
-        jacobian = np.vstack([jacobian, extra_jacobian @ body, np.zeros((1, c.size))])
+        # |roll|, |pitch| < 90 deg: excludes the equivalent Euler pairs of a load turned about
+        # its z axis (roll + 180, 180 - pitch), which would mean another wind direction
+        flips = [roll**2 - (math.pi / 2) ** 2, pitch**2 - (math.pi / 2) ** 2]
+        values = np.concatenate([values, extra, [load_tilt], flips])
+        jacobian = np.vstack([jacobian, extra_jacobian @ body, np.zeros((3, c.size))])
         return values, jacobian, Equilibrium(forces, roll, pitch)
 
     def rows(self, wind: np.ndarray) -> RowsFunction:
