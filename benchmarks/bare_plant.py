@@ -12,10 +12,11 @@ import numpy as np
 from slcli.app.hydra_app import compose_config
 from slcli.config.build import assemble
 from slcli.control.allocation import AllocationGeometry
+from slcli.control.interfaces import ReferencePreview
 from slcli.model.faults import no_faults
 from slcli.model.state import POS, QUAT, state_size
 from slcli.sim.kernel import LogBuffers, Scratch, advance
-from slcli.sim.loop import control_period
+from slcli.sim.period import control_period
 from slcli.sim.trim import hover_trim
 
 LOG_EVERY_STEPS = 10  # the default 100 Hz log at dt = 1 ms
@@ -31,7 +32,8 @@ def main(duration_s: float = 60.0, dt_s: float = 0.001, repeat: int = 5) -> dict
     gains = system.quad_controller.gains()
     x = np.zeros(state_size(p.n_quadrotors))
     x[POS + 2], x[QUAT] = 1.0, 1.0  # the load 1 m up, level
-    _, _, _, forces = control_period(system, x, system.trajectory.sample(np.zeros(1)).at(0), 0.0)
+    preview = ReferencePreview(system.trajectory.sample(np.zeros(1)), 0, 1)
+    _, _, _, forces = control_period(system, x, preview, 0.0)
     n_steps = round(duration_s / dt_s)
     zeros3 = np.zeros((n_steps, 3))
     disturbance = np.zeros((n_steps, 6))

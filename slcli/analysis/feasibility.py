@@ -53,7 +53,7 @@ def least_violation(
     seed: int = 0,
 ) -> float:
     """The least max h(F) that SLSQP's phase-1 problem reaches from ``starts`` starts."""
-    geometry = allocator._geometry
+    geometry = allocator.geometry
     f_ln = geometry.least_norm(wrench_body)
     rng = np.random.default_rng(seed)
     guesses = allocator.initial_guesses(f_ln)

@@ -3,7 +3,7 @@
 The report leaves stability unproven (§3.3: "more work is needed in order to prove stability").
 Here the whole loop of one allocation period T_opt — load controller (eq. 12-16), allocation
 (eq. 17-22) held over the period, geometric controllers (eq. 23-34) and plant (eq. 1-11) at every
-physics step — is the map z_{k+1} = Phi(z_k) that :func:`slcli.sim.loop.control_period` and
+physics step — is the map z_{k+1} = Phi(z_k) that :func:`slcli.sim.period.control_period` and
 :func:`slcli.sim.kernel.advance` compute, and it is linearised by central finite differences of
 exactly that code about its fixed point z* (the trim).
 
@@ -40,7 +40,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -49,23 +49,34 @@ from slcli.analysis.mode_records import KickValidation, Mode
 from slcli.control.allocation import (
     AllocationGeometry,
     AllocationResult,
-    Allocator,
     ExtraRows,
     SolveStatus,
 )
 from slcli.control.geometric import GeometricGains
-from slcli.control.lqr import LoadController
+from slcli.control.interfaces import (
+    Capability,
+    ConstrainedAllocator,
+    LoadController,
+    ReferencePreview,
+    declares,
+)
 from slcli.errors import ConfigError
 from slcli.files import write_json_atomic, write_text_atomic
 from slcli.model.cable import DAMPING_STRETCHING_ONLY, DAMPING_WHILE_TAUT
 from slcli.model.faults import no_faults
 from slcli.model.frames import load_frame
 from slcli.model.params import PlantParams
-from slcli.model.rotation import matrix_to_quaternion
+from slcli.model.rotation import (
+    matrix_to_quaternion,
+    quaternion_exp,
+    quaternion_log,
+    quaternion_product,
+)
 from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, quad_base
 from slcli.scenario.trajectory import ReferencePoint
-from slcli.sim.kernel import DIVERGENCE_REASONS, OK, LogBuffers, Scratch, advance
-from slcli.sim.loop import allocate_world, control_period, load_state
+from slcli.sim.kernel import DIVERGENCE_REASONS, OK, KernelInputs, LogBuffers, Scratch, advance
+from slcli.sim.loop import linear_gain
+from slcli.sim.period import allocate_world, control_period, kernel_call, load_state
 from slcli.sim.system import System
 from slcli.sim.trim import hover_trim
 
@@ -77,58 +88,9 @@ class AnalysisError(RuntimeError):
     """The loop has no trim here, or it cannot be analysed as it is built (one line)."""
 
 
-class IntegratingController(LoadController, Protocol):
-    """A load controller whose memory is its position-error integral (eq. 16)."""
-
-    integral_state: np.ndarray
-
-
-class ConstrainedAllocator(Allocator, Protocol):
-    """What the frozen allocation needs of an eq. 22 allocator (``ConstrainedAllocatorBase``)."""
-
-    _geometry: AllocationGeometry
-
-    @property
-    def solution(self) -> np.ndarray: ...
-
-    def constraint_values(
-        self, f_ln: np.ndarray, c: np.ndarray, offsets: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]: ...
-
-    def forces_from(self, f_ln: np.ndarray, c: np.ndarray) -> np.ndarray: ...
-
-
 # ---------------------------------------------------------------------------------------------
 # State layout: full vector <-> minimal coordinates
 # ---------------------------------------------------------------------------------------------
-
-
-def _quat_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ]
-    )
-
-
-def _quat_exp(rotation_vector: np.ndarray) -> np.ndarray:
-    angle = float(np.linalg.norm(rotation_vector))
-    if angle < 1e-300:
-        return np.array([1.0, 0.0, 0.0, 0.0])
-    return np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * rotation_vector / angle])
-
-
-def _quat_log(q: np.ndarray) -> np.ndarray:
-    q = q if q[0] >= 0 else -q
-    s = float(np.linalg.norm(q[1:]))
-    if s < 1e-300:
-        return np.zeros(3)
-    return 2.0 * math.atan2(s, q[0]) * q[1:] / s
 
 
 @dataclass(frozen=True)
@@ -137,7 +99,9 @@ class StateLayout:
     minimal coordinates (3 per rotation)."""
 
     n_quadrotors: int
-    n_integral: int
+    n_integral: int  # the load controller's state (its get_state vector)
+    #: names of the load controller's state entries; None: the eq. 16 integral (int e_p x, y, z)
+    controller_names: tuple[str, ...] | None = None
 
     @property
     def plant_size(self) -> int:
@@ -174,7 +138,10 @@ class StateLayout:
             names += [f"{body}.rate_{a}_radps" for a in "xyz"]
             if body != "load":
                 names += [f"{body}.rotor{k}_radps" for k in range(4)]
-        names += [f"lqr.int_pos_{a}_ms" for a in "xyz"[: self.n_integral]]
+        if self.controller_names is None:
+            names += [f"lqr.int_pos_{a}_ms" for a in "xyz"[: self.n_integral]]
+        else:
+            names += list(self.controller_names)
         for i in range(self.n_quadrotors):
             names += [f"quad{i}.e_RI_{a}_rads" for a in "xyz"]
         return names
@@ -184,8 +151,8 @@ class StateLayout:
         full, k = base.copy(), 0
         for start, length, is_quat in self.segments():
             if is_quat:
-                full[start : start + 4] = _quat_product(
-                    base[start : start + 4], _quat_exp(delta[k : k + 3])
+                full[start : start + 4] = quaternion_product(
+                    base[start : start + 4], quaternion_exp(delta[k : k + 3])
                 )
                 k += 3
             else:
@@ -199,7 +166,7 @@ class StateLayout:
         for start, length, is_quat in self.segments():
             if is_quat:
                 conj = base[start : start + 4] * np.array([1.0, -1.0, -1.0, -1.0])
-                out[k : k + 3] = _quat_log(_quat_product(conj, full[start : start + 4]))
+                out[k : k + 3] = quaternion_log(quaternion_product(conj, full[start : start + 4]))
                 k += 3
             else:
                 out[k : k + length] = full[start : start + length] - base[start : start + length]
@@ -269,7 +236,7 @@ class FrozenActiveSetAllocator:
         quad_offsets_body: np.ndarray,
         extra: ExtraRows | None = None,
     ) -> AllocationResult:
-        f_ln = self._allocator._geometry.least_norm(wrench_body)
+        f_ln = self._allocator.geometry.least_norm(wrench_body)
         c = self.solve(f_ln, quad_offsets_body)
         return AllocationResult(self._allocator.forces_from(f_ln, c).reshape(-1, 3))
 
@@ -285,14 +252,18 @@ class SteadyReference:
 
     time_s: float
     point: ReferencePoint
+    preview: ReferencePreview  # the steady reference over the load controller's horizon
     disturbance: np.ndarray  # (6,) F, M world
     wind_mps: np.ndarray  # (3,) air velocity, world
 
 
 def steady_reference(system: System, time_s: float) -> SteadyReference:
-    """The reference at ``time_s``, checked to be steady over the next second (else an error)."""
+    """The reference at ``time_s``, checked to be steady over the next second, or over the load
+    controller's preview if it is longer (else an error)."""
     s = system.settings
-    window = time_s + np.arange(0.0, 1.0 + 1e-12, s.allocation_period_s)
+    steps = system.load_controller.preview_steps
+    horizon_s = max(1.0, (steps - 1) * s.allocation_period_s)
+    window = time_s + np.arange(0.0, horizon_s + 1e-12, s.allocation_period_s)
     ref = system.trajectory.sample(window)
     disturbance = system.disturbance.sample(window)
     ground = None if system.terrain is None else system.terrain.surface.height
@@ -304,9 +275,10 @@ def steady_reference(system: System, time_s: float) -> SteadyReference:
         raise ConfigError(
             f"analyze.time_s={time_s:g}: the reference or the disturbance is not steady there "
             f"(velocity change {moving:.3g} m/s, acceleration/rate {accel:.3g}, disturbance change "
-            f"or wind {gust:.3g} over the next second); choose a time of constant velocity"
+            f"or wind {gust:.3g} over the next {horizon_s:g} s); choose a time of constant velocity"
         )
-    return SteadyReference(time_s, ref.at(0), disturbance[0].copy(), wind[0].copy())
+    preview = ReferencePreview(ref, 0, steps)
+    return SteadyReference(time_s, ref.at(0), preview, disturbance[0].copy(), wind[0].copy())
 
 
 class PeriodMap:
@@ -324,12 +296,14 @@ class PeriodMap:
         self.period_s = s.allocation_period_s
         self.steps = round(s.allocation_period_s / s.dt_s)
         controller = system.load_controller
-        if not hasattr(controller, "integral_state"):
-            raise AnalysisError(
-                f"load_controller={type(controller).__name__}: the analysis needs a controller "
-                "that exposes its integral state (integral_state)"
+        missing = [m for m in ("get_state", "set_state") if not hasattr(controller, m)]
+        if missing:
+            raise ConfigError(
+                f"load_controller ({type(controller).__module__}.{type(controller).__name__}): "
+                f"the analysis linearises the loop through the controller's state and this "
+                f"design has no {' or '.join(missing)} (slcli.control.interfaces.LoadController)"
             )
-        self.controller: IntegratingController = controller  # type: ignore[assignment]
+        self.controller: LoadController = controller
         self.model: PlantParams = system.controller_plant  # the controllers' design
         controller.reset(self.model)
         system.allocator.reset(
@@ -340,18 +314,36 @@ class PeriodMap:
             )  # fmt: skip
         )
         n = p.n_quadrotors
-        self.layout = StateLayout(n, int(np.size(self.controller.integral_state)))
+        size = int(np.size(controller.get_state()))
+        integral = declares(controller, Capability.INTEGRAL_STATE)
+        names = None if integral else tuple(f"load_controller.state_{k}" for k in range(size))
+        self.layout = StateLayout(n, size, names)
         point = reference.point
-        self._v_des = np.ascontiguousarray(np.tile(point.velocity_mps, (self.steps, 1)))
-        self._a_des = np.ascontiguousarray(np.tile(point.acceleration_mps2, (self.steps, 1)))
-        self._disturbance = np.ascontiguousarray(np.tile(reference.disturbance, (self.steps, 1)))
-        self._wind = np.ascontiguousarray(np.tile(reference.wind_mps, (self.steps, 1)))
         nx = self.layout.plant_size
-        self._log = LogBuffers(
-            np.zeros((1, nx)), np.zeros((1, n, 5)), np.zeros((1, n)), np.zeros((1, 3))
+        self._tables = KernelInputs(
+            x=np.zeros(nx),
+            p=self.plant,
+            model=self.model,
+            gains=self.gains,
+            limits=s.limits,
+            allocated_force=np.zeros((n, 3)),
+            attitude_integral=np.zeros((n, 3)),
+            desired_velocity=np.ascontiguousarray(np.tile(point.velocity_mps, (self.steps, 1))),
+            desired_acceleration=np.ascontiguousarray(
+                np.tile(point.acceleration_mps2, (self.steps, 1))
+            ),
+            disturbance=np.ascontiguousarray(np.tile(reference.disturbance, (self.steps, 1))),
+            wind=np.ascontiguousarray(np.tile(reference.wind_mps, (self.steps, 1))),
+            dt_s=s.dt_s,
+            first_step=0,
+            log_steps=np.zeros(0, dtype=np.int64),  # no step is recorded
+            log_row=0,
+            log=LogBuffers(
+                np.zeros((1, nx)), np.zeros((1, n, 5)), np.zeros((1, n)), np.zeros((1, 3))
+            ),
+            scratch=Scratch(np.zeros((6, nx)), np.zeros((n, 4))),
+            faults=no_faults(n),  # the fault-free loop
         )
-        self._no_log = np.zeros(0, dtype=np.int64)  # no step is recorded
-        self._scratch = Scratch(np.zeros((6, nx)), np.zeros((n, 4)))
 
     def split(self, full: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         nx, ni = self.layout.plant_size, self.layout.n_integral
@@ -366,11 +358,13 @@ class PeriodMap:
         return np.concatenate([x, integral, attitude_integral.ravel()])
 
     def forces(self, full: np.ndarray, allocator: Any) -> tuple[np.ndarray, AllocationResult]:
-        """Cable forces (world) that ``allocator`` gives at ``full`` (LQR integral advanced)."""
-        x, integral, _ = self.split(full)
-        self.controller.integral_state = integral
+        """Cable forces (world) that ``allocator`` gives at ``full`` (the load controller's
+        state advanced)."""
+        x, controller_state, _ = self.split(full)
+        self.controller.set_state(controller_state)
         system = dataclasses.replace(self.system, allocator=allocator)
-        _, _, result, forces_world = control_period(system, x, self.reference.point, self.period_s)
+        preview = self.reference.preview
+        _, _, result, forces_world = control_period(system, x, preview, self.period_s)
         return forces_world, result
 
     def step(self, full: np.ndarray, allocator: Any) -> tuple[np.ndarray, AllocationResult]:
@@ -380,17 +374,13 @@ class PeriodMap:
         forces_world, result = self.forces(full, allocator)
         if result.failed:
             raise AnalysisError(f"the allocation failed ({result.status.name}) in the analysis")
-        code, _, body = advance(
-            x, self.plant, self.model, self.gains, self.system.settings.limits, forces_world,
-            attitude_integral, self._v_des, self._a_des, self._disturbance, self._wind,
-            self.system.settings.dt_s, 0, self._no_log, 0, self._log, self._scratch,
-            no_faults(self.plant.n_quadrotors),  # the fault-free loop (issue 17)
-        )  # fmt: skip
+        tables = self._tables._replace(x=x, attitude_integral=attitude_integral)
+        code, _, body = advance(*kernel_call(tables, 0, self.steps, 0, forces_world))
         if code != OK:
             raise AnalysisError(
                 f"the loop diverged in the analysis: {DIVERGENCE_REASONS[code]} (body {body})"
             )
-        moved = self.join(x, self.controller.integral_state.copy(), attitude_integral)
+        moved = self.join(x, self.controller.get_state(), attitude_integral)
         return self.layout.shift(moved, -self.reference.point.velocity_mps * self.period_s), result
 
     def __call__(self, full: np.ndarray, allocator: Any) -> np.ndarray:
@@ -467,17 +457,20 @@ def _initial_guess(phi: PeriodMap) -> np.ndarray:
             getattr(system.allocator, "model_offsets", True),
             system.quad_controller.trim_integral, velocity_mps=point.velocity_mps,
         )  # fmt: skip
-    return phi.join(x, _integral_for(phi, x, wrench), attitude_integral)
+    return phi.join(x, _controller_state_for(phi, x, wrench), attitude_integral)
 
 
-def _integral_for(phi: PeriodMap, x: np.ndarray, wrench: np.ndarray) -> np.ndarray:
-    """The LQR integral state whose command (dt = 0) best matches ``wrench`` (affine in it)."""
+def _controller_state_for(phi: PeriodMap, x: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+    """A design with :data:`Capability.INTEGRAL_STATE`: the integral whose command (dt = 0)
+    best matches ``wrench`` (affine in it); any other: its state after reset."""
+    if not declares(phi.controller, Capability.INTEGRAL_STATE):
+        return phi.controller.get_state()
     state = load_state(x, load_frame(x, phi.model.quad_attachment_m)[0])
     size = phi.layout.n_integral
 
     def command(integral: np.ndarray) -> np.ndarray:
-        phi.controller.integral_state = integral
-        return phi.controller.wrench(state, phi.reference.point, 0.0)
+        phi.controller.set_state(integral)
+        return phi.controller.wrench(state, phi.reference.preview, 0.0)
 
     base = command(np.zeros(size))
     columns = np.stack([command(np.eye(size)[k]) - base for k in range(size)], axis=1)
@@ -499,10 +492,12 @@ def active_rows(phi: PeriodMap, full: np.ndarray) -> np.ndarray:
 def find_trim(phi: PeriodMap, relative_step: float, max_iterations: int = 8) -> Trim:
     """The fixed point z* = Phi(z*) by Newton's method on the frozen-active-set loop; the active
     set is re-identified at each new trim until it stays the same."""
-    if not hasattr(phi.system.allocator, "constraint_values"):
-        raise AnalysisError(
-            f"allocation={type(phi.system.allocator).__name__}: the analysis needs an eq. 22 "
-            "allocator (nullspace_qp or slsqp)"
+    allocator = phi.system.allocator
+    if not declares(allocator, Capability.CONSTRAINT_ROWS):
+        raise ConfigError(
+            f"allocation ({type(allocator).__module__}.{type(allocator).__name__}): the analysis "
+            "freezes the eq. 22 rows at the trim and this design declares no constraint_rows "
+            "capability (use nullspace_qp or slsqp, or see slcli.control.interfaces)"
         )
     real: ConstrainedAllocator = phi.system.allocator  # type: ignore[assignment]
     layout = phi.layout
@@ -675,7 +670,7 @@ class Analysis:
     trim: Trim
     modes: list[Mode]
     validation: KickValidation | None
-    lqr_gain: np.ndarray
+    lqr_gain: np.ndarray | None  # None: a design without a linear gain
 
 
 def analyze_system(
@@ -702,7 +697,7 @@ def analyze_system(
         trim,
         modes,
         validation,
-        np.asarray(system.load_controller.gain),
+        linear_gain(system.load_controller),
     )
 
 
@@ -727,7 +722,7 @@ def summary_of(analysis: Analysis) -> dict[str, Any]:
         "trim_residual": trim.residual,
         "active_rows": " ".join(map(str, trim.active_rows)),
         "allocation_mismatch_N": trim.allocation_mismatch_N,
-        "lqr_gain": analysis.lqr_gain.tolist(),
+        "lqr_gain": None if analysis.lqr_gain is None else analysis.lqr_gain.tolist(),
     }
     if analysis.validation is not None:
         v = analysis.validation

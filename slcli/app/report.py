@@ -62,7 +62,7 @@ def static_attitude_limits(
 
 def point_mass_peaks(experiment: Experiment) -> dict[str, float]:
     """Ideal point-mass peak excursion in y and z for the §5.3 step, under the run's own gains."""
-    gain = np.asarray(experiment.outcome.lqr_gain)
+    gain = np.asarray(experiment.outcome.lqr_gain)  # the report's LQR: a linear gain
     plant = experiment.cfg.plant
     ki = float(experiment.cfg.load_controller.get("integral_gain", 0.0))
     peaks = {}
@@ -123,7 +123,7 @@ def write_report(out_dir: Path, overrides: list[str] | None = None) -> Evidence:
             "cone_half_angle_deg": allocator.cone_half_angle_deg,
             "min_tension_N": allocator.min_tension_N,
             "physical_velocity_gain": float(
-                experiments["probe", "physical design"].outcome.lqr_gain[1, 7]
+                np.asarray(experiments["probe", "physical design"].outcome.lqr_gain)[1, 7]
             ),
         },
     )

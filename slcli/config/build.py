@@ -18,6 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 from slcli.config.checks import check_config
 from slcli.config.faults import fault_plan
 from slcli.config.schema import team_geometry, validate
+from slcli.control.interfaces import FAMILIES, missing_members
 from slcli.errors import ConfigError, show_value
 from slcli.model.params import PlantParams, rotor_set_max_thrust_N
 from slcli.model.quadrotor import mixer_matrices
@@ -54,6 +55,21 @@ def _plugin(cfg: DictConfig, key: str, share: dict[str, Any] | None = None) -> A
             raise ConfigError(f"{key}.{cause}") from error
         target = node.get("_target_", "?") if isinstance(node, DictConfig) else "?"
         raise ConfigError(f"{key} ({target}): {str(cause).splitlines()[0]}") from error
+
+
+def _family_plugin(cfg: DictConfig, key: str) -> Any:
+    """The plugin at ``key`` (a control family of slcli.control.interfaces), checked to have
+    every member the run calls: one line naming the missing ones instead of an AttributeError
+    after the simulation."""
+    plugin = _plugin(cfg, key)
+    missing = missing_members(plugin, key)
+    if missing:
+        protocol = FAMILIES[key][0].__name__
+        raise ConfigError(
+            f"{key} ({type(plugin).__module__}.{type(plugin).__qualname__}): lacks "
+            f"{', '.join(missing)} of slcli.control.interfaces.{protocol}"
+        )
+    return plugin
 
 
 def plant_params(cfg: DictConfig, cable: Any) -> PlantParams:
@@ -110,9 +126,9 @@ def assemble(cfg: DictConfig) -> System:
     start = cfg.scenario.initial_position_m
     system = System(
         plant=plant,
-        load_controller=_plugin(cfg, "load_controller"),
-        allocator=_plugin(cfg, "allocation"),
-        quad_controller=_plugin(cfg, "quad_controller"),
+        load_controller=_family_plugin(cfg, "load_controller"),
+        allocator=_family_plugin(cfg, "allocation"),
+        quad_controller=_family_plugin(cfg, "quad_controller"),
         trajectory=trajectory,
         disturbance=_plugin(cfg, "scenario.disturbance"),
         settings=settings,

@@ -30,7 +30,7 @@ import time
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
 from itertools import combinations
-from typing import Annotated, Protocol
+from typing import Annotated, ClassVar, Protocol
 
 import numpy as np
 import piqp
@@ -42,6 +42,7 @@ from slcli.control.constraints import (
     constraint_count,
     constraint_rows,
 )
+from slcli.control.interfaces import Capability
 from slcli.control.reach import predicted_position
 from slcli.rules import NON_NEGATIVE, POSITIVE, Range
 
@@ -150,50 +151,21 @@ class ExtraRows(Protocol):
         ...
 
 
-class Allocator(Protocol):
-    """Allocation plugin interface.
-
-    ``model_offsets``: the allocation predicts the quadrotor positions P_i with the cable
-    offsets o_i, and the hover trim places each quadrotor and balances its offset moment; with
-    ``false`` both treat the cables as attached at the quadrotors' c.g. (o_i = 0), as the report
-    did. The plant always has the offsets.
-    """
-
-    model_offsets: bool
-
-    @property
-    def safety_distance_m(self) -> float:
-        """d_s, the separation the allocation keeps between quadrotors [m] (0: none)."""
-        ...
-
-    def reset(self, geometry: AllocationGeometry) -> None: ...
-
-    def warm_start(self, forces_body_N: np.ndarray) -> None:
-        """Continue from cable forces (n, 3) of the present geometry's team (issue 17: a team
-        rebuilt after a fault starts from the forces its cables carry)."""
-        ...
-
-    def allocate(
-        self,
-        wrench_body: np.ndarray,
-        quad_offsets_body: np.ndarray,
-        extra: ExtraRows | None = None,
-    ) -> AllocationResult:
-        """Cable forces (n, 3, load body frame) for a load wrench (F, M) in the load body frame;
-        ``extra``: rows for the optional block of ``geometry.extra_rows`` (absent: inactive)."""
-        ...
-
-
 @dataclass
 class LeastNormAllocator:
     """Eq. 20 only: no constraints (quadrotors may collide; a baseline)."""
 
     model_offsets: bool = True  # (the split ignores them; the hover trim reads the switch)
+    capabilities: ClassVar[frozenset[Capability]] = frozenset()
 
     @property
     def safety_distance_m(self) -> float:
         """No separation is kept."""
         return 0.0
+
+    @property
+    def geometry(self) -> AllocationGeometry:
+        return self._geometry
 
     def reset(self, geometry: AllocationGeometry) -> None:
         self._geometry = geometry
@@ -226,7 +198,12 @@ class ConstrainedAllocatorBase:
     seed: Annotated[int, NON_NEGATIVE] = 0
     feasibility_tolerance: Annotated[float, POSITIVE] = 1e-4
     model_offsets: bool = True
+    capabilities: ClassVar[frozenset[Capability]] = frozenset({Capability.CONSTRAINT_ROWS})
     _c: np.ndarray = field(init=False, repr=False, default_factory=lambda: np.zeros(0))
+
+    @property
+    def geometry(self) -> AllocationGeometry:
+        return self._geometry
 
     def _limits(self) -> ConstraintLimits:
         return ConstraintLimits(

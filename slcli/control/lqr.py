@@ -8,12 +8,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Annotated, Protocol
+from typing import Annotated, ClassVar
 
 import numpy as np
 from numba import njit
 
 from slcli.control.gain_cache import lqr_gain
+from slcli.control.interfaces import Capability, LoadState, ReferencePreview
 from slcli.model.frames import rotation_log
 from slcli.model.params import PlantParams
 from slcli.rules import NON_NEGATIVE, POSITIVE, Length, OneOf
@@ -25,29 +26,6 @@ REPORT_INTEGRAL, AUGMENTED_INTEGRAL = 0, 1
 #: Feed-forward of the force command: ``full`` = m_l (g e_z + a_des) + A_l v_des; ``gravity`` =
 #: eq. 16 as printed plus only the m_l g e_z that the printed equation needs to hover.
 FEEDFORWARD_MODES = ("full", "gravity")
-
-
-@dataclass
-class LoadState:
-    """Load state as the controllers see it (world position/velocity, body rates)."""
-
-    position_m: np.ndarray
-    velocity_mps: np.ndarray
-    quaternion_wxyz: np.ndarray
-    angular_velocity_radps: np.ndarray
-    rotation: np.ndarray  # (3, 3) body -> world
-
-
-class LoadController(Protocol):
-    """Load controller plugin interface."""
-
-    gain: np.ndarray  # the gain matrix actually used (6 x 12, or 6 x 15 when augmented)
-
-    def reset(self, plant: PlantParams) -> None: ...
-
-    def wrench(self, state: LoadState, ref: ReferencePoint, dt_s: float) -> np.ndarray:
-        """(F_world [3], M_body [3]) for the current state and reference sample."""
-        ...
 
 
 def simplified_model(
@@ -87,7 +65,16 @@ class LqrLoadController:
     F = m_l g e_z + K_p e_p + K_v e_v [+ K_I int e_p]                   (feedforward: gravity)
     M = K_att e_att + K_rate (omega_des - omega), e_att = log(R^T R_des) (body frame),
     so large yaw and angle wrapping are handled by the rotation error, not Euler differences.
+
+    A :class:`~slcli.control.interfaces.LoadController` with a linear gain; its state is the
+    position-error integral int e_p [m s] (eq. 16, or the LQI states). It reads the first sample
+    of the reference preview only.
     """
+
+    capabilities: ClassVar[frozenset[Capability]] = frozenset(
+        {Capability.LINEAR_GAIN, Capability.INTEGRAL_STATE}
+    )
+    preview_steps: ClassVar[int] = 1
 
     state_weights: Annotated[Sequence[float], Length(12), NON_NEGATIVE] = (
         100, 100, 100, 400, 400, 400, 4, 4, 4, 4, 4, 4,
@@ -120,14 +107,11 @@ class LqrLoadController:
         self._drag = np.asarray(plant.load_drag_Nspm, dtype=float)
         self._gravity = plant.gravity_mps2
 
-    @property
-    def integral_state(self) -> np.ndarray:
-        """The position-error integral int e_p [m s] (eq. 16, or the LQI states): the
-        controller's only memory, read and set by the closed-loop analysis."""
-        return self._integral
+    def get_state(self) -> np.ndarray:
+        """The position-error integral int e_p [m s] (3,): the controller's only memory."""
+        return self._integral.copy()
 
-    @integral_state.setter
-    def integral_state(self, value: np.ndarray) -> None:
+    def set_state(self, value: np.ndarray) -> None:
         self._integral = np.array(value, dtype=float)
 
     def error_vector(self, state: LoadState, ref: ReferencePoint) -> np.ndarray:
@@ -137,7 +121,8 @@ class LqrLoadController:
             ref.position_m, ref.velocity_mps, ref.rotation, ref.body_rate_radps,
         )  # fmt: skip
 
-    def wrench(self, state: LoadState, ref: ReferencePoint, dt_s: float) -> np.ndarray:
+    def wrench(self, state: LoadState, preview: ReferencePreview, dt_s: float) -> np.ndarray:
+        ref = preview.at(0)
         return lqr_wrench(
             self.gain, self._integral, INTEGRAL_MODES.index(self.integral), self.integral_gain,
             self.integral_limit_ms, dt_s, self._mass, self._drag, self._gravity,

@@ -236,3 +236,35 @@ def euler_rates_to_body_rates(euler_rad: np.ndarray, euler_rate: np.ndarray) -> 
     q = np.cos(roll) * dpitch + np.sin(roll) * np.cos(pitch) * dyaw
     r = -np.sin(roll) * dpitch + np.cos(roll) * np.cos(pitch) * dyaw
     return np.stack([p, q, r], axis=-1)
+
+
+def quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The Hamilton product a (x) b of scalar-first quaternions (rotation b, then a)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
+
+
+def quaternion_exp(rotation_vector: np.ndarray) -> np.ndarray:
+    """The unit quaternion of a rotation vector [rad]: exp(delta / 2)."""
+    angle = float(np.linalg.norm(rotation_vector))
+    if angle < 1e-300:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    return np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * rotation_vector / angle])
+
+
+def quaternion_log(q: np.ndarray) -> np.ndarray:
+    """The rotation vector [rad] of a unit quaternion (inverse of :func:`quaternion_exp`; the
+    shorter of the two rotations q and -q stand for)."""
+    q = q if q[0] >= 0 else -q
+    s = float(np.linalg.norm(q[1:]))
+    if s < 1e-300:
+        return np.zeros(3)
+    return 2.0 * math.atan2(s, q[0]) * q[1:] / s

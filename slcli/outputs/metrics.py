@@ -49,7 +49,7 @@ def summarize(
     wall_time_s: float,
     max_thrust_N: float,
     settling_tolerance_m: float,
-    lqr_gain: np.ndarray,
+    lqr_gain: np.ndarray | None,
     cfg_hash: str,
 ) -> dict[str, Any]:
     """The flat summary.json object; non-finite values become null (JSON has no NaN), and a run
@@ -95,7 +95,7 @@ def summarize(
         "wind_speed_rms_mps": wind_speed_rms(log),  # issue 16
         **fault_metrics(log),  # issue 17: fault_time_s, post_fault_*, fault_clearance_min_m
         "cable_force_final_N": log.cable_force_on_load_N[-1].tolist(),
-        "lqr_gain": np.asarray(lqr_gain).tolist(),
+        "lqr_gain": None if lqr_gain is None else np.asarray(lqr_gain).tolist(),
         "config_hash": cfg_hash,
     }
     non_finite = [key for key, value in summary.items() if _has_non_finite(value)]

@@ -25,14 +25,13 @@ from numba import typeof
 
 from slcli.control.geometric import GeometricGains, geometric_control
 from slcli.model.dynamics import rk4_step
-from slcli.model.faults import FaultFlags, no_faults
+from slcli.model.faults import no_faults
 from slcli.model.params import PlantParams
 from slcli.model.state import state_size
 from slcli.processes import die_with_parent, kill_and_reap, second_core_available
 from slcli.sim.kernel import (
     DivergenceLimits,
-    LogBuffers,
-    Scratch,
+    KernelInputs,
     check_divergence,
     hold_forces,
     kernel_cached,
@@ -72,26 +71,18 @@ def _child_signatures(
 PARENT_SHARE = (hold_forces, record_sample, record_acceleration, land_free_falls)
 
 
-def _run_signatures(
-    x: np.ndarray,
-    p: PlantParams,
-    model: PlantParams,
-    gains: GeometricGains,
-    forces: np.ndarray,
-    log: LogBuffers,
-    scratch: Scratch,
-    faults: FaultFlags,
-) -> list[tuple[Any, tuple[Any, ...]]]:
-    """(function, argument types) of :data:`PARENT_SHARE`, from the run's values."""
+def _run_signatures(inputs: KernelInputs) -> list[tuple[Any, tuple[Any, ...]]]:
+    """(function, argument types) of :data:`PARENT_SHARE`, from the run's kernel inputs."""
     vec3 = typeof((0.0, 0.0, 0.0))
     step = typeof(0)
-    xt, ft, log_t = typeof(x), typeof(faults), typeof(log)
+    xt, ft, log_t = typeof(inputs.x), typeof(inputs.faults), typeof(inputs.log)
     types = (
-        (xt, typeof(model), typeof(gains), ft, vec3, vec3, typeof(forces)),
-        (xt, typeof(p), log_t, step, ft),
-        (log_t, step, typeof(scratch)),
+        (xt, typeof(inputs.model), typeof(inputs.gains), ft, vec3, vec3,
+         typeof(inputs.allocated_force)),
+        (xt, typeof(inputs.p), log_t, step, ft),
+        (log_t, step, typeof(inputs.scratch)),
         (xt, ft),
-    )
+    )  # fmt: skip
     return list(zip(PARENT_SHARE, types, strict=True))
 
 
@@ -130,23 +121,12 @@ class CompileAhead:
     def __enter__(self) -> CompileAhead:
         return self
 
-    def finish(
-        self,
-        should_stop: Callable[[], bool],
-        x: np.ndarray,
-        p: PlantParams,
-        model: PlantParams,
-        gains: GeometricGains,
-        forces: np.ndarray,
-        log: LogBuffers,
-        scratch: Scratch,
-        faults: FaultFlags,
-    ) -> None:
+    def finish(self, should_stop: Callable[[], bool], inputs: KernelInputs) -> None:
         """Compile this process's share (:data:`PARENT_SHARE`) for the run's values, then wait
         for the child (or stop it, if ``should_stop``)."""
         if self._pid is None:
             return
-        for function, types in _run_signatures(x, p, model, gains, forces, log, scratch, faults):
+        for function, types in _run_signatures(inputs):
             function.compile(types)
         while not should_stop():
             done, _ = os.waitpid(self._pid, os.WNOHANG)

@@ -188,6 +188,34 @@ def land_free_falls(x: np.ndarray, faults: FaultFlags) -> None:
                 x[b + OMEGA + a] = 0.0
 
 
+class KernelInputs(NamedTuple):
+    """Everything :func:`advance` reads, one field per argument in its order: ``advance(*inputs)``.
+
+    The driver (slcli.sim.period) fills it once per run and replaces the per-period fields
+    (:func:`slcli.sim.period.kernel_call`); a new kernel input is one field here and one
+    parameter of :func:`advance` (a test checks that the two agree).
+    """
+
+    x: np.ndarray  # the closed-loop plant state (slcli.model.state), advanced in place
+    p: PlantParams  # the plant as it is
+    model: PlantParams  # the plant the quadrotor controllers were designed for
+    gains: GeometricGains
+    limits: DivergenceLimits
+    allocated_force: np.ndarray  # (n, 3) [N] world frame, held over the period
+    attitude_integral: np.ndarray  # (n, 3) [rad s] e_RI of eq. 34, advanced in place
+    desired_velocity: np.ndarray  # (steps, 3) [m/s] the load's, eq. 23
+    desired_acceleration: np.ndarray  # (steps, 3) [m/s^2]
+    disturbance: np.ndarray  # (steps, 6) [N, N m] F, M world
+    wind: np.ndarray  # (steps, 3) [m/s] air velocity, world
+    dt_s: float
+    first_step: int  # the global step of row 0 of the tables
+    log_steps: np.ndarray  # sorted global steps, one per row of ``log``
+    log_row: int  # the first entry of ``log_steps`` >= ``first_step``
+    log: LogBuffers
+    scratch: Scratch
+    faults: FaultFlags
+
+
 @kernel_jit
 def advance(
     x: np.ndarray,

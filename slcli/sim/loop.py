@@ -2,9 +2,10 @@
 
 Every allocation period T_opt the driver reads the load state, asks the load controller for the
 wrench F_CG (eq. 12-16), splits it between the cables (eq. 17-22) and holds the result while the
-compiled kernel runs the physics steps with the geometric controllers (eq. 23-34). The run starts
-from the hover trim of one allocation (report §5) and ends at the scenario duration, at the first
-sign of divergence, when the allocation stays infeasible, or when it is interrupted.
+compiled kernel runs the physics steps with the geometric controllers (eq. 23-34): one
+:mod:`slcli.sim.period`. The run starts from the hover trim of one allocation (report §5) and
+ends at the scenario duration or at the first :class:`~slcli.sim.period.Ending` (divergence, an
+allocation that stays infeasible, a team a fault left unable to carry the load, an interrupt).
 """
 
 from __future__ import annotations
@@ -13,30 +14,51 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
 from tqdm import tqdm
 
-from slcli.control.allocation import AllocationGeometry, AllocationResult, SolveStatus
-from slcli.control.lqr import LoadState
-from slcli.model.frames import load_frame
+from slcli.control.allocation import AllocationResult
+from slcli.control.interfaces import (
+    Capability,
+    LinearGain,
+    LoadController,
+    ReferencePreview,
+    declares,
+)
 from slcli.model.rotation import matrices_to_euler, quaternions_to_matrices, rotation_angle
 from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, VEL, state_size
-from slcli.scenario.trajectory import ReferencePoint
+from slcli.scenario.trajectory import Reference
 from slcli.scenario.wind import NoWind
 from slcli.sim.compile_ahead import CompileAhead
 from slcli.sim.faults import FaultRuntime
 from slcli.sim.kernel import (
     COMPILE_ESTIMATE_S,
-    DIVERGENCE_REASONS,
     OK,
+    KernelInputs,
     LogBuffers,
     Scratch,
     advance,
     compiled_overload,
     kernel_cached,
     record_final_sample,
+)
+from slcli.sim.period import (
+    Ending,
+    EndReason,
+    allocation_ending,
+    control_period,
+    failing_since,
+    interrupt_ending,
+    kernel_call,
+    kernel_ending,
+    position_ending,
+    rebuild_team,
+    team_ending,
+    team_geometry,
+    terrain_ending,
 )
 from slcli.sim.runlog import RunLog, quadrotor_pairs
 from slcli.sim.system import System
@@ -55,84 +77,16 @@ class Outcome:
     status: str  # ok | diverged | infeasible | interrupted
     status_reason: str
     log: RunLog
-    lqr_gain: np.ndarray
+    lqr_gain: np.ndarray | None  # the load controller's linear gain; None: a design without one
     sim_time_s: float
     wall_time_s: float
 
 
-def load_state(x: np.ndarray, rotation: np.ndarray) -> LoadState:
-    return LoadState(
-        x[POS : POS + 3].copy(),
-        x[VEL : VEL + 3].copy(),
-        x[QUAT : QUAT + 4].copy(),
-        x[OMEGA : OMEGA + 3].copy(),
-        rotation,
-    )
-
-
-def control_period(
-    system: System,
-    x: np.ndarray,
-    ref: ReferencePoint,
-    dt_s: float,
-    team: np.ndarray | None = None,
-) -> tuple[LoadState, np.ndarray, AllocationResult, np.ndarray]:
-    """One allocation period: load state -> wrench F_CG (eq. 12-16) -> allocation in the load
-    frame (eq. 17-22) -> cable forces in the world frame. Returns (state, wrench, result, F).
-
-    ``team``: indices of the cables the allocation may use (all when None; issue 17)."""
-    frame = load_frame(x, system.controller_plant.quad_attachment_m)
-    state = load_state(x, frame[0])
-    wrench = system.load_controller.wrench(state, ref, dt_s)
-    result, forces_world = allocate_world(system, x, wrench, frame, team)
-    return state, wrench, result, forces_world
-
-
-def allocate_world(
-    system: System,
-    x: np.ndarray,
-    wrench: np.ndarray,
-    frame: tuple[np.ndarray, np.ndarray] | None = None,
-    team: np.ndarray | None = None,
-) -> tuple[AllocationResult, np.ndarray]:
-    """Load wrench (F world, M body) -> allocation in the load frame -> forces in world frame.
-
-    ``frame`` is ``load_frame(x, ...)`` when the caller has it already. With ``team`` (cable
-    indices) only those cables are allocated; the others get zero force.
-    """
-    load_rot, offsets = (
-        frame if frame is not None else load_frame(x, system.controller_plant.quad_attachment_m)
-    )
-    wrench_body = np.concatenate([load_rot.T @ wrench[:3], wrench[3:]])
-    members = offsets if team is None else offsets[team]
-    if system.terrain is None:
-        result = system.allocator.allocate(wrench_body, members)
-    else:  # issue 7: quadrotor clearance rows over the terrain (slcli.control.clearance)
-        rows = system.terrain.clearance_rows(x[POS : POS + 3], load_rot, members.shape[0])
-        result = system.allocator.allocate(wrench_body, members, rows)
-    if team is not None:
-        forces = np.zeros_like(offsets)
-        forces[team] = result.forces_body_N
-        result.forces_body_N = forces
-    return result, result.forces_body_N @ load_rot.T
-
-
-def rebuild_team(system: System, x: np.ndarray, team: np.ndarray, forces_world: np.ndarray) -> None:
-    """Issue 17: G (eq. 18-19), its null space, the separation pairs and the constraint rows
-    for the cables in ``team`` (indices), warm-started from the forces they carry now."""
-    p = system.controller_plant  # the allocation knows the design model (issue 16)
-    extra_rows = 0 if system.terrain is None else team.size
-    system.allocator.reset(
-        AllocationGeometry(
-            p.load_attachment_m[team],
-            p.cable_length_m[team],
-            p.cable_stiffness_Npm,
-            extra_rows,
-            None if system.faults is None else system.faults.min_tension_after_N,
-        )
-    )
-    load_rot = load_frame(x, p.quad_attachment_m)[0]
-    system.allocator.warm_start(forces_world[team] @ load_rot)
+def linear_gain(controller: LoadController) -> np.ndarray | None:
+    """The gain of a design that declares :data:`Capability.LINEAR_GAIN`, else None."""
+    if not declares(controller, Capability.LINEAR_GAIN):
+        return None
+    return np.asarray(cast(LinearGain, controller).gain)
 
 
 def ground_height(system: System) -> Callable[[float, float], float]:
@@ -143,192 +97,238 @@ def ground_height(system: System) -> Callable[[float, float], float]:
     return lambda x_m, y_m: float(np.asarray(surface.height(np.array([x_m]), np.array([y_m])))[0])
 
 
+@dataclass
+class Run:
+    """One run between its set-up and its log: the tables, the state and what is recorded."""
+
+    system: System
+    steps_per_period: int
+    n_steps: int
+    n_periods: int
+    reference: Reference  # one row per period, plus the load controller's preview past the end
+    tables: KernelInputs  # the kernel's inputs; per-step rows for the whole run
+    runtime: FaultRuntime
+    wrench: np.ndarray  # of the present period (the trim's before the first)
+    result: AllocationResult
+    team: np.ndarray | None = None  # the cable indices the allocation uses; None: all
+    failing_since_s: float | None = None
+    wrenches: np.ndarray = field(init=False)
+    allocated: np.ndarray = field(init=False)
+    alloc_results: list[AllocationResult] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        n = self.system.plant.n_quadrotors
+        self.wrenches = np.zeros((self.n_periods, 6))
+        self.allocated = np.zeros((self.n_periods, n, 3))
+
+    def preview(self, period: int) -> ReferencePreview:
+        return ReferencePreview(self.reference, period, self.system.load_controller.preview_steps)
+
+
+def set_up(system: System) -> Run:
+    """The run's tables (reference, disturbance, wind at every step), the controllers reset, the
+    hover trim of one allocation at the initial pose (report §5) and the log buffers."""
+    p, s = system.plant, system.settings
+    n = p.n_quadrotors
+    model = system.controller_plant  # the controllers' nominal design
+    gains = system.quad_controller.gains()
+    steps_per_period = round(s.allocation_period_s / s.dt_s)
+    n_steps = round(s.duration_s / s.dt_s)
+    n_periods = -(-n_steps // steps_per_period)  # the last period may be cut short
+    step_times = np.arange(n_steps) * s.dt_s
+    # the quadrotor controllers read the load's desired motion every step (eq. 23), the load
+    # controller its reference preview at the start of each period
+    step_reference = system.trajectory.sample(step_times)
+    preview_steps = system.load_controller.preview_steps
+    period_times = np.arange(n_periods + preview_steps - 1) * steps_per_period * s.dt_s
+    reference = system.trajectory.sample(period_times)
+    ground = None if system.terrain is None else system.terrain.surface.height
+    wind = system.wind.sample(
+        step_times, step_reference.position_m, step_reference.velocity_mps, ground
+    )
+    system.load_controller.reset(model)
+    system.allocator.reset(team_geometry(system))
+
+    x = np.zeros(state_size(n))
+    x[POS : POS + 3] = system.initial_position_m
+    x[QUAT : QUAT + 4] = system.initial_quaternion_wxyz
+    preview = ReferencePreview(reference, 0, preview_steps)
+    for _ in range(3):  # the cable offsets depend on the trimmed attitudes: allocate, trim, again
+        _, wrench, result, forces_world = control_period(system, x, preview, 0.0)
+        x, attitude_integral = hover_trim(
+            p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world,
+            system.allocator.model_offsets, system.quad_controller.trim_integral,
+        )  # fmt: skip
+
+    log_steps = log_sample_steps(n_steps, s.dt_s, s.log_rate_hz)
+    n_samples = log_steps.size
+    log = LogBuffers(
+        np.zeros((n_samples, x.size)),
+        np.zeros((n_samples, n, 5)),
+        np.zeros((n_samples, n)),
+        np.zeros((n_samples, 3)),
+    )
+    runtime = FaultRuntime(system.faults, n, s.dt_s, ground_height(system))
+    tables = KernelInputs(
+        x=x,
+        p=p,
+        model=model,
+        gains=gains,
+        limits=s.limits,
+        allocated_force=forces_world,
+        attitude_integral=attitude_integral,
+        desired_velocity=np.ascontiguousarray(step_reference.velocity_mps),
+        desired_acceleration=np.ascontiguousarray(step_reference.acceleration_mps2),
+        disturbance=np.ascontiguousarray(system.disturbance.sample(step_times)),
+        wind=np.ascontiguousarray(wind),
+        dt_s=s.dt_s,
+        first_step=0,
+        log_steps=log_steps,
+        log_row=0,
+        log=log,
+        scratch=Scratch(np.zeros((6, x.size)), np.zeros((n, 4))),
+        faults=runtime.flags,
+    )
+    return Run(
+        system, steps_per_period, n_steps, n_periods, reference, tables, runtime, wrench, result
+    )
+
+
+def bind_kernel(run: Run, ahead: CompileAhead, should_stop: Callable[[], bool]) -> Any:
+    """The kernel's machine code for this run's argument types (compiled or loaded first)."""
+    if not kernel_cached() and run.system.settings.progress:
+        print(
+            f"slcli: compiling the simulation kernels (first run only, ~{COMPILE_ESTIMATE_S} s)",
+            file=sys.stderr,
+            flush=True,
+        )
+    # with an empty cache: this process's share of the compile, then the forked child's
+    ahead.finish(should_stop, run.tables)
+    # zero steps: compiles (or loads) the kernel before the progress bar's clock starts
+    warm_up = kernel_call(run.tables, 0, 0, 0, run.tables.allocated_force)
+    advance(*warm_up)
+    # every period passes the same objects, or arrays made the same way (the held forces: a
+    # fresh C-ordered float64 (n, 3) product; rows of C-ordered tables): the same types
+    return compiled_overload(advance, warm_up)
+
+
+def begin_period(run: Run, period: int, should_stop: Callable[[], bool]) -> Ending | None:
+    """The control side of period ``period``: faults detected, the control period (eq. 12-22)
+    and its records; the first ending found, if any."""
+    system, runtime, s = run.system, run.runtime, run.system.settings
+    x, forces_world = run.tables.x, run.tables.allocated_force
+    first = period * run.steps_per_period
+    t_s = first * s.dt_s
+    detected = runtime.detect(t_s, x)
+    if detected:  # the allocation learns which cables are gone
+        if ending := team_ending(runtime, system, detected, t_s, first):
+            return ending
+        run.team = np.flatnonzero(runtime.team)
+        rebuild_team(system, x, run.team, forces_world)
+    if period > 0:
+        state, run.wrench, run.result, candidate = control_period(
+            system, x, run.preview(period), s.allocation_period_s, run.team
+        )
+        if not run.result.failed:
+            forces_world = candidate
+        reference_m = run.reference.position_m[period]
+        limit_m = s.max_position_error_m
+        if ending := position_ending(reference_m, state.position_m, limit_m, t_s, first):
+            return ending
+    run.failing_since_s = failing_since(run.result, run.failing_since_s, t_s)
+    run.alloc_results.append(run.result)
+    run.wrenches[period] = run.wrench
+    run.allocated[period] = forces_world
+    run.tables = run.tables._replace(allocated_force=forces_world)
+    if ending := allocation_ending(run.failing_since_s, t_s, s.infeasible_after_s, first):
+        return ending
+    return interrupt_ending(should_stop, t_s, first)
+
+
+def physics_period(run: Run, physics: Any, period: int) -> Ending | None:
+    """The physics steps of period ``period`` with the held forces (eq. 1-11, 23-34), split at
+    fault onsets; a divergence or a body under the terrain ends the run."""
+    tables, runtime = run.tables, run.runtime
+    first = period * run.steps_per_period
+    last = min(first + run.steps_per_period, run.n_steps)
+    for start, stop in runtime.segments(first, last):
+        runtime.begin(start, tables.x)
+        log_row = int(np.searchsorted(tables.log_steps, start))
+        held = tables.allocated_force
+        code, done, body = physics(*kernel_call(tables, start, stop, log_row, held))
+        if code != OK:
+            break
+    runtime.update_landing(tables.x)
+    return kernel_ending(code, start + done, body, tables.dt_s) or terrain_ending(
+        run.system, tables.x, last
+    )
+
+
+def run_periods(run: Run, physics: Any, should_stop: Callable[[], bool]) -> Ending:
+    """Every period in turn, to the scenario's end or the first ending."""
+    bar = tqdm(
+        total=run.n_periods,
+        desc=run.system.scenario,
+        unit="period",
+        delay=2.0,
+        leave=False,
+        disable=not run.system.settings.progress,
+    )
+    try:
+        for period in range(run.n_periods):
+            if ending := begin_period(run, period, should_stop):
+                return ending
+            ending = physics_period(run, physics, period)
+            bar.update(1)
+            if ending:
+                return ending
+    finally:
+        bar.close()
+    return Ending(EndReason.SCENARIO_END, "", run.n_steps)
+
+
+def close_log(run: Run, ending: Ending) -> RunLog:
+    """The final sample (the state at the ending's step closes the log; the rows before it are
+    on the log grid, and ``log_steps`` ends with n_steps >= end_step, so the row exists) and
+    the run's history."""
+    system, tables = run.system, run.tables
+    log_steps, end_step = tables.log_steps, ending.end_step
+    final_row = int(np.searchsorted(log_steps, end_step))
+    last_step = min(end_step, run.n_steps - 1)
+    record_final_sample(
+        tables.x, tables.p, tables.disturbance[last_step], tables.wind[last_step], tables.log,
+        final_row, tables.scratch, tables.faults, tables.dt_s,
+    )  # fmt: skip
+    sample_steps = log_steps[: final_row + 1].copy()
+    sample_steps[-1] = end_step
+    still_air = isinstance(system.wind, NoWind)
+    runlog = build_runlog(
+        system, tables.log, final_row + 1, sample_steps, run.steps_per_period, run.wrenches,
+        run.allocated, run.alloc_results,
+        None if still_air else tables.wind[np.minimum(sample_steps, run.n_steps - 1)],
+    )  # fmt: skip
+    runlog.faults, runlog.reconfigured_time_s = run.runtime.events, run.runtime.reconfigured_time_s
+    return runlog
+
+
 def simulate(
     system: System,
     should_stop: Callable[[], bool] = lambda: False,
 ) -> Outcome:
     """Run the scenario of ``system`` and return its outcome (never raises on divergence)."""
     wall_start = time.perf_counter()
-    p, s = system.plant, system.settings
-    n = p.n_quadrotors
-    model = system.controller_plant  # the controllers' nominal design (issue 16)
-    gains = system.quad_controller.gains()
-    with CompileAhead(p, model, gains, s.limits) as ahead:  # forks a compile child if cold
-        steps_per_period = round(s.allocation_period_s / s.dt_s)
-        n_steps = round(s.duration_s / s.dt_s)
-        n_periods = -(-n_steps // steps_per_period)  # the last period may be cut short
-        step_times = np.arange(n_steps) * s.dt_s
-        # the quadrotor controllers read the load's desired motion every step (eq. 23), the load
-        # controller its full reference at the start of each period
-        step_reference = system.trajectory.sample(step_times)
-        desired_velocity = np.ascontiguousarray(step_reference.velocity_mps)
-        desired_acceleration = np.ascontiguousarray(step_reference.acceleration_mps2)
-        reference = system.trajectory.sample(step_times[::steps_per_period])
-        disturbance = np.ascontiguousarray(system.disturbance.sample(step_times))
-        ground = None if system.terrain is None else system.terrain.surface.height
-        wind = np.ascontiguousarray(
-            system.wind.sample(
-                step_times, step_reference.position_m, step_reference.velocity_mps, ground
-            )
-        )
-
-        system.load_controller.reset(model)
-        extra_rows = 0 if system.terrain is None else n  # terrain clearance, one row per quadrotor
-        system.allocator.reset(
-            AllocationGeometry(
-                model.load_attachment_m, model.cable_length_m, model.cable_stiffness_Npm, extra_rows
-            )
-        )
-
-        # Hover trim from one allocation at the initial pose (report §5).
-        x = np.zeros(state_size(n))
-        x[POS : POS + 3] = system.initial_position_m
-        x[QUAT : QUAT + 4] = system.initial_quaternion_wxyz
-        # the cable offsets depend on the trimmed attitudes: allocate, trim, again
-        for _ in range(3):
-            _, wrench, result, forces_world = control_period(system, x, reference.at(0), 0.0)
-            x, attitude_integral = hover_trim(
-                p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world,
-                system.allocator.model_offsets, system.quad_controller.trim_integral,
-            )  # fmt: skip
-
-        log_steps = log_sample_steps(n_steps, s.dt_s, s.log_rate_hz)
-        n_samples = log_steps.size
-        log = LogBuffers(
-            np.zeros((n_samples, x.size)),
-            np.zeros((n_samples, n, 5)),
-            np.zeros((n_samples, n)),
-            np.zeros((n_samples, 3)),
-        )
-        scratch = Scratch(np.zeros((6, x.size)), np.zeros((n, 4)))
-        runtime = FaultRuntime(system.faults, n, s.dt_s, ground_height(system))
-        faults = runtime.flags
-        # the cable indices the allocation uses; None: all (no fault yet)
-        team: np.ndarray | None = None
-        wrenches = np.zeros((n_periods, 6))
-        allocated = np.zeros((n_periods, n, 3))
-        alloc_results: list[AllocationResult] = []
-        status, reason, end_step = "ok", "", n_steps
-        failing_since: float | None = None
-
-        if not kernel_cached() and s.progress:
-            print(
-                "slcli: compiling the simulation kernels "
-                f"(first run only, ~{COMPILE_ESTIMATE_S} s)",
-                file=sys.stderr,
-                flush=True,
-            )
-        # with an empty cache: this process's share of the compile, then the forked child's
-        ahead.finish(
-            should_stop, x, p, model, gains, forces_world, log, scratch, faults,
-        )  # fmt: skip
-        # zero steps: compiles (or loads) the kernel before the progress bar's clock starts
-        warm_up = (
-            x, p, model, gains, s.limits, forces_world, attitude_integral, desired_velocity[:0],
-            desired_acceleration[:0], disturbance[:0], wind[:0], s.dt_s, 0, log_steps, 0, log,
-            scratch, faults,
-        )  # fmt: skip
-        advance(*warm_up)
-        # every period passes the same objects, or arrays made the same way (the held forces: a
-        # fresh C-ordered float64 (n, 3) product; rows of C-ordered tables): the same types
-        physics = compiled_overload(advance, warm_up)
-    bar = tqdm(
-        total=n_periods,
-        desc=system.scenario,
-        unit="period",
-        delay=2.0,
-        leave=False,
-        disable=not s.progress,
-    )
-    for period in range(n_periods):
-        first = period * steps_per_period
-        t_s = first * s.dt_s
-        detected = runtime.detect(t_s, x)
-        if detected:  # issue 17: the allocation learns which cables are gone
-            reason = runtime.team_reason(model.load_attachment_m, detected)
-            if reason:
-                status, reason, end_step = "infeasible", f"{reason} at t={t_s:.3f} s", first
-                break
-            team = np.flatnonzero(runtime.team)
-            rebuild_team(system, x, team, forces_world)
-        if period > 0:
-            state, wrench, result, candidate = control_period(
-                system, x, reference.at(period), s.allocation_period_s, team
-            )
-            if not result.failed:
-                forces_world = candidate
-            error = float(np.linalg.norm(reference.position_m[period] - state.position_m))
-            if error > s.max_position_error_m:
-                status, reason, end_step = (
-                    "diverged",
-                    f"position error {error:.3g} m beyond {s.max_position_error_m} m "
-                    f"at t={t_s:.3f} s",
-                    first,
-                )
-                break
-        if not (result.failed or result.status == SolveStatus.RELAXED):
-            failing_since = None
-        elif failing_since is None:
-            failing_since = t_s
-        alloc_results.append(result)
-        wrenches[period] = wrench
-        allocated[period] = forces_world
-        if failing_since is not None and t_s - failing_since >= s.infeasible_after_s:
-            status = "infeasible"
-            reason = (
-                f"allocation failed or relaxed its constraints continuously since "
-                f"t={failing_since:.3f} s"
-            )
-            end_step = first
-            break
-        if should_stop():
-            status, reason, end_step = "interrupted", f"interrupted at t={t_s:.3f} s", first
-            break
-        last = min(first + steps_per_period, n_steps)
-        for start, stop in runtime.segments(first, last):  # split at fault onsets (issue 17)
-            runtime.begin(start, x)
-            code, done, body = physics(
-                x, p, model, gains, s.limits, forces_world, attitude_integral,
-                desired_velocity[start:stop], desired_acceleration[start:stop],
-                disturbance[start:stop], wind[start:stop], s.dt_s, start, log_steps,
-                int(np.searchsorted(log_steps, start)), log, scratch, faults,
-            )  # fmt: skip
-            if code != OK:
-                break
-        runtime.update_landing(x)
-        bar.update(1)
-        if code != OK:
-            end_step = start + done
-            who = "load" if body < 0 else f"quadrotor {body}"
-            status = "diverged"
-            reason = f"{DIVERGENCE_REASONS[code]} ({who}) at t={end_step * s.dt_s:.3f} s"
-            break
-        below = "" if system.terrain is None else system.terrain.violation(x, n)
-        if below:  # issue 7: a body under the terrain, checked once per allocation period
-            status, reason, end_step = "diverged", f"{below} at t={last * s.dt_s:.3f} s", last
-            break
-    bar.close()
-    # Final sample: the state at end_step closes the log (rows before it are on the log grid;
-    # log_steps ends with n_steps >= end_step, so the row exists).
-    final_row = int(np.searchsorted(log_steps, end_step))
-    last_step = min(end_step, n_steps - 1)
-    record_final_sample(
-        x, p, disturbance[last_step], wind[last_step], log, final_row, scratch, faults, s.dt_s
-    )
-    sample_steps = log_steps[: final_row + 1].copy()
-    sample_steps[-1] = end_step
-    still_air = isinstance(system.wind, NoWind)
-    runlog = build_runlog(
-        system, log, final_row + 1, sample_steps, steps_per_period, wrenches, allocated,
-        alloc_results, None if still_air else wind[np.minimum(sample_steps, n_steps - 1)],
-    )  # fmt: skip
-    runlog.faults, runlog.reconfigured_time_s = runtime.events, runtime.reconfigured_time_s
+    p, s, gains = system.plant, system.settings, system.quad_controller.gains()
+    with CompileAhead(p, system.controller_plant, gains, s.limits) as ahead:
+        run = set_up(system)  # the compile child (a cold cache) runs meanwhile
+        physics = bind_kernel(run, ahead, should_stop)
+    ending = run_periods(run, physics, should_stop)
+    log = close_log(run, ending)
     return Outcome(
-        status,
-        reason,
-        runlog,
-        np.asarray(system.load_controller.gain),
-        float(end_step * s.dt_s),
+        ending.status,
+        ending.message,
+        log,
+        linear_gain(system.load_controller),
+        float(ending.end_step * s.dt_s),
         time.perf_counter() - wall_start,
     )
 

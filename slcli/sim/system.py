@@ -6,9 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from slcli.control.allocation import Allocator
-from slcli.control.geometric import GeometricForceController
-from slcli.control.lqr import LoadController
+from slcli.control.interfaces import Allocator, LoadController, QuadrotorController
 from slcli.model.params import PlantParams
 from slcli.scenario.disturbance import Disturbance
 from slcli.scenario.faults import FaultPlan
@@ -37,7 +35,7 @@ class System:
     plant: PlantParams
     load_controller: LoadController
     allocator: Allocator
-    quad_controller: GeometricForceController
+    quad_controller: QuadrotorController
     trajectory: Trajectory
     disturbance: Disturbance
     settings: SimSettings

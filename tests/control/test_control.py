@@ -32,8 +32,8 @@ from slcli.control.geometric import (
     desired_attitude,
     geometric_control,
 )
+from slcli.control.interfaces import LoadState, ReferencePreview
 from slcli.control.lqr import (
-    LoadState,
     LqrLoadController,
     augment_with_position_integral,
     simplified_model,
@@ -42,7 +42,8 @@ from slcli.model.params import PlantParams
 from slcli.model.rotation import euler_to_matrix, matrix_to_quaternion
 from slcli.model.state import LOAD_SIZE, OMEGA, QUAD_SIZE, QUAT, ROTORS, state_size
 from slcli.scenario.trajectory import Move, PoseTrajectory, Reference
-from slcli.sim.loop import Outcome, allocate_world, simulate
+from slcli.sim.loop import Outcome, simulate
+from slcli.sim.period import allocate_world
 from slcli.sim.system import System
 from slcli.sim.trim import hover_trim
 
@@ -213,7 +214,7 @@ def test_lqr_wrench_on_reference_is_the_feedforward(plant: PlantParams) -> None:
     trajectory = PoseTrajectory(moves=[Move("position", 0.0, 20.0, (5, 3, 8, 10, -10, 70))])
     ref = trajectory.sample(np.array([6.0]))
     controller = _controller(plant)
-    wrench = controller.wrench(_state_on_reference(ref), ref.at(0), 0.05)
+    wrench = controller.wrench(_state_on_reference(ref), ReferencePreview(ref, 0, 1), 0.05)
     expected_force = (
         plant.load_mass_kg * (ref.acceleration_mps2[0] + [0.0, 0.0, plant.gravity_mps2])
         + plant.load_drag_Nspm * ref.velocity_mps[0]
@@ -233,8 +234,8 @@ def test_lqr_feedback_signs_and_position_integral(plant: PlantParams) -> None:
     state.quaternion_wxyz = matrix_to_quaternion(state.rotation)
     controller = _controller(plant)
     gain = controller.gain
-    first = controller.wrench(state, ref.at(0), 1.0)
-    second = controller.wrench(state, ref.at(0), 1.0)
+    first = controller.wrench(state, ReferencePreview(ref, 0, 1), 1.0)
+    second = controller.wrench(state, ReferencePreview(ref, 0, 1), 1.0)
     weight = plant.load_mass_kg * plant.gravity_mps2
     np.testing.assert_allclose(first[:3], [gain[0, 0] * 0.1 + 0.075 * 0.1, 0.0, weight], atol=1e-9)
     np.testing.assert_allclose(second[0] - first[0], 0.075 * 0.1, atol=1e-12)

@@ -17,7 +17,8 @@ from slcli.control.allocation import (
 from slcli.control.clearance import ClearanceRows
 from slcli.control.constraints import cone_polygon, constraint_count, constraint_rows
 from slcli.control.geometric import GeometricForceController, GeometricGains
-from slcli.control.lqr import LoadState, LqrLoadController
+from slcli.control.interfaces import LoadState, ReferencePreview
+from slcli.control.lqr import LqrLoadController
 from slcli.control.reach import predicted_position
 from slcli.model.params import PlantParams
 from slcli.model.rotation import euler_to_matrix, matrix_to_quaternion, quaternions_to_matrices
@@ -181,7 +182,7 @@ def test_feedforward_gravity_is_eq16_plus_gravity_only(offset_plant: PlantParams
     for mode in ("gravity", "full"):
         controller = LqrLoadController(feedforward=mode)
         controller.reset(offset_plant)
-        wrenches[mode] = controller.wrench(state, ref.at(0), 0.05)
+        wrenches[mode] = controller.wrench(state, ReferencePreview(ref, 0, 1), 0.05)
         gain = controller.gain
     m, g = offset_plant.load_mass_kg, offset_plant.gravity_mps2
     error = np.zeros(12)

@@ -18,7 +18,8 @@ from slcli.errors import ConfigError
 from slcli.model.rotation import euler_to_matrix
 from slcli.model.state import POS, QUAT
 from slcli.outputs.mcap import read_topic_messages
-from slcli.sim.loop import allocate_world, rebuild_team, simulate
+from slcli.sim.loop import simulate
+from slcli.sim.period import allocate_world, rebuild_team
 from slcli.sim.system import System
 
 FOUR = ("scenario=hover", "plant=four_corners")
