@@ -52,13 +52,12 @@ from slcli.control.allocation import (
     ExtraRows,
     SolveStatus,
 )
+from slcli.control.capabilities import Capability, declares
 from slcli.control.geometric import GeometricGains
 from slcli.control.interfaces import (
-    Capability,
     ConstrainedAllocator,
     LoadController,
     ReferencePreview,
-    declares,
 )
 from slcli.errors import ConfigError
 from slcli.files import write_json_atomic, write_text_atomic

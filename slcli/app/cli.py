@@ -25,7 +25,7 @@ commands:
   analyze [-m] [key=value ...] [out=DIR]
                              closed-loop modes about a trim (hover, or the steady end of a
                              scenario): modes.json, modes.csv, pole_map.png; -m: root locus
-  report [out=DIR] [key=value ...]
+  report [--config-dir DIR] [out=DIR] [key=value ...]
                              rerun the report's scenarios (defaults and report-faithful),
                              write fig02..fig13.png + report.md with the claim table
   bench [scenario=NAME] [repeat=N] [key=value ...]
@@ -77,7 +77,10 @@ def main(argv: list[str] | None = None) -> int:
     if command in OWN_ARGUMENTS and any(a in ("-h", "--help") for a in rest):
         print(USAGE)  # (run and analyze pass --help on to Hydra: its help lists the config)
         return 0
-    if command in OWN_ARGUMENTS and (option := next((a for a in rest if a.startswith("-")), None)):
+    options = [a for a in rest if a.startswith("-")]
+    if command == "report":  # a user's config tree, as for run and analyze
+        options = [a for a in options if a.partition("=")[0] not in ("--config-dir", "-cd")]
+    if command in OWN_ARGUMENTS and (option := next(iter(options), None)):
         return fail(f"{command}: unknown option {option!r}; it takes key=value arguments only")
     try:
         if command == "run":

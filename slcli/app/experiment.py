@@ -23,9 +23,12 @@ class Experiment:
     wall_time_s: float  # simulation + outputs written
 
 
-def run_experiment(overrides: list[str], out_dir: Path | None) -> Experiment:
-    """Compose, simulate and (if ``out_dir``) write the run's outputs; the wall time covers both."""
-    cfg = compose_config([*overrides, "sim.progress=false"])
+def run_experiment(
+    overrides: list[str], out_dir: Path | None, user_dir: Path | None = None
+) -> Experiment:
+    """Compose (``user_dir``: a ``--config-dir`` tree first), simulate and (if ``out_dir``)
+    write the run's outputs; the wall time covers both."""
+    cfg = compose_config([*overrides, "sim.progress=false"], user_dir)
     system = assemble(cfg)
     start = time.perf_counter()
     outcome, summary = simulate_and_write(cfg, system, out_dir)

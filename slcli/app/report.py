@@ -25,9 +25,11 @@ from slcli.analysis.report import (
 )
 from slcli.app.arguments import key_values
 from slcli.app.experiment import Experiment, run_experiment
+from slcli.app.hydra_app import split_config_dir
 from slcli.config.build import assemble
 from slcli.config.compose import compose_config
 from slcli.control.allocation import ConstrainedAllocatorBase
+from slcli.control.capabilities import Capability, declares
 from slcli.errors import ConfigError, fail
 from slcli.files import write_text_atomic
 
@@ -38,10 +40,10 @@ RAY_STEPS_DEG = np.arange(0.0, 45.1, 2.5)
 
 
 def static_attitude_limits(
-    overrides: list[str],
+    overrides: list[str], user_dir: Path | None = None
 ) -> tuple[dict[str, float], ConstrainedAllocatorBase, float]:
     """(largest statically feasible angle along each ray, the allocator, cone face half-angle)."""
-    system = assemble(compose_config([*overrides, "sim.progress=false"]))
+    system = assemble(compose_config([*overrides, "sim.progress=false"], user_dir))
     allocator = system.allocator
     if not isinstance(allocator, ConstrainedAllocatorBase):
         raise ValueError("slcli report needs a constrained allocation (nullspace_qp or slsqp)")
@@ -74,10 +76,31 @@ def point_mass_peaks(experiment: Experiment) -> dict[str, float]:
     return peaks
 
 
-def write_report(out_dir: Path, overrides: list[str] | None = None) -> Evidence:
+def check_design(overrides: list[str], user_dir: Path | None) -> None:
+    """The report's claims read the load controller's linear gain (eq. 36) and the allocator's
+    constraint rows (the static attitude map): a design without either is refused up front."""
+    system = assemble(compose_config([*overrides, "sim.progress=false"], user_dir))
+    needs = (
+        ("load_controller", system.load_controller, Capability.LINEAR_GAIN),
+        ("allocation", system.allocator, Capability.CONSTRAINT_ROWS),
+    )
+    for key, plugin, capability in needs:
+        if not declares(plugin, capability):
+            raise ConfigError(
+                f"{key} ({type(plugin).__module__}.{type(plugin).__qualname__}): slcli report "
+                f"reproduces the report's claims, which need the {capability.value} capability "
+                "this design does not declare (slcli.control.interfaces)"
+            )
+
+
+def write_report(
+    out_dir: Path, overrides: list[str] | None = None, user_dir: Path | None = None
+) -> Evidence:
     """Run everything into ``out_dir`` and write report.md; ``overrides`` apply to every run
-    (e.g. ``logging.mcap=false`` or a shorter ``scenario.duration_s`` for a quick look)."""
+    (e.g. ``logging.mcap=false`` or a shorter ``scenario.duration_s`` for a quick look),
+    ``user_dir`` is a ``--config-dir`` tree searched first."""
     extra = list(overrides or [])
+    check_design(extra, user_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     jobs = [(column, scenario, first) for column in COLUMNS for scenario, _, first in SCENARIOS]
     columns: dict[str, dict[str, Run]] = {column: {} for column in COLUMNS}
@@ -89,6 +112,7 @@ def write_report(out_dir: Path, overrides: list[str] | None = None) -> Evidence:
         experiment = run_experiment(
             [f"scenario={scenario}", "logging.table=false", *COLUMNS[column], *logging, *extra],
             run_dir,
+            user_dir,
         )
         experiments[column, scenario] = experiment
         columns[column][scenario] = (experiment.outcome.log, experiment.summary)
@@ -100,12 +124,12 @@ def write_report(out_dir: Path, overrides: list[str] | None = None) -> Evidence:
     for probe in PROBES:
         quiet = ["logging.table=false", "logging.mcap=false", "logging.figures=false"]
         experiment = run_experiment(
-            [f"scenario={probe.scenario}", *probe.overrides, *quiet, *extra], None
+            [f"scenario={probe.scenario}", *probe.overrides, *quiet, *extra], None, user_dir
         )
         probes[probe.name] = (experiment.outcome.log, experiment.summary)
         experiments["probe", probe.name] = experiment
         bar.update(1)
-    limits, allocator, face = static_attitude_limits(extra)
+    limits, allocator, face = static_attitude_limits(extra, user_dir)
     bar.update(1)
     bar.close()
     cfg = experiments["default", DISTURBANCE].cfg
@@ -135,12 +159,13 @@ def report_command(args: list[str]) -> int:
     out = Path("results/report")
     overrides = []
     try:
+        args, user_dir = split_config_dir(args)
         for arg, key, value in key_values(args, "report takes out=DIR and key=value overrides"):
             if key == "out":
                 out = Path(value)
             else:
                 overrides.append(arg)
-        write_report(out, overrides)
+        write_report(out, overrides, user_dir)
     except ConfigError as error:
         return fail(str(error))
     print(f"report written to {out / 'report.md'}", file=sys.stderr)

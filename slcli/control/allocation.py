@@ -36,13 +36,13 @@ import numpy as np
 import piqp
 import scipy.linalg
 
+from slcli.control.capabilities import Capability
 from slcli.control.constraints import (
     ConstraintLimits,
     cone_polygon,
     constraint_count,
     constraint_rows,
 )
-from slcli.control.interfaces import Capability
 from slcli.control.reach import predicted_position
 from slcli.rules import NON_NEGATIVE, POSITIVE, Range
 

@@ -15,37 +15,18 @@ What a design can do beyond that is declared, never assumed: ``capabilities`` li
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 import numpy as np
+
+from slcli.control.capabilities import Capability
 
 if TYPE_CHECKING:  # annotations only: the plugin modules import this one
     from slcli.control.allocation import AllocationGeometry, AllocationResult, ExtraRows
     from slcli.control.geometric import GeometricGains
     from slcli.model.params import PlantParams
     from slcli.scenario.trajectory import Reference, ReferencePoint
-
-
-class Capability(enum.Enum):
-    """An optional ability a plugin declares in its ``capabilities``."""
-
-    #: load controller: ``gain`` (6 x m), the linear feedback gain on the eq. 13 error (the
-    #: summary key ``lqr_gain``; null for a design without one). :class:`LinearGain`.
-    LINEAR_GAIN = "linear_gain"
-    #: load controller: its state (``get_state``) is the position-error integral int e_p [m s]
-    #: of eq. 16 (or the LQI states), so the analysis can solve its trim for the integral that
-    #: commands the trim wrench. Without it the trim search starts from the state after reset.
-    INTEGRAL_STATE = "integral_state"
-    #: allocator: the eq. 22 rows h(F) <= 0 and their null-space Jacobian, which the closed-loop
-    #: analysis freezes at the trim (``slcli analyze``). :class:`ConstrainedAllocator`.
-    CONSTRAINT_ROWS = "constraint_rows"
-
-
-def declares(plugin: object, capability: Capability) -> bool:
-    """Whether ``plugin`` declares ``capability`` in its ``capabilities``."""
-    return capability in getattr(plugin, "capabilities", frozenset())
 
 
 @dataclass

@@ -21,12 +21,11 @@ import numpy as np
 from tqdm import tqdm
 
 from slcli.control.allocation import AllocationResult
+from slcli.control.capabilities import Capability, declares
 from slcli.control.interfaces import (
-    Capability,
     LinearGain,
     LoadController,
     ReferencePreview,
-    declares,
 )
 from slcli.model.rotation import matrices_to_euler, quaternions_to_matrices, rotation_angle
 from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, VEL, state_size

@@ -73,7 +73,7 @@ def test_integral_variants_reject_a_constant_push(compose: Any) -> None:
 
 def test_lqi_gain_has_the_integral_columns(compose: Any) -> None:
     outcome = _run(compose, "scenario=nominal", "scenario.duration_s=1", "load_controller=lqi")
-    assert outcome.lqr_gain.shape == (6, 15)
+    assert outcome.lqr_gain is not None and outcome.lqr_gain.shape == (6, 15)
 
 
 def test_quadrotor_feedforward_matters_in_a_maneuver(compose: Any) -> None:
@@ -113,6 +113,31 @@ def test_plugin_variant_runs_and_holds_its_cables(compose: Any, overrides: tuple
     outcome = _run(compose, *overrides)
     assert np.asarray(outcome.log.cable_tension_N).min() > 0.2
     assert np.linalg.norm(outcome.log.position_error_m, axis=1).max() < 0.1
+
+
+#: Every option of every config group, found on disk (conf/<group>/*.yaml), so that a new YAML
+#: is run as it is added; sweeps and studies have their own tests (below, tests/analysis).
+OPTIONS = sorted(
+    (path.parent.name, path.stem)
+    for path in conf_dir().glob("*/*.yaml")
+    if path.parent.name not in ("hydra", "sweep", "study")
+)
+
+
+#: The scenario a group's options are flown in when the default one cannot carry them (a
+#: terrain under the nominal maneuver's straight climb).
+PARTNER = {"terrain": "scenario=terrain_following"}
+
+
+@pytest.mark.parametrize(("group", "option"), OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS])
+def test_every_shipped_option_builds_and_flies(compose: Any, group: str, option: str) -> None:
+    """Each shipped option composes on the defaults, validates, builds and flies its first
+    0.2 s (status ok; the option's own timing, e.g. a fault's, is validated as shipped)."""
+    selection = f"+{group}={option}" if group == "experiment" else f"{group}={option}"
+    system = assemble(compose(*filter(None, (PARTNER.get(group), selection))))
+    system.settings.duration_s = 0.2
+    outcome = simulate(system)
+    assert outcome.status == "ok", (group, option, outcome.status_reason)
 
 
 SWEEPS = sorted(p.stem for p in (conf_dir() / "sweep").glob("*.yaml"))

@@ -120,9 +120,9 @@ class _SlowCompile:
         time.sleep(self.seconds)
 
 
-#: The run's values for :meth:`CompileAhead.finish` (``_run_signatures`` is replaced in these
-#: tests: they are not read).
-UNREAD_VALUES = (None,) * 8
+#: The run's kernel inputs for :meth:`CompileAhead.finish` (``_run_signatures`` is replaced in
+#: these tests: they are not read).
+UNREAD_INPUTS: Any = None
 
 
 def _ahead(monkeypatch: pytest.MonkeyPatch, seconds: float) -> compile_ahead.CompileAhead:
@@ -140,7 +140,7 @@ def test_finish_waits_for_the_child(monkeypatch: pytest.MonkeyPatch, alive: Any)
     with _ahead(monkeypatch, 0.5) as ahead:
         pid = ahead._pid
         assert pid is not None
-        ahead.finish(lambda: False, *UNREAD_VALUES)
+        ahead.finish(lambda: False, UNREAD_INPUTS)
     assert time.monotonic() - start >= 0.5 and not alive(pid)
 
 
@@ -157,7 +157,7 @@ def test_a_stopped_or_failed_run_stops_the_child(
         assert pid is not None
         if how == "error":
             raise RuntimeError("the run failed before the kernel")
-        ahead.finish(lambda: True, *UNREAD_VALUES)
+        ahead.finish(lambda: True, UNREAD_INPUTS)
     assert time.monotonic() - start < 10 and not alive(pid)
 
 
