@@ -1,4 +1,4 @@
-"""Sessions: tests and boundscheck (the CI gate), lint, typecheck, bench, mutants; lock,
+"""Sessions: tests, boundscheck, lint, typecheck and docs (the CI gate), bench, mutants; lock,
 tests_latest, tests_lowest and fresh for the reproducible set-up.
 
 Every gate session installs from uv.lock (``uv sync --locked``): the same versions, with their
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import nox
 
-nox.options.sessions = ["tests", "boundscheck", "lint", "typecheck"]
+nox.options.sessions = ["tests", "boundscheck", "lint", "typecheck", "docs"]
 nox.options.reuse_existing_virtualenvs = True
 nox.options.default_venv_backend = "uv"
 
@@ -129,6 +129,20 @@ def lint(session: nox.Session) -> None:
 def typecheck(session: nox.Session) -> None:
     sync(session, "--group", "typecheck")
     session.run("mypy")
+
+
+@nox.session
+def docs(session: nox.Session) -> None:
+    """The docs site (mkdocs.yml), strict: a broken link, a missing page or a reference page
+    that cannot be generated from the code (docs/hooks.py) fails. Offline: no plugin fetches.
+    ``-- serve`` previews it instead."""
+    sync(session, "--group", "docs")
+    env = {"NO_MKDOCS_2_WARNING": "1"}
+    if session.posargs[:1] == ["serve"]:
+        session.run("mkdocs", "serve", *session.posargs[1:], env=env)
+        return
+    site = Path(session.create_tmp()) / "site"
+    session.run("mkdocs", "build", "--strict", "--site-dir", str(site), *session.posargs, env=env)
 
 
 @nox.session
