@@ -1,6 +1,6 @@
 # @package _global_
-# The report's choices where slcli's defaults differ (README "Modelling choices and report
-# errata"); nothing else changes.   slcli run +experiment=report_faithful scenario=...
+# The report's choices where slcli's defaults differ (docs/results/reproduction.md, "Modelling
+# choices and report errata"); nothing else changes.   slcli run +experiment=report_faithful scenario=...
 load_controller:
   design_model: report   # eq. 12 with the printed +A_l/m_l (the gains of eq. 36; also the default)
   feedforward: gravity   # eq. 16 as printed, plus the m_l g it needs to hover

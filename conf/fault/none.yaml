@@ -1,2 +1,2 @@
-# No faults (issue 17; see README "Faults").
+# No faults (the kinds of fault: docs/how-to/faults.md).
 kind: none

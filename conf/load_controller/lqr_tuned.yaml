@@ -1,5 +1,5 @@
-# Issue 14: the LQR weights found by `slcli run +sweep=tune_lqr` (Hydra's Optuna sweeper, MOTPE,
-# three objectives; see README "A tuned controller"): trial 11 of the 32-trial study on the
+# The LQR weights found by `slcli run +sweep=tune_lqr` (Hydra's Optuna sweeper, MOTPE,
+# three objectives; see docs/results/tuning.md): trial 11 of the 32-trial study on the
 # dissipative design model, after a 64-trial study over both design models (96 trials in all).
 # Q = diag(q_position x3, q_attitude x3, q_velocity x3, q_rate x3), R = diag(400 x3, r_moment x3).
 defaults:

@@ -1,4 +1,4 @@
-# Tables 1-2 with four quadrotors, one cable at each top corner of the load (issue 17).
+# Tables 1-2 with four quadrotors, one cable at each top corner of the load (scenario=quad_failure).
 # Quadrotors 0-3: front-left, front-right, rear-right, rear-left (load body x forward, y left).
 defaults:
   - report

@@ -1,4 +1,4 @@
-# Issue 17: the §5.1 maneuver flown by four quadrotors (one per top corner of the load);
+# The §5.1 maneuver flown by four quadrotors (one per top corner of the load);
 # quadrotor 1 (front-right) loses its rotors and releases its cable at t = 10 s, mid-maneuver.
 defaults:
   - nominal

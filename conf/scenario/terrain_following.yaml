@@ -1,5 +1,5 @@
 # @package _global_
-# Issue 7: carry the load at a constant height above rolling hills. From t=1 s the load
+# Carry the load at a constant height above rolling hills. From t=1 s the load
 # accelerates to 2 m/s along +x in 6 s (eq. 35), z_des = h(x, y) + height_agl_m with the
 # matching velocity and acceleration feed-forward; 70 s (~130 m). The terrain is a config group:
 #   slcli run scenario=terrain_following                     # rolling hills
@@ -10,7 +10,7 @@ defaults:
   - _self_
 scenario:
   name: terrain_following
-  description: "Issue 7: 3 quadrotors carry the load at 3 m above rolling hills at 2 m/s."
+  description: "3 quadrotors carry the load at 3 m above rolling hills at 2 m/s."
   duration_s: 70.0
   # null: the reference start, (x0, y0, terrain(x0, y0) + height_agl_m), over any terrain.
   initial_position_m: null

@@ -1,5 +1,5 @@
 # @package _global_
-# Issue 18: the terrain-following transport over real ground, the Jacksboro fault DEM
+# The terrain-following transport over real ground, the Jacksboro fault DEM
 # (terrain=jacksboro): from a point on a ridge's flank (-84.27834 E, 36.57974 N, 903 m) the
 # team flies 400 m SSE (heading -66.64 deg from east) over a crest (952 m) and down to 888 m,
 # the load 3 m above the ground, at 2 m/s (slopes along the path up to 0.41, across it 0.11).
@@ -20,7 +20,7 @@ terrain:
     origin: [-84.27834, 36.57974]
 scenario:
   name: terrain_following_real
-  description: "Issue 18: 3 quadrotors carry the load 3 m above a real DEM (Jacksboro fault) at 2 m/s."
+  description: "3 quadrotors carry the load 3 m above a real DEM (Jacksboro fault) at 2 m/s."
   # the speed ramp (from 1 s, over 6 s) costs 4 s: route_m is flown by 4 s + route_m / speed
   duration_s: "${add:4.0,${div:${params.route_m},${params.speed_mps}}}"
   initial_position_m: null

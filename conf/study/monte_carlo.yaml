@@ -1,5 +1,5 @@
 # @package _global_
-# Monte-Carlo study (issue 16): N samples of the chosen scenario with the plant drawn around its
+# Monte-Carlo study: N samples of the chosen scenario with the plant drawn around its
 # nominal values (uncertainty: typical, 5-10 %) in moderate Dryden turbulence; controllers keep
 # their nominal design. One Hydra job; the samples run over all cores.
 #   slcli run +study=monte_carlo study.samples=1000 study.seed=1 [scenario=...] [overrides]

@@ -1,5 +1,5 @@
 # @package _global_
-# Issue 17: which quadrotor of the four is lost, and when along the §5.1 maneuver (the move runs
+# Which quadrotor of the four is lost, and when along the §5.1 maneuver (the move runs
 # from 0 to 20 s). Each job is the quad_failure scenario with fault.quad x fault.time_s.
 #   slcli run +sweep=fault_timing
 defaults:

@@ -1,5 +1,5 @@
 # @package _global_
-# AGL error of the terrain_following scenario vs transport speed and hill height (issue 7).
+# AGL error of the terrain_following scenario vs transport speed and hill height.
 # The terrain is periodic rolling hills along the path (a sinusoid of wavelength 40 m, crest to
 # trough = hill_height_m, plus a cross-track wave), so every speed sees the same ground shape per
 # metre; at 60 s even the slowest job crosses a full hill. The heat maps mark non-ok jobs.

@@ -1,5 +1,5 @@
 # @package _global_
-# Terrain following over the real DEM (issue 18): AGL error and clearances vs transport speed,
+# Terrain following over the real DEM: AGL error and clearances vs transport speed,
 # with and without look-ahead, over the same 400 m of the Jacksboro fault DEM (the duration
 # follows the speed: 4 s + 400 m / speed).
 #   slcli run +sweep=terrain_real

@@ -1,5 +1,5 @@
 # @package _global_
-# Multi-objective tuning of the LQR weights (issue 14) with Hydra's Optuna sweeper (MOTPE).
+# Multi-objective tuning of the LQR weights with Hydra's Optuna sweeper (MOTPE).
 # Each trial flies §5.3 (70 s), §5.1 (40 s) and a kicked hover (20 s) with its load_controller
 # and returns three objectives, all minimised (slcli.analysis.tuning): the §5.3 attitude error
 # RMS over 60-70 s [deg], the §5.3 separation violation after the disturbance [%] and the §5.1

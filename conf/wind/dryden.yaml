@@ -1,5 +1,5 @@
 # Steady wind plus Dryden turbulence (MIL-F-8785C / MIL-HDBK-1797 low-altitude model), a frozen
-# field advected by the mean wind (Taylor). See slcli/scenario/wind.py and README "Wind".
+# field advected by the mean wind (Taylor). See slcli/scenario/wind.py and docs/wind.md.
 _target_: slcli.scenario.wind.DrydenWind
 mean_mps: [3.0, 0.0, 0.0]  # world frame [m/s]
 intensity: moderate        # light | moderate | severe: W_20 = 15 / 30 / 45 kt

@@ -1,4 +1,4 @@
-"""Closed-loop modes: the sampled-data loop linearised about a trim (``slcli analyze``, issue 14).
+"""Closed-loop modes: the sampled-data loop linearised about a trim (``slcli analyze``).
 
 The report leaves stability unproven (§3.3: "more work is needed in order to prove stability").
 Here the whole loop of one allocation period T_opt — load controller (eq. 12-16), allocation

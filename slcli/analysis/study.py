@@ -1,4 +1,4 @@
-"""Monte-Carlo studies (issue 16): N samples of one scenario, each with the plant's parameters
+"""Monte-Carlo studies: N samples of one scenario, each with the plant's parameters
 drawn around their nominal values and its own turbulence realisation, run over all cores.
 
 The config is composed and the nominal :class:`~slcli.sim.system.System` built once; sample i
@@ -60,7 +60,7 @@ PARAMETER_PREFIX = "draw:"
 
 @dataclass(frozen=True)
 class StudySettings:
-    """The ``study`` config node (README "Monte-Carlo studies")."""
+    """The ``study`` config node (docs/how-to/studies.md)."""
 
     samples: int = 100
     seed: int = 0

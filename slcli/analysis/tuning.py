@@ -1,4 +1,4 @@
-"""Objectives of the LQR tuning study (``+sweep=tune_lqr``, issue 14) and its Pareto front.
+"""Objectives of the LQR tuning study (``+sweep=tune_lqr``) and its Pareto front.
 
 Every trial flies three short runs with the trial's load controller:
 

@@ -1,4 +1,4 @@
-"""``slcli analyze [overrides] [out=DIR]``: the closed-loop modes about a trim (issue 14).
+"""``slcli analyze [overrides] [out=DIR]``: the closed-loop modes about a trim.
 
 A Hydra app like ``slcli run``: overrides and sweeps (``-m``) work the same way. Each job writes
 modes.json, modes.csv, pole_map.png, kick.png and summary.json into its directory (default

@@ -1,4 +1,4 @@
-"""``slcli run +study=monte_carlo ...``: a Monte-Carlo study inside one Hydra job (issue 16).
+"""``slcli run +study=monte_carlo ...``: a Monte-Carlo study inside one Hydra job.
 
 The config is composed once (by Hydra) and the nominal system built once; the samples perturb
 it (:mod:`slcli.analysis.study`). ``study.only=i`` reruns sample i alone with its full log;

@@ -44,7 +44,7 @@ class SweepSummaryCallback(Callback):
             write_tuning_outputs(sweep_dir, table)
         ok = int((table["status"] == "ok").sum()) if "status" in table else 0
         print(f"sweep: {len(table)} jobs, {ok} ok; table in {sweep_dir / 'sweep_summary.csv'}")
-        if config.get("study") is not None:  # issue 16: study shards -> one study table
+        if config.get("study") is not None:  # study shards -> one study table
             from slcli.app.study import merge_study_shards  # lazy: start-up time
 
             merge_study_shards(config, sweep_dir)

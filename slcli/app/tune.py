@@ -1,4 +1,4 @@
-"""The LQR tuning study (``slcli run +sweep=tune_lqr``, issue 14): one Optuna trial, and the
+"""The LQR tuning study (``slcli run +sweep=tune_lqr``): one Optuna trial, and the
 study's Pareto figure with the report's design on it.
 
 Hydra's Optuna sweeper (hydra-optuna-sweeper, multi-objective) proposes the Q/R weights; each

@@ -251,7 +251,7 @@ def check_start(initial_position_m: np.ndarray, trajectory: Trajectory) -> None:
 
 
 def build_study(cfg: DictConfig) -> tuple[StudySettings, ParameterUncertainty]:
-    """The ``study`` settings and the ``uncertainty`` plugin of a Monte-Carlo study (issue 16);
+    """The ``study`` settings and the ``uncertainty`` plugin of a Monte-Carlo study;
     raises ConfigError naming the key."""
     from slcli.analysis.study import StudySettings  # lazy: pandas only for studies
 

@@ -1,4 +1,4 @@
-"""The ``fault`` config group -> :class:`~slcli.scenario.faults.FaultPlan` (issue 17).
+"""The ``fault`` config group -> :class:`~slcli.scenario.faults.FaultPlan`.
 
 Every rejection names the key, the value and the allowed range (exit 2).
 """

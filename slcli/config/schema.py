@@ -135,7 +135,7 @@ class ScenarioConfig:
 
 @dataclass
 class TerrainConfig:
-    """Issue 7: the ground under the team and the clearance margins (see slcli.scenario.terrain).
+    """The ground under the team and the clearance margins (see slcli.scenario.terrain).
 
     ``surface`` is a terrain plugin (``_target_``) or null: no terrain (metrics use flat ground
     at z = 0, the allocation has no clearance rows).
@@ -149,7 +149,7 @@ class TerrainConfig:
 
 @dataclass
 class AnalyzeConfig:
-    """``slcli analyze`` (issue 14): where the loop is trimmed and how the modes are checked."""
+    """``slcli analyze``: where the loop is trimmed and how the modes are checked."""
 
     time_s: NonNegFloat | None = None  # reference time of the trim; null: the scenario's end
     relative_step: Annotated[float, Range(0.0, 1e-2, low_open=True)] = 1e-6  # x max(1, |value|)
@@ -160,7 +160,7 @@ class AnalyzeConfig:
 
 @dataclass
 class FaultConfig:
-    """Issue 17 (slcli.scenario.faults): ``kind`` none | quad_loss | cable_break |
+    """Faults in flight (slcli.scenario.faults): ``kind`` none | quad_loss | cable_break |
     motor_degradation of quadrotor ``quad`` (0-based) at ``time_s``; ``more``: further faults of
     the same run, each a mapping of these keys (kind, quad, time_s, release, rotor, efficiency)."""
 
@@ -172,7 +172,7 @@ class FaultConfig:
     efficiency: Annotated[float, Range(0.0, 1.0)] = 0.5
     detection_delay_s: NonNegFloat = 0.1
     hold_natural_frequency_radps: PosFloat = 2.0  # position hold of a cut-loose vehicle (zeta = 1)
-    min_tension_after_N: NonNegFloat = 0.0  # eq. 22 T_min of the rebuilt team (README "Faults")
+    min_tension_after_N: NonNegFloat = 0.0  # eq. 22 T_min of the team rebuilt after a fault
     more: list[Any] = field(default_factory=list)
 
 
@@ -186,9 +186,9 @@ class Config:
     sim: SimConfig = field(default_factory=SimConfig)
     logging: LoggingConfig = field(default_factory=LoggingConfig)
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
-    wind: Any = MISSING  # issue 16 plugin: slcli.scenario.wind.*
-    uncertainty: Any = MISSING  # issue 16 plugin: slcli.scenario.uncertainty.ParameterUncertainty
-    study: Any = None  # issue 16: +study=monte_carlo (slcli.analysis.study.StudySettings)
+    wind: Any = MISSING  # plugin: slcli.scenario.wind.*
+    uncertainty: Any = MISSING  # plugin: slcli.scenario.uncertainty.ParameterUncertainty
+    study: Any = None  # +study=monte_carlo (slcli.analysis.study.StudySettings)
     fault: FaultConfig = field(default_factory=FaultConfig)
     params: dict[str, Any] = field(default_factory=dict)  # free values for sweeps to interpolate
     sweep_plots: list[Any] = field(default_factory=list)

@@ -216,7 +216,7 @@ class ConstrainedAllocatorBase:
     def _setup_common(self, geometry: AllocationGeometry) -> None:
         self._geometry = geometry
         self._limits_cache = self._limits()
-        if geometry.min_tension_N is not None:  # a team rebuilt after a fault (issue 17)
+        if geometry.min_tension_N is not None:  # a team rebuilt after a fault
             self._limits_cache = replace(self._limits_cache, min_tension_N=geometry.min_tension_N)
         base = constraint_count(geometry.n, self.cone_faces)
         rows = base + geometry.extra_rows

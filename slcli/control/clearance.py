@@ -1,4 +1,4 @@
-"""Terrain clearance rows of the allocation (issue 7): ``margin - (p_z - h(p_x, p_y)) <= 0``.
+"""Terrain clearance rows of the allocation: ``margin - (p_z - h(p_x, p_y)) <= 0``.
 
 One row per quadrotor at the position p the allocation predicts for it (P_i of eq. 22's
 constraints), linearised with the terrain gradient like the other non-convex rows of the SQP

@@ -1,4 +1,4 @@
-"""Faults as data for the compiled step (issue 17, README "Faults").
+"""Faults as data for the compiled step (docs/how-to/faults.md).
 
 The plant equations (eq. 1-11) read these arrays every step; their no-fault values
 (:func:`no_faults`) leave every result bit-identical (a product with 1.0 is exact):

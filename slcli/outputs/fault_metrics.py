@@ -1,4 +1,4 @@
-"""Summary metrics of a run with faults (issue 17, README "Faults"); all None without faults.
+"""Summary metrics of a run with faults (docs/results/faults.md); all None without faults.
 
 * ``fault_time_s``: the first fault; ``reconfigured_time_s``: the (last) allocation rebuild;
 * ``post_fault_pos_err_max_m``, ``post_fault_att_err_max_deg``: largest load errors from the

@@ -1,4 +1,4 @@
-"""Summary metrics of a run (the summary.json contract, README "Outputs of a run")."""
+"""Summary metrics of a run: the summary.json contract (docs/reference/metrics.md lists it)."""
 
 from __future__ import annotations
 
@@ -91,9 +91,9 @@ def summarize(
         "qp_failures": int(log.qp_failed.sum()),
         "qp_relaxed": int(np.sum(log.qp_status == SolveStatus.RELAXED)),
         "qp_solve_time_median_us": float(np.median(solve_times)) if solve_times.size else 0.0,
-        **terrain_metrics(log),  # issue 7: agl_err_*, clearance_min_*, clearance_binding_periods
-        "wind_speed_rms_mps": wind_speed_rms(log),  # issue 16
-        **fault_metrics(log),  # issue 17: fault_time_s, post_fault_*, fault_clearance_min_m
+        **terrain_metrics(log),  # agl_err_*, clearance_min_*, clearance_binding_periods
+        "wind_speed_rms_mps": wind_speed_rms(log),
+        **fault_metrics(log),  # fault_time_s, post_fault_*, fault_clearance_min_m
         "cable_force_final_N": log.cable_force_on_load_N[-1].tolist(),
         "lqr_gain": None if lqr_gain is None else np.asarray(lqr_gain).tolist(),
         "config_hash": cfg_hash,

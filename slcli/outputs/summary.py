@@ -1,4 +1,4 @@
-"""The run's summary: summary.json (README "summary.json") and the table printed after a run."""
+"""The run's summary: summary.json (docs/reference/metrics.md) and the table printed after a run."""
 
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ TABLE_KEYS = (
     ("qp_failures", "QP failures"),
     ("qp_solve_time_median_us", "QP median [us]"),
 )
-#: Shown after TABLE_KEYS when the run had a fault (issue 17).
+#: Shown after TABLE_KEYS when the run had a fault.
 FAULT_TABLE_KEYS = (
     ("fault_time_s", "fault at [s]"),
     ("reconfigured_time_s", "team rebuilt at [s]"),

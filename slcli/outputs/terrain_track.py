@@ -1,4 +1,4 @@
-"""Terrain seen along a run (issue 7): ground, AGL and clearances per log sample, and the summary
+"""Terrain seen along a run: ground, AGL and clearances per log sample, and the summary
 keys ``agl_err_rms_m``, ``agl_err_max_m``, ``clearance_min_load_m``, ``clearance_min_quad_m``,
 ``clearance_binding_periods``. A run without terrain is measured against flat ground at z = 0.
 """
@@ -98,7 +98,7 @@ def run_track(log: RunLog) -> TerrainTrack:
 
 
 def terrain_metrics(log: RunLog) -> dict[str, Any]:
-    """Summary keys of issue 7 (present for every run; flat ground at z = 0 without terrain)."""
+    """The terrain summary keys (present for every run; flat ground at z = 0 without terrain)."""
     track = run_track(log)
     agl_error = track.agl_m - track.target_agl_m
     return {

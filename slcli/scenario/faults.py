@@ -1,4 +1,4 @@
-"""Faults in flight (issue 17, README "Faults"): what fails, when, and how the team learns of it.
+"""Faults in flight (docs/how-to/faults.md): what fails, when, and how the team learns of it.
 
 * ``quad_loss``: quadrotor ``quad`` loses its rotors at ``time_s`` (rotor commands go to zero, the
   thrust decays with the motor lag of eq. 5); with ``release`` its cable is let go as well (the

@@ -1,4 +1,4 @@
-"""Model uncertainty: the plant's parameters drawn around their nominal values (issue 16).
+"""Model uncertainty: the plant's parameters drawn around their nominal values.
 
 Each parameter has its own spread, ``{relative: 0.1}`` (sigma = 10 % of the nominal value) or
 ``{absolute: 0.01}`` (sigma in the parameter's unit), and is drawn from a normal distribution

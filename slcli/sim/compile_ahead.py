@@ -1,4 +1,4 @@
-"""The first run's compile on two cores (issue 15).
+"""The first run's compile on two cores.
 
 With an empty numba cache the first call of :func:`~slcli.sim.kernel.advance` compiles it and
 every compiled function it calls, one after another (~13 s here). :class:`CompileAhead` forks a

@@ -1,4 +1,4 @@
-"""Faults during a run (issue 17): onsets inside the physics, detection at allocation periods.
+"""Faults during a run: onsets inside the physics, detection at allocation periods.
 
 :class:`FaultRuntime` turns a :class:`~slcli.scenario.faults.FaultPlan` into the kernel's
 :class:`~slcli.model.faults.FaultFlags`. The loop splits an allocation period at every fault

@@ -6,7 +6,7 @@ held allocation, then one RK4 step of the plant (eq. 1-11), checks for divergenc
 log samples. Nothing here allocates memory: all buffers come in from the driver.
 
 The controller sees ``model``, the plant it was designed for; the physics runs ``p``, the plant
-as it is. They are the same object unless a study draws the plant's parameters (issue 16).
+as it is. They are the same object unless a study draws the plant's parameters.
 """
 
 from __future__ import annotations
@@ -118,7 +118,7 @@ def check_divergence(
 ) -> tuple[int, int]:
     """(reason code, body index; -1 for the load) of the first violated limit, or (OK, -1).
 
-    A quadrotor whose rotors are off or whose cable is gone (issue 17) is no longer held to the
+    A quadrotor whose rotors are off or whose cable is gone is no longer held to the
     tilt and cable limits; it cannot go below the ground (it lands, :func:`land_free_falls`).
     """
     finite = True
@@ -157,7 +157,7 @@ def hold_forces(
     a_des: tuple[float, float, float],
     allocated_force: np.ndarray,
 ) -> None:
-    """Force command of each held quadrotor (cable broken, issue 17): K_p (p_hold - p) - K_d v,
+    """Force command of each held quadrotor (cable broken): K_p (p_hold - p) - K_d v,
     less the load-motion feed-forward that eq. 23 adds, so that F_des = m g e_z + PD."""
     kp, kd = faults.hold_gains[0], faults.hold_gains[1]
     feedforward = 1.0 if gains.feedforward == FEEDFORWARD_LOAD else 0.0

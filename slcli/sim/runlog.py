@@ -68,14 +68,14 @@ class RunLog:
     safety_distance_m: float
     scenario: str = ""
     extra: dict[str, FloatArray] = field(default_factory=dict)  # plugin-specific series (N, ...)
-    # --- terrain (issue 7); the track along the run is slcli.outputs.terrain_track.run_track ---
+    # --- terrain; the track along the run is slcli.outputs.terrain_track.run_track ---
     terrain: TerrainSetup | None = None  # the run's terrain and margins (None: flat ground z = 0)
     height_agl_m: float | None = None  # the terrain-following reference's target AGL, if any
     clearance_binding: NDArray[np.int64] | None = None  # (M,) clearance rows binding per period
-    # --- wind (issue 16): the air velocity at the load, world frame (N, 3); None: still air ---
+    # --- wind: the air velocity at the load, world frame (N, 3); None: still air ---
     wind_velocity_mps: FloatArray | None = None
 
-    # --- faults (issue 17) ---
+    # --- faults ---
     faults: tuple[FaultEvent, ...] = ()  # in the order of the plan
     reconfigured_time_s: float | None = None  # last allocation rebuild for a smaller team
 

@@ -46,13 +46,13 @@ class System:
     scenario: str
     settling_tolerance_m: float
     max_thrust_N: float  # one quadrotor's four rotors at the speed limit (eq. 4)
-    terrain: TerrainSetup | None = None  # issue 7: None = no terrain (flat z = 0 for metrics)
-    wind: Wind = field(default_factory=NoWind)  # issue 16: the air velocity the drag acts on
-    #: issue 16: the plant the controllers were designed for (None: ``plant`` itself). A study
+    terrain: TerrainSetup | None = None  # None = no terrain (flat z = 0 for metrics)
+    wind: Wind = field(default_factory=NoWind)  # the air velocity the drag acts on
+    #: the plant the controllers were designed for (None: ``plant`` itself). A study
     #: draws ``plant`` around it; the load controller, the allocation and the quadrotor
     #: controllers keep this nominal model.
     design_plant: PlantParams | None = None
-    faults: FaultPlan | None = None  # issue 17: None = no faults
+    faults: FaultPlan | None = None  # None = no faults
 
     @property
     def controller_plant(self) -> PlantParams:

@@ -1,4 +1,4 @@
-"""The run's terrain and margins, and the per-period "body below the terrain" check (issue 7)."""
+"""The run's terrain and margins, and the per-period "body below the terrain" check."""
 
 from __future__ import annotations
 

@@ -327,7 +327,7 @@ def _figure_trajectory_3d(log: RunLog) -> Figure:
 
 
 def _draw_lost_vehicles_3d(ax: Any, log: RunLog) -> None:
-    """Issue 17: each vehicle that left the team, from its fault on, red and dashed (falling or
+    """Each vehicle that left the team, from its fault on, red and dashed (falling or
     holding), with a ring where the fault struck and a cross where it ended."""
     for event in log.faults:
         if not event.removes_cable:
@@ -342,7 +342,7 @@ def _draw_lost_vehicles_3d(ax: Any, log: RunLog) -> None:
 
 
 def mark_faults(fig: Figure, log: RunLog) -> None:
-    """Issue 17: every fault (solid red) and the allocation rebuild (dashed) on the time axes."""
+    """Every fault (solid red) and the allocation rebuild (dashed) on the time axes."""
     for ax in fig.axes:
         if ax.name == "3d":
             continue

@@ -1,4 +1,4 @@
-"""Terrain figures of a run (issue 7): the height profile along the path and a 3D terrain view.
+"""Terrain figures of a run: the height profile along the path and a 3D terrain view.
 
 ``plot_terrain_figures`` writes ``terrain_profile.png`` (terrain under the path, load and
 quadrotor heights, AGL against its target, clearances against their margins, over the distance

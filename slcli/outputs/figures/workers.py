@@ -1,4 +1,4 @@
-"""A run's figures drawn by a forked helper while the run simulates and writes its log (issue 15).
+"""A run's figures drawn by a forked helper while the run simulates and writes its log.
 
 Importing matplotlib and drawing the four run figures costs more CPU than a 60-s simulation.
 A single ``slcli run`` on Linux therefore forks a helper when it starts: the helper imports

@@ -8,7 +8,7 @@ topic         schema                    rate
 /control      slcli.WrenchCommand       every log sample
 /separation   slcli.Separation          every log sample (``distance_m`` in ``RunLog.pairs`` order)
 /allocation   slcli.AllocationStatus    once per allocation event (``RunLog.alloc_t_s``)
-/wind         slcli.WindVelocity        every log sample, runs with wind only (issue 16)
+/wind         slcli.WindVelocity        every log sample, runs with wind only
 ============  ========================  ========================================================
 
 All fields are ``double`` scalars named with their SI unit (``/load.position_x_m``), so Foxglove

@@ -270,7 +270,7 @@ def _scene_messages(
     cables = cable_ends(
         load_p, load_q, quad_p, quad_q, log.load_attachment_m, log.quad_attachment_m
     )  # (F, n, 2 ends, 3)
-    gone = log.cable_gone()[frames]  # issue 17: a released or broken cable shrinks to its load end
+    gone = log.cable_gone()[frames]  # a released or broken cable shrinks to its load end
     cables[..., 1, :] = np.where(gone[..., None], cables[..., 0, :], cables[..., 1, :])
     trail = trail_length(log, frames)
     trail_bytes = trail * _TRAIL_POINT.size
@@ -299,7 +299,7 @@ def _scene_messages(
         entities.append(_line_entity(f"cable_{i}", CABLE_LINE, dynamic))
     load_trail = [Encoded("load_trail", trail_bytes)]
     entities.append(_line_entity("trail_load", LOAD_TRAIL_LINE, load_trail))
-    lost = log.lost()  # issue 17: the trail of a vehicle that left the team is red
+    lost = log.lost()  # the trail of a vehicle that left the team is red
     for i in range(n):
         quad_trail = [Encoded("quad_trail", trail_bytes, (i,))]
         line = LOST_TRAIL_LINE if lost[i] else QUAD_TRAIL_LINE

@@ -1,4 +1,4 @@
-"""The terrain as a Foxglove scene entity (issue 7): a triangle-list mesh in the world frame.
+"""The terrain as a Foxglove scene entity: a triangle-list mesh in the world frame.
 
 ``terrain_mesh_entity`` triangulates the terrain over the area the team flew over (a regular grid,
 two triangles per cell, vertices coloured by height; at most ``MAX_NODES`` vertices, and over a

@@ -1,4 +1,4 @@
-"""Digital elevation models under the team (issue 18): GeoTIFF tiles and the Jacksboro sample DEM.
+"""Digital elevation models under the team: GeoTIFF tiles and the Jacksboro sample DEM.
 
 A DEM is a raster of elevations in some coordinate reference system (CRS). The run's horizontal
 frame is a local east-north frame in metres around an ``origin`` (:class:`LocalFrame`):

@@ -1,4 +1,4 @@
-"""Terrain-following reference (issue 7): carry the load at a constant height above the ground.
+"""Terrain-following reference: carry the load at a constant height above the ground.
 
 The horizontal channels (x, y) and the attitude come from a
 :class:`~slcli.scenario.trajectory.PoseTrajectory` (eq. 35 minimum-jerk moves: position moves =

@@ -1,4 +1,4 @@
-"""Terrain surfaces under the team (issue 7): height fields z = h(x, y), world frame, z up.
+"""Terrain surfaces under the team: height fields z = h(x, y), world frame, z up.
 
 Plugins implement the small :class:`Terrain` protocol, vectorised over broadcastable ``x``, ``y``:
 
