@@ -1,0 +1,70 @@
+"""The README stays a short front door and the sources speak of why, not of history: the README
+fits on a few screens, its quick start is the two blocks that ``nox -s fresh`` runs, and no
+"issue N" is left in the code, the config or the docs (history lives in CHANGELOG.md)."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+MAX_README_LINES = 150
+QUICK_START_BLOCKS = [
+    "pip install uv==0.13.15 && uv run --locked slcli run scenario=offset_attachment\n",
+    "pip install uv==0.13.15 && uv run --locked --only-group nox nox -s tests\n",
+]
+#: "issue 17", "Issue 7", "issues 16/17", "issue #3": a reference to the tracker's history.
+ISSUE_REFERENCE = re.compile(r"\bissues? #?[0-9]", re.IGNORECASE)
+TEXT_SUFFIXES = {".py", ".md", ".yaml", ".yml", ".json", ".csv", ".txt", ".toml", ".cfg"}
+
+
+def _quick_start_blocks(readme: str) -> list[str]:
+    """The blocks as tools/fresh.py (``nox -s fresh``) reads and runs them."""
+    spec = importlib.util.spec_from_file_location("fresh", ROOT / "tools" / "fresh.py")
+    assert spec is not None and spec.loader is not None
+    fresh = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fresh)
+    blocks: list[str] = fresh.quick_start_blocks(readme)
+    return blocks
+
+
+def test_readme_is_short() -> None:
+    lines = README.read_text().splitlines()
+    assert len(lines) <= MAX_README_LINES, f"README.md has {len(lines)} lines"
+
+
+def test_readme_quick_start_is_the_two_blocks_fresh_runs() -> None:
+    assert _quick_start_blocks(README.read_text()) == QUICK_START_BLOCKS
+
+
+def _issue_references(paths: list[Path], root: Path = ROOT) -> list[str]:
+    """``file:line: text`` of every line of the text files under ``paths`` naming an issue."""
+    found = []
+    for path in paths:
+        files = sorted(path.rglob("*")) if path.is_dir() else [path]
+        for file in files:
+            if file.suffix not in TEXT_SUFFIXES or not file.is_file():
+                continue
+            for number, line in enumerate(file.read_text(errors="replace").splitlines(), 1):
+                if ISSUE_REFERENCE.search(line):
+                    found.append(f"{file.relative_to(root)}:{number}: {line.strip()}")
+    return found
+
+
+def test_no_issue_numbers_in_code_config_or_docs() -> None:
+    """A comment says why, not when: "(issue 17)" means nothing to a reader of the code."""
+    found = _issue_references([ROOT / "slcli", ROOT / "conf", ROOT / "docs", README])
+    assert not found, "\n".join(found)
+
+
+def test_the_issue_check_finds_a_reference(tmp_path: Path) -> None:
+    """The pattern catches the forms the history used, and not words that merely end in it."""
+    (tmp_path / "a.py").write_text("x = 1  # issue 17\ny = 2  # Issues 16/17\nz = 3  # tissue 4\n")
+    (tmp_path / "b.yaml").write_text("k: 1  # see issue #3\n")
+    assert _issue_references([tmp_path], root=tmp_path) == [
+        "a.py:1: x = 1  # issue 17",
+        "a.py:2: y = 2  # Issues 16/17",
+        "b.yaml:1: k: 1  # see issue #3",
+    ]
