@@ -8,6 +8,7 @@ import re
 
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid
 
 from slcli.model.rotation import quaternions_to_matrices
 from slcli.scenario.wind import (
@@ -35,7 +36,7 @@ def integral_time_scale(x: np.ndarray, dt_s: float, max_lag_s: float) -> float:
     spectrum = np.fft.rfft(x, 2 * n)
     acf = np.fft.irfft(spectrum * np.conj(spectrum))[:n] / np.arange(n, 0, -1)
     lags = int(max_lag_s / dt_s)
-    return float(np.trapezoid(acf[: lags + 1] / acf[0], dx=dt_s))
+    return float(trapezoid(acf[: lags + 1] / acf[0], dx=dt_s))
 
 
 @pytest.mark.parametrize("seed", [1, 2])
