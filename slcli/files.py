@@ -66,6 +66,17 @@ def atomic_path(final_path: Path | str) -> Iterator[Path]:
 PART_SUFFIX = ".part"
 
 
+def check_writable(folder: Path) -> None:
+    """Make ``folder`` and write (then remove) a file in it, so that a command can refuse an
+    unwritable output before it starts its work; raises :class:`~slcli.errors.OutputError`."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(prefix=".slcli.", dir=folder):
+            pass
+    except OSError as error:
+        raise OutputError(folder, error) from error
+
+
 def remove_part_files(folder: Path) -> None:
     """Remove the temporary files a killed run left in ``folder`` and its subfolders."""
     for part in folder.rglob(f".*{PART_SUFFIX}"):

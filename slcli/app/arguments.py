@@ -1,9 +1,11 @@
 """The ``key=value`` arguments of the commands that are not Hydra apps (``slcli report``,
-``slcli feasibility``): each command reads its own keys and passes the rest on as overrides."""
+``slcli feasibility``, ``slcli render``, ``slcli export``): each command reads its own keys
+(report and feasibility pass the rest on as overrides)."""
 
 from __future__ import annotations
 
 from collections.abc import Iterator
+from pathlib import Path
 
 from slcli.errors import ConfigError
 
@@ -16,3 +18,10 @@ def key_values(args: list[str], usage: str) -> Iterator[tuple[str, str, str]]:
         if not value:
             raise ConfigError(f"{arg!r}: slcli {usage}")
         yield arg, key, value
+
+
+def run_dir_arguments(args: list[str], usage: str) -> tuple[Path, list[str]]:
+    """(RUN_DIR, the key=value arguments after it) of ``slcli render|export RUN_DIR ...``."""
+    if not args or "=" in args[0]:
+        raise ConfigError(f"RUN_DIR missing: slcli {usage}")
+    return Path(args[0]), args[1:]

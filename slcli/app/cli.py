@@ -32,7 +32,12 @@ commands:
                              benchmark a scenario; prints one JSON object
   feasibility [out=DIR] [step_deg=2.5] [sweep=DIR] [key=value ...]
                              static attitude-feasibility map (beside a sweep's map)
+  render RUN_DIR [out=FILE.mp4|.gif] [speed=1] [fps=20]
+                             an animation of a finished run from its log.mcap
+  export RUN_DIR [format=csv|parquet|npz] [out=DIR]
+                             a run's time series, one file per channel
   run --help                 config groups and options (Hydra help)
+  --version                  the installed slcli version
 
 scenarios: hover, nominal, offset_attachment, constant_velocity_disturbance, terrain_following
 examples:
@@ -64,7 +69,7 @@ def _stop_at_once(signum: int, frame: FrameType | None) -> None:
 
 
 #: Commands that read their own key=value arguments (not through Hydra's command line).
-OWN_ARGUMENTS = ("report", "bench", "feasibility")
+OWN_ARGUMENTS = ("report", "bench", "feasibility", "render", "export")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -73,6 +78,11 @@ def main(argv: list[str] | None = None) -> int:
     if not args or args[0] in ("-h", "--help", "help"):
         print(USAGE)
         return 0 if args else EXIT_CONFIG
+    if args[0] == "--version":
+        from importlib.metadata import version
+
+        print(f"slcli {version('slcli')}")
+        return 0
     command, rest = args[0], args[1:]
     if command in OWN_ARGUMENTS and any(a in ("-h", "--help") for a in rest):
         print(USAGE)  # (run and analyze pass --help on to Hydra: its help lists the config)
@@ -102,12 +112,23 @@ def main(argv: list[str] | None = None) -> int:
             from slcli.app.feasibility import feasibility_command  # lazy: start-up time
 
             return feasibility_command(rest)
+        if command == "render":
+            from slcli.app.render import render_command  # lazy: start-up time
+
+            return render_command(rest)
+        if command == "export":
+            from slcli.app.export import export_command  # lazy: start-up time
+
+            return export_command(rest)
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
     except Exception as error:  # an internal error: say so plainly, keep the trace for a report
         traceback.print_exc()
         return fail(f"internal error: {error}", EXIT_INTERNAL)
-    return fail(f"unknown command {command!r}; allowed: run, analyze, report, bench, feasibility")
+    return fail(
+        f"unknown command {command!r}; allowed: run, analyze, report, bench, feasibility, render,"
+        " export"
+    )
 
 
 def entry() -> None:

@@ -94,15 +94,16 @@ def write_outputs(
     out_dir: Path,
     figure_workers: FigureWorkers | None = None,
 ) -> None:
-    """log.mcap, figures/ and summary.json (last, so a summary means the run dir is complete).
-    The figures are drawn by ``figure_workers`` while log.mcap is written, if there are any."""
+    """log.mcap with the Foxglove layout beside it, figures/, video.mp4 (``logging.video``) and
+    summary.json (last, so a summary means the run dir is complete). The figures are drawn by
+    ``figure_workers`` while log.mcap is written, if there are any."""
     out_dir.mkdir(parents=True, exist_ok=True)
     figures_dir = out_dir / "figures"
     drawing = bool(cfg.logging.figures) and (
         figure_workers is not None and figure_workers.draw(outcome.log, figures_dir)
     )
     if cfg.logging.mcap:
-        from slcli.outputs.mcap import write_run_mcap  # lazy: protobuf/mcap imports ~0.2 s
+        from slcli.outputs.mcap import FOXGLOVE_LAYOUT, write_run_mcap  # lazy: ~0.2 s
 
         write_run_mcap(
             out_dir / "log.mcap",
@@ -113,11 +114,16 @@ def write_outputs(
             },
             scene_rate_hz=float(cfg.logging.scene_rate_hz),
         )
+        write_text_atomic(out_dir / FOXGLOVE_LAYOUT.name, FOXGLOVE_LAYOUT.read_text())
     if drawing:
         assert figure_workers is not None
         figure_workers.wait()
     elif cfg.logging.figures:
         draw_figures(outcome.log, figures_dir)
+    if cfg.logging.video:
+        from slcli.app.render import VIDEO_NAME, render_run  # lazy: matplotlib, ffmpeg
+
+        render_run(out_dir, out_dir / VIDEO_NAME, progress=bool(cfg.sim.progress))
     write_json_atomic(out_dir / "summary.json", summary)
 
 

@@ -13,7 +13,8 @@ from omegaconf import DictConfig, OmegaConf
 #: Keys that do not change the result and so stay out of the config hash (``analyze`` and
 #: ``tune`` configure other commands, not the run).
 NON_PHYSICAL_KEYS = (
-    "resume", "sim.progress", "logging.figures", "logging.table", "analyze", "tune",
+    "resume", "sim.progress", "logging.figures", "logging.table", "logging.video", "analyze",
+    "tune",
 )  # fmt: skip
 
 

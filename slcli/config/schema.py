@@ -118,6 +118,7 @@ class LoggingConfig:
     mcap: bool = True
     figures: bool = True
     table: bool = True
+    video: bool = False  # video.mp4 from log.mcap at the end of a run (slcli render)
 
 
 @dataclass
@@ -387,6 +388,12 @@ def validate(cfg: DictConfig) -> None:
         "logging.scene_rate_hz",
         cfg.logging.scene_rate_hz,
         f"must be <= logging.rate_hz = {cfg.logging.rate_hz:g} Hz (the scene draws log samples)",
+    )
+    _check(
+        cfg.logging.mcap or not cfg.logging.video,
+        "logging.video",
+        cfg.logging.video,
+        "needs logging.mcap=true (the video is drawn from log.mcap)",
     )
     _check(
         cfg.scenario.duration_s >= sim.allocation_period_s,

@@ -11,6 +11,18 @@ The file is byte for byte what ``mcap.writer.Writer`` writes from the same paylo
 payload decodes with the protobuf library to the logged values (tests/outputs/).
 """
 
-from slcli.outputs.mcap.container import read_topic_messages, write_run_mcap
+from slcli.outputs.mcap.container import (
+    FOXGLOVE_LAYOUT,
+    read_messages,
+    read_metadata,
+    read_topic_messages,
+    write_run_mcap,
+)
 
-__all__ = ["read_topic_messages", "write_run_mcap"]
+__all__ = [
+    "FOXGLOVE_LAYOUT",
+    "read_messages",
+    "read_metadata",
+    "read_topic_messages",
+    "write_run_mcap",
+]

@@ -61,6 +61,8 @@ from slcli.sim.runlog import RunLog
 #: faster to decompress: 6.6 ms against 9.8). Compression is still the largest part of the write.
 COMPRESSION = CompressionType.ZSTD
 ZSTD_LEVEL = -8
+#: A message read back: its log time [ns] and the decoded protobuf message.
+Message = tuple[int, Any]
 #: Uncompressed bytes per chunk; 1 MiB (the mcap default) measured faster than 4 or 16 MiB.
 CHUNK_SIZE = 1024 * 1024
 
@@ -375,18 +377,45 @@ def write_run_mcap(
         write_mcap(stream, channels, metadata)
 
 
-def read_topic_messages(path: Path, topic: str) -> list[tuple[int, Any]]:
-    """All messages of ``topic`` as ``(log_time_ns, decoded protobuf message)``, CRCs checked.
+#: The Foxglove Studio layout of the run logs (3D scene and plots), copied into every run dir.
+FOXGLOVE_LAYOUT = Path(__file__).with_name("foxglove_layout.json")
+
+
+def read_messages(path: Path, topics: Sequence[str] | None = None) -> dict[str, list[Message]]:
+    """The messages of ``topics`` (all topics: None) as ``(log_time_ns, decoded protobuf
+    message)`` per topic, in one pass over the file, CRCs checked.
 
     Raises ``KeyError`` if the file has no such topic.
     """
     with open(path, "rb") as stream:
         reader = make_reader(stream, validate_crcs=True, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
-        topics = {c.topic for c in summary.channels.values()} if summary is not None else set()
-        if summary is not None and topic not in topics:
-            raise KeyError(f"{path} has no topic {topic!r}; topics: {sorted(topics)}")
-        return [
-            (message.log_time, decoded)
-            for _, _, message, decoded in reader.iter_decoded_messages(topics=[topic])
-        ]
+        known = [c.topic for c in summary.channels.values()] if summary is not None else []
+        if summary is not None and (missing := sorted(set(topics or ()) - set(known))):
+            raise KeyError(f"{path} has no topic {missing[0]!r}; topics: {sorted(known)}")
+        messages: dict[str, list[Message]] = {t: [] for t in (known if topics is None else topics)}
+        for _, channel, message, decoded in reader.iter_decoded_messages(topics=topics):
+            messages.setdefault(channel.topic, []).append((message.log_time, decoded))
+        return messages
+
+
+def read_topic_messages(path: Path, topic: str) -> list[Message]:
+    """All messages of ``topic`` (:func:`read_messages` of one topic)."""
+    return read_messages(path, [topic])[topic]
+
+
+def read_topic_schemas(path: Path) -> dict[str, str]:
+    """The file's topics (in channel order) and the name of each one's schema."""
+    with open(path, "rb") as stream:
+        summary = make_reader(stream, validate_crcs=True).get_summary()
+    if summary is None:
+        return {}
+    return {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+
+
+def read_metadata(path: Path) -> dict[str, dict[str, str]]:
+    """The metadata records of the file by name (``config``: the resolved config as YAML,
+    ``run``: status, status_reason, scenario, config_hash)."""
+    with open(path, "rb") as stream:
+        reader = make_reader(stream, validate_crcs=True)
+        return {record.name: dict(record.metadata) for record in reader.iter_metadata()}
