@@ -141,15 +141,23 @@ def test_sweep_end_stops_the_idle_launcher_workers() -> None:
             os.kill(pid, 0)  # gone (killed and reaped), not merely idle
 
 
+def test_version_is_the_installed_package_version(slcli: Any) -> None:
+    from importlib.metadata import version
+
+    result = slcli("--version")
+    assert result.returncode == 0 and result.stdout == f"slcli {version('slcli')}\n"
+
+
 def test_help_commands(slcli: Any) -> None:
     top = slcli("--help")
     assert top.returncode == 0 and "run" in top.stdout and "bench" in top.stdout
     assert "terrain_following" in top.stdout and "4 outputs could not be written" in top.stdout
     run_help = slcli("run", "--help")
     assert run_help.returncode == 0 and "scenario" in run_help.stdout
-    for command in ("bench", "report", "feasibility"):  # their usage, not an internal error
+    for command in ("bench", "report", "feasibility", "render", "export"):  # their usage
         own = slcli(command, "--help")
-        assert own.returncode == 0 and f"{command} [" in own.stdout, (command, own.stderr)
+        usage = f"{command} RUN_DIR [" if command in ("render", "export") else f"{command} ["
+        assert own.returncode == 0 and usage in own.stdout, (command, own.stderr)
         bad = slcli(command, "--repeat=3")
         assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [
             f"slcli: error: {command}: unknown option '--repeat=3'; it takes key=value "

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import imageio_ffmpeg
 import pytest
 import yaml
 from google.protobuf.descriptor import Descriptor, FieldDescriptor
@@ -111,6 +112,28 @@ def test_foxglove_layout_paths_exist_in_the_logged_schemas(logged_run: tuple[Pat
         topic, field_path = path.split(".", 1)
         field = _resolve(descriptors[topic], field_path)
         assert field.type in NUMERIC, path
+
+
+def test_every_logged_run_dir_has_the_foxglove_layout(logged_run: tuple[Path, Any]) -> None:
+    """The layout ships beside the log (a pip user need not find it in site-packages)."""
+    out, _ = logged_run
+    assert (out / "foxglove_layout.json").read_text() == LAYOUT.read_text()
+
+
+def test_logging_video_renders_the_run_at_its_end(compose: Any, tmp_path: Path) -> None:
+    """logging.video=true: video.mp4 of the run (20 fps of run time) beside log.mcap; the video
+    does not change the config hash; without the log it is refused (exit 2, nothing run)."""
+    out = tmp_path / "video"
+    cfg = compose(*HOVER, "logging.mcap=true", "logging.video=true")
+    assert run_config(cfg, out) == 0
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(out / "video.mp4"))
+    assert frames == 11  # 0.5 s at 20 fps, both ends
+    assert config_hash(cfg) == config_hash(compose(*HOVER, "logging.mcap=true"))
+    refused = tmp_path / "refused"
+    assert run_config(compose(*HOVER, "logging.video=true", "logging.mcap=false"), refused) == 2
+    summary = json.loads((refused / "summary.json").read_text())
+    assert summary["status"] == "invalid" and "logging.video" in summary["status_reason"]
+    assert not (refused / "video.mp4").exists()
 
 
 def test_resume_reruns_a_job_whose_physics_changed(
