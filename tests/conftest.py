@@ -234,6 +234,21 @@ def make_runlog() -> Callable[..., RunLog]:
     return synthetic_runlog
 
 
+def _one_line_error(result: subprocess.CompletedProcess[str], code: int, *words: str) -> None:
+    assert result.returncode == code, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("slcli: error: "), result.stderr
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+@pytest.fixture(scope="session")
+def one_line_error() -> Callable[..., None]:
+    """``one_line_error(result, code, *words)``: the process exited ``code`` with exactly one
+    line ``slcli: error: ...`` on stderr, containing each of ``words``."""
+    return _one_line_error
+
+
 @pytest.fixture(scope="session")
 def compose() -> Callable[..., DictConfig]:
     """``compose(*overrides)``: the config ``slcli run`` would compose, quiet and file-free."""

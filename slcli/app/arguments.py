@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -25,3 +26,15 @@ def run_dir_arguments(args: list[str], usage: str) -> tuple[Path, list[str]]:
     if not args or "=" in args[0]:
         raise ConfigError(f"RUN_DIR missing: slcli {usage}")
     return Path(args[0]), args[1:]
+
+
+def positive_number(key: str, value: str, largest: float = math.inf) -> float:
+    """``value`` as a finite number > 0 (and <= ``largest``), else a one-line ConfigError."""
+    try:
+        number = float(value)
+    except ValueError:
+        number = math.nan
+    if not (math.isfinite(number) and 0.0 < number <= largest):
+        bound = f" and <= {largest:g}" if math.isfinite(largest) else ""
+        raise ConfigError(f"{key}={value}: must be a finite number > 0{bound}")
+    return number

@@ -8,14 +8,13 @@ frame rate (docs/render.md).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TypeVar
 
 from tqdm import tqdm
 
-from slcli.app.arguments import key_values, run_dir_arguments
+from slcli.app.arguments import key_values, positive_number, run_dir_arguments
 from slcli.errors import EXIT_OUTPUT, ConfigError, OutputError, fail
 from slcli.files import check_writable
 
@@ -24,17 +23,6 @@ VIDEO_NAME = "video.mp4"
 MAX_FPS = 120.0
 
 T = TypeVar("T")
-
-
-def _positive(key: str, value: str, largest: float = math.inf) -> float:
-    try:
-        number = float(value)
-    except ValueError:
-        number = math.nan
-    if not (math.isfinite(number) and 0.0 < number <= largest):
-        bound = f" and <= {largest:g}" if math.isfinite(largest) else ""
-        raise ConfigError(f"{key}={value}: must be a finite number > 0{bound}")
-    return number
 
 
 def _progress(frames: Iterator[T], total: int) -> Iterator[T]:
@@ -74,9 +62,9 @@ def render_command(args: list[str]) -> int:
                 if out.suffix.lower() not in FORMATS:
                     raise ConfigError(f"out={value}: the file must end in {' or '.join(FORMATS)}")
             elif key == "fps":
-                fps = _positive(key, value, MAX_FPS)
+                fps = positive_number(key, value, MAX_FPS)
             elif key == "speed":
-                speed = _positive(key, value)
+                speed = positive_number(key, value)
             else:
                 raise ConfigError(f"{key}={value}: unknown key; allowed: out, speed, fps")
         log_path(run_dir)

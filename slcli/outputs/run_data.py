@@ -13,15 +13,17 @@ import json
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 import yaml
 
 from slcli.files import atomic_path
 from slcli.outputs.mcap.container import read_metadata
 from slcli.outputs.mcap.tables import read_tables
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 LOG_NAME = "log.mcap"
 SUMMARY_NAME = "summary.json"
@@ -64,6 +66,8 @@ def log_path(run_dir: Path | str) -> Path:
 def load_run(run_dir: Path | str) -> RunData:
     """Read the run in ``run_dir`` (a ``slcli run`` output dir) back from its log.mcap (CRCs
     checked) and summary.json."""
+    import pandas as pd  # lazy: slcli render reads the log without it
+
     path = log_path(run_dir)
     metadata = read_metadata(path)
     tables = read_tables(path)

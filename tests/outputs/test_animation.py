@@ -157,30 +157,26 @@ def test_render_defaults_to_video_mp4_in_the_run_dir(
     assert imageio_ffmpeg.count_frames_and_secs(str(folder / "video.mp4"))[0] == 11
 
 
-def _one_line_error(result: Any, code: int, *words: str) -> None:
-    assert result.returncode == code, result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("slcli: error: "), result.stderr
-    for word in words:
-        assert word in lines[0], lines[0]
-
-
-def test_render_bad_input_is_one_line_exit_2(run: Any, tmp_path: Path, slcli: Any) -> None:
+def test_render_bad_input_is_one_line_exit_2(
+    run: Any, tmp_path: Path, slcli: Any, one_line_error: Any
+) -> None:
     folder, _ = run
-    _one_line_error(slcli("render"), 2, "RUN_DIR")
-    _one_line_error(slcli("render", str(tmp_path / "nope")), 2, "not a run directory")
-    _one_line_error(slcli("render", str(tmp_path)), 2, "no log.mcap")
-    _one_line_error(slcli("render", str(folder), "out=x.avi"), 2, "out=x.avi", ".mp4 or .gif")
-    _one_line_error(slcli("render", str(folder), "fps=0"), 2, "fps=0", "> 0")
-    _one_line_error(slcli("render", str(folder), "speed=fast"), 2, "speed=fast")
-    _one_line_error(slcli("render", str(folder), "size=4k"), 2, "size=4k", "out, speed, fps")
+    one_line_error(slcli("render"), 2, "RUN_DIR")
+    one_line_error(slcli("render", str(tmp_path / "nope")), 2, "not a run directory")
+    one_line_error(slcli("render", str(tmp_path)), 2, "no log.mcap")
+    one_line_error(slcli("render", str(folder), "out=x.avi"), 2, "out=x.avi", ".mp4 or .gif")
+    one_line_error(slcli("render", str(folder), "fps=0"), 2, "fps=0", "> 0")
+    one_line_error(slcli("render", str(folder), "speed=fast"), 2, "speed=fast")
+    one_line_error(slcli("render", str(folder), "size=4k"), 2, "size=4k", "out, speed, fps")
     assert not (folder / "video.mp4").exists()
 
 
-def test_render_into_an_unwritable_place_is_exit_4(run: Any, tmp_path: Path, slcli: Any) -> None:
+def test_render_into_an_unwritable_place_is_exit_4(
+    run: Any, tmp_path: Path, slcli: Any, one_line_error: Any
+) -> None:
     blocker = tmp_path / "a_file"
     blocker.write_text("")
-    _one_line_error(slcli("render", str(run[0]), f"out={blocker}/v.mp4"), 4, str(blocker))
+    one_line_error(slcli("render", str(run[0]), f"out={blocker}/v.mp4"), 4, str(blocker))
 
 
 def test_render_interrupted_is_130_and_leaves_no_file(

@@ -119,41 +119,35 @@ def test_export_defaults_to_csv_in_the_run_dir(tmp_path: Path, run_dir: Any, slc
     assert (folder / "export" / "quadrotors.csv").is_file()
 
 
-def _one_line_error(result: Any, code: int, *words: str) -> None:
-    assert result.returncode == code, result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("slcli: error: "), result.stderr
-    for word in words:
-        assert word in lines[0], lines[0]
-
-
-def test_export_bad_input_is_one_line_exit_2(run_dir: Any, tmp_path: Path, slcli: Any) -> None:
+def test_export_bad_input_is_one_line_exit_2(
+    run_dir: Any, tmp_path: Path, slcli: Any, one_line_error: Any
+) -> None:
     """No RUN_DIR, a missing dir, a dir without log.mcap, an unknown format or key: exit 2,
     one line naming what is wrong, nothing written."""
     folder, _ = run_dir
     empty = tmp_path / "empty"
     empty.mkdir()
-    _one_line_error(slcli("export"), 2, "RUN_DIR")
-    _one_line_error(slcli("export", str(tmp_path / "nope")), 2, "not a run directory")
-    _one_line_error(slcli("export", str(empty)), 2, "no log.mcap")
-    _one_line_error(slcli("export", str(folder), "format=xlsx"), 2, "format=xlsx", "csv")
-    _one_line_error(slcli("export", str(folder), "colour=red"), 2, "colour=red", "format")
+    one_line_error(slcli("export"), 2, "RUN_DIR")
+    one_line_error(slcli("export", str(tmp_path / "nope")), 2, "not a run directory")
+    one_line_error(slcli("export", str(empty)), 2, "no log.mcap")
+    one_line_error(slcli("export", str(folder), "format=xlsx"), 2, "format=xlsx", "csv")
+    one_line_error(slcli("export", str(folder), "colour=red"), 2, "colour=red", "format")
     assert not (folder / "export").exists()
     assert list(empty.iterdir()) == []
 
 
 def test_export_into_an_unwritable_place_is_exit_4_before_reading(
-    run_dir: Any, tmp_path: Path, slcli: Any
+    run_dir: Any, tmp_path: Path, slcli: Any, one_line_error: Any
 ) -> None:
     folder, _ = run_dir
     blocker = tmp_path / "a_file"
     blocker.write_text("")
-    _one_line_error(slcli("export", str(folder), f"out={blocker}/x"), 4, str(blocker))
+    one_line_error(slcli("export", str(folder), f"out={blocker}/x"), 4, str(blocker))
     assert blocker.read_text() == ""
 
 
 def test_parquet_without_pyarrow_is_one_line_exit_2(
-    run_dir: Any, tmp_path: Path, slcli: Any
+    run_dir: Any, tmp_path: Path, slcli: Any, one_line_error: Any
 ) -> None:
     """With pyarrow unimportable (a package of that name that raises ImportError, first on the
     path), format=parquet says how to install it; nothing is written."""
@@ -168,5 +162,5 @@ def test_parquet_without_pyarrow_is_one_line_exit_2(
          f"out={tmp_path / 'out'}"],
         capture_output=True, text=True, env=env, timeout=120,
     )  # fmt: skip
-    _one_line_error(result, 2, "format=parquet needs pyarrow", "slcli[parquet]")
+    one_line_error(result, 2, "format=parquet needs pyarrow", "slcli[parquet]")
     assert not (tmp_path / "out").exists()
