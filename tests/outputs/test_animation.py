@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import signal
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -13,12 +14,22 @@ import pytest
 from mpl_toolkits.mplot3d import proj3d
 from PIL import Image
 
-from slcli.outputs.figures.animation import DPI, GIF_DPI, SIZE_IN, Animator, Frames, views
+from slcli.outputs.figures.animation import (
+    DPI,
+    GIF_DPI,
+    SIZE_IN,
+    TRACK_VIEW_M,
+    Animator,
+    Frames,
+    views,
+)
 from slcli.outputs.figures.animation import frame_count as expected_frames
 from slcli.outputs.mcap import write_run_mcap
 from slcli.outputs.mcap.replay import Replay, read_replay
 from slcli.scenario.faults import FaultEvent
+from slcli.scenario.terrain.surfaces import AnalyticTerrain
 from slcli.sim.runlog import RunLog
+from slcli.sim.terrain_guard import TerrainSetup
 
 FAULT_S = 1.0
 LOST = 1
@@ -64,6 +75,51 @@ def test_replay_recovers_the_geometry_and_the_fault(run: tuple[Path, RunLog]) ->
     assert replay.lost.tolist() == [False, True, False]
     assert (replay.scenario, replay.status) == ("synthetic", "ok")
     assert replay.terrain is None
+
+
+def test_replay_reads_the_terrain_mesh_on_the_surface(make_runlog: Any, tmp_path: Path) -> None:
+    """A terrain run's replay has the /terrain mesh: vertices on the surface (z = h(x, y)),
+    triangles indexing them; a followed view clips the mesh to its window."""
+    log = make_runlog(n=3, duration_s=2.0, rate_hz=100.0)
+    surface = AnalyticTerrain(hills=[{"center_m": [1.0, 0.5], "height_m": 0.6, "width_m": [2, 3]}])
+    log.terrain = TerrainSetup(surface, 1.0, 0.3, 0.05, log.load_size_m)
+    write_run_mcap(tmp_path / "log.mcap", log, config_yaml="{}\n", run_metadata=RUN)
+    mesh = read_replay(tmp_path / "log.mcap").terrain
+    assert mesh is not None and mesh.triangles.shape[1] == 3 and len(mesh.triangles) > 100
+    x, y, z = mesh.vertices_m.T
+    np.testing.assert_allclose(z, surface.height(x, y), atol=1e-12)
+    assert mesh.triangles.min() == 0 and mesh.triangles.max() == len(x) - 1
+
+
+def _travelling(replay: Replay, distance_m: float) -> Replay:
+    """The replay with everything shifted along +x by up to ``distance_m`` over the run."""
+    shift = np.zeros((replay.t_s.size, 3))
+    shift[:, 0] = distance_m * replay.t_s / replay.t_s[-1]
+    return replace(
+        replay,
+        load_position_m=replay.load_position_m + shift,
+        desired_position_m=replay.desired_position_m + shift,
+        quad_position_m=replay.quad_position_m + shift[:, None, :],
+    )
+
+
+def test_a_long_run_is_followed_by_a_window_in_steps(run: tuple[Path, RunLog]) -> None:
+    """A run that fits FIXED_VIEW_M is one view holding every body at every sample; a 100-m run
+    is followed by TRACK_VIEW_M windows, each holding the load from its first frame until the
+    next window starts."""
+    replay = read_replay(run[0] / "log.mcap")
+    frames = Frames.of(replay.t_s, 20.0, 1.0)
+    ((first, lo, hi),) = views(replay, frames)
+    points = np.concatenate([replay.load_position_m, replay.quad_position_m.reshape(-1, 3)])
+    assert first == 0 and np.all(points >= lo) and np.all(points <= hi)
+    far = _travelling(replay, 100.0)
+    steps = views(far, frames)
+    assert 5 <= len(steps) <= 20
+    starts = [k for k, _, _ in steps] + [frames.t_s.size]
+    for (k, lo, hi), stop in zip(steps, starts[1:], strict=True):
+        np.testing.assert_allclose(hi[:2] - lo[:2], TRACK_VIEW_M)
+        load = far.load_position_m[frames.samples[k:stop]]
+        assert np.all((load >= lo) & (load <= hi)), k
 
 
 def test_frames_sample_the_run_at_speed_over_fps() -> None:

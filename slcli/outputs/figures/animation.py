@@ -82,11 +82,6 @@ def frame_count(duration_s: float, fps: float, speed: float) -> int:
     return int(np.floor(duration_s * fps / speed + 1e-9)) + 1
 
 
-def _limits(points: FloatArray) -> tuple[FloatArray, FloatArray]:
-    lo, hi = np.nanmin(points, axis=0), np.nanmax(points, axis=0)
-    return lo, hi
-
-
 def views(replay: Replay, frames: Frames) -> list[tuple[int, FloatArray, FloatArray]]:
     """(first frame, lower and upper corner) of each camera view: one for a run that fits in
     ``FIXED_VIEW_M``, else a ``TRACK_VIEW_M`` window stepping along with the load."""
@@ -97,7 +92,8 @@ def views(replay: Replay, frames: Frames) -> list[tuple[int, FloatArray, FloatAr
             replay.quad_position_m.reshape(-1, 3),
         ]
     )
-    lo, hi = _limits(points)
+    points = points[np.all(np.isfinite(points), axis=1)]  # a diverged run's last samples
+    lo, hi = points.min(axis=0), points.max(axis=0)
     lo[2] = min(lo[2], 0.0)  # the ground (z = 0, or the terrain below) stays in view
     if replay.terrain is not None:
         lo[2] = min(lo[2], float(replay.terrain.vertices_m[:, 2].min()))
@@ -116,7 +112,8 @@ def views(replay: Replay, frames: Frames) -> list[tuple[int, FloatArray, FloatAr
     out: list[tuple[int, FloatArray, FloatArray]] = []
     centre = np.zeros(2)
     for k, position in enumerate(load):
-        if out and np.all(np.abs(position[:2] - centre) <= 0.5 * half_m):
+        inside = np.all(np.abs(position[:2] - centre) <= 0.5 * half_m)
+        if out and (inside or not np.all(np.isfinite(position))):
             continue
         heading = velocity[k, :2] / max(float(np.linalg.norm(velocity[k, :2])), 1e-12)
         centre = position[:2] + 0.4 * half_m * heading
@@ -151,7 +148,7 @@ class Animator:
     background; the changing text is drawn by Pillow onto the finished frame."""
 
     def __init__(self, replay: Replay, frames: Frames, dpi: float, speed: float) -> None:
-        self.replay, self.frames, self.speed, self.dpi = replay, frames, speed, dpi
+        self.replay, self.frames, self.speed = replay, frames, speed
         s = frames.samples
         n = replay.n_quadrotors
         self.fig = Figure(figsize=SIZE_IN, dpi=dpi)
@@ -162,7 +159,7 @@ class Animator:
         self.ax.set_xlabel("x [m]")
         self.ax.set_ylabel("y [m]")
         self.ax.set_zlabel("z [m]")
-        self.ax.plot(*replay.desired_position_m.T, color="k", lw=0.9, ls="--")
+        (self.reference,) = self.ax.plot([], [], [], color="k", lw=0.9, ls="--")
         title = f"{replay.scenario}: " if replay.scenario else ""
         reason = f" ({replay.status_reason})" if replay.status_reason else ""
         self.fig.text(
@@ -203,6 +200,7 @@ class Animator:
         self.ax.add_collection(self.solids)
         self.terrain: Poly3DCollection | None = None
         self.background: Any = None
+        self.view = (np.full(3, -np.inf), np.full(3, np.inf))
         font = matplotlib.font_manager.findfont("DejaVu Sans Mono")
         self.font = ImageFont.truetype(font, int(round(11 * dpi / 72)))
         self.small_font = ImageFont.truetype(font, int(round(9 * dpi / 72)))
@@ -214,18 +212,27 @@ class Animator:
         ax.set_ylim(lo[1], hi[1])
         ax.set_zlim(lo[2], hi[2])
         ax.set_box_aspect(tuple(np.maximum(hi - lo, 1e-3)), zoom=1.0)
+        self.view = (lo, hi)
+        self.reference.set_data_3d(*self._clipped(self.replay.desired_position_m).T)
         mesh = self.replay.terrain
         if mesh is not None:
             if self.terrain is not None:
                 self.terrain.remove()
             corners = mesh.vertices_m[mesh.triangles]  # (T, 3, 3)
-            near = (corners[..., :2] >= lo[:2] - 2.0) & (corners[..., :2] <= hi[:2] + 2.0)
+            near = (corners[..., :2] >= lo[:2]) & (corners[..., :2] <= hi[:2])
             inside = np.all(near, axis=(1, 2))
             colors = mesh.rgba[mesh.triangles[inside]].mean(axis=1)
             self.terrain = Poly3DCollection(corners[inside], facecolors=colors, edgecolor="none")
             ax.add_collection3d(self.terrain)
         self.canvas.draw()
         self.background = self.canvas.copy_from_bbox(self.fig.bbox)
+
+    def _clipped(self, points: FloatArray) -> FloatArray:
+        """``points`` (..., 3) with those outside the view's x-y window set to NaN (a line
+        breaks there): a followed run's paths stay inside the axes."""
+        lo, hi = self.view
+        outside = np.any((points[..., :2] < lo[:2]) | (points[..., :2] > hi[:2]), axis=-1)
+        return np.where(outside[..., None], np.nan, points)
 
     def _update(self, k: int) -> None:
         """The line and polygon collections at frame ``k``."""
@@ -238,8 +245,11 @@ class Animator:
         hubs = self.rotor_hubs[k]  # (n, 4, 3): arms from rotor 1 to 3 and 2 to 4
         target = r.desired_position_m[s]
         lines = [
-            (r.load_position_m[shown], LOAD_RGBA, 1.4),
-            *((r.quad_position_m[trail, i], (*quad_colors[i][:3], 0.7), 0.8) for i in range(n)),
+            (self._clipped(r.load_position_m[shown]), LOAD_RGBA, 1.4),
+            *(
+                (self._clipped(r.quad_position_m[trail, i]), (*quad_colors[i][:3], 0.7), 0.8)
+                for i in range(n)
+            ),
             *(
                 (self.cables[k, i], CABLE_RGBA if r.cable_tension_N[s, i] > 0 else SLACK_RGBA, 1.2)
                 for i in attached
