@@ -26,6 +26,7 @@ import matplotlib.font_manager  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 from PIL import Image, ImageDraw, ImageFont  # noqa: E402 (matplotlib's own dependency)
@@ -159,6 +160,8 @@ class Animator:
         self.ax.set_xlabel("x [m]")
         self.ax.set_ylabel("y [m]")
         self.ax.set_zlabel("z [m]")
+        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):  # 3-D tick labels crowd at the default
+            axis.set_major_locator(MaxNLocator(nbins=5))
         (self.reference,) = self.ax.plot([], [], [], color="k", lw=0.9, ls="--")
         title = f"{replay.scenario}: " if replay.scenario else ""
         reason = f" ({replay.status_reason})" if replay.status_reason else ""
@@ -273,7 +276,7 @@ class Animator:
         t = float(self.frames.t_s[k])
         width = image.width
         draw = ImageDraw.Draw(image)
-        clock = f"t = {t:6.2f} s / {r.t_s[-1]:.0f} s   x{self.speed:g}"
+        clock = f"t = {t:6.2f} s / {r.t_s[-1]:g} s   x{self.speed:g}"
         row1, row2 = 0.035 * image.height, 0.075 * image.height
         draw.text((width - 0.01 * width, row1), clock, font=self.font, fill="black", anchor="rm")
         readout = (
