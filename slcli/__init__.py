@@ -16,9 +16,8 @@ if TYPE_CHECKING:
 
 
 def __getattr__(name: str) -> Any:
-    # lazy: every slcli command imports this package; pandas and the MCAP reader cost ~0.5 s
     if name == "load_run":
-        from slcli.outputs.run_data import load_run
+        from slcli.outputs.run_data import load_run  # lazy: every command imports slcli
 
         return load_run
     raise AttributeError(f"module 'slcli' has no attribute {name!r}")

@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
         print(USAGE)
         return 0 if args else EXIT_CONFIG
     if args[0] == "--version":
-        from importlib.metadata import version
+        from importlib.metadata import version  # lazy: start-up time
 
         print(f"slcli {version('slcli')}")
         return 0

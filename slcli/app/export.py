@@ -13,13 +13,12 @@ from pathlib import Path
 from slcli.app.arguments import key_values, run_dir_arguments
 from slcli.errors import EXIT_OUTPUT, ConfigError, OutputError, fail
 from slcli.files import check_writable
+from slcli.outputs.run_data import FORMATS, export_run, load_run, log_path
 
 USAGE = "export RUN_DIR [format=csv|parquet|npz] [out=DIR]"
 
 
 def export_command(args: list[str]) -> int:
-    from slcli.outputs.run_data import FORMATS, export_run, load_run, log_path
-
     fmt, out = "csv", None
     try:
         run_dir, rest = run_dir_arguments(args, USAGE)
@@ -49,7 +48,7 @@ def export_command(args: list[str]) -> int:
 
 def _require_pyarrow() -> None:
     try:
-        import pyarrow  # noqa: F401
+        import pyarrow  # noqa: F401  # lazy: the optional extra parquet
     except ImportError:
         raise ConfigError(
             "format=parquet needs pyarrow: pip install 'slcli[parquet]' (or use format=csv|npz)"

@@ -17,6 +17,9 @@ from tqdm import tqdm
 from slcli.app.arguments import key_values, positive_number, run_dir_arguments
 from slcli.errors import EXIT_OUTPUT, ConfigError, OutputError, fail
 from slcli.files import check_writable
+from slcli.outputs.figures.animation import FORMATS, write_animation
+from slcli.outputs.mcap.replay import read_replay
+from slcli.outputs.run_data import log_path
 
 USAGE = "render RUN_DIR [out=FILE.mp4|.gif] [speed=1] [fps=20]"
 VIDEO_NAME = "video.mp4"
@@ -35,10 +38,6 @@ def render_run(
     """Render ``run_dir/log.mcap`` into ``out`` (MP4 or GIF, written atomically), with a progress
     bar; returns the frame count. Raises :class:`~slcli.errors.OutputError` when ``out`` cannot
     be written."""
-    from slcli.outputs.figures.animation import write_animation  # lazy: matplotlib
-    from slcli.outputs.mcap.replay import read_replay
-    from slcli.outputs.run_data import log_path
-
     check_writable(out.parent)
     return write_animation(
         read_replay(log_path(run_dir)),
@@ -50,9 +49,6 @@ def render_run(
 
 
 def render_command(args: list[str]) -> int:
-    from slcli.outputs.figures.animation import FORMATS
-    from slcli.outputs.run_data import log_path
-
     out, fps, speed = None, 20.0, 1.0
     try:
         run_dir, rest = run_dir_arguments(args, USAGE)
