@@ -2,7 +2,7 @@
 summary and the resolved config (``slcli.load_run``, ``slcli export``).
 
     >>> import slcli
-    >>> run = slcli.load_run("results/runs/nominal/2026-01-01_12-00-00")
+    >>> run = slcli.load_run("results/runs/my_run")
     >>> run["load"][["timestamp_s", "position_x_m", "desired_position_x_m"]]
     >>> run.summary["pos_err_rms_m"], run.config["sim"]["dt_s"]
 """
