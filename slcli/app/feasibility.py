@@ -9,6 +9,7 @@ writes ``static_feasibility.csv`` and ``attitude_feasibility.png`` into DIR (def
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -20,11 +21,21 @@ from slcli.analysis.feasibility import (
     write_static_csv,
 )
 from slcli.analysis.sweep import collect
-from slcli.app.arguments import key_values, positive_number
+from slcli.app.arguments import key_values
 from slcli.config.build import assemble
 from slcli.config.compose import compose_config
 from slcli.control.allocation import ConstrainedAllocatorBase
 from slcli.errors import ConfigError, fail
+
+
+def _positive(key: str, value: str) -> float:
+    try:
+        number = float(value)
+    except ValueError:
+        number = math.nan
+    if not (math.isfinite(number) and number > 0):
+        raise ConfigError(f"{key}={value}: must be a finite number > 0")
+    return number
 
 
 def feasibility_command(args: list[str]) -> int:
@@ -39,9 +50,9 @@ def feasibility_command(args: list[str]) -> int:
                 if not sweep.is_dir():
                     raise ConfigError(f"sweep={value}: not a sweep directory")
             elif key == "step_deg":
-                step = positive_number(key, value)
+                step = _positive(key, value)
             elif key == "max_deg":
-                largest = positive_number(key, value)
+                largest = _positive(key, value)
             else:
                 overrides.append(arg)
         system = assemble(compose_config([*overrides, "sim.progress=false"]))
