@@ -16,6 +16,7 @@ but the maneuver still fails: the ``+sweep=attitude_limits`` map).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,6 +29,9 @@ from slcli.files import write_text_atomic
 from slcli.model.params import PlantParams
 from slcli.model.rotation import euler_to_matrix
 from slcli.outputs.figures.common import new_figure, save_figure
+
+#: Rows h(y) <= 0 and dh/dy at a vector y (null-space terms c, and any further unknowns).
+RowsFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
 @dataclass(frozen=True)
@@ -53,7 +57,7 @@ def least_violation(
     seed: int = 0,
 ) -> float:
     """The least max h(F) that SLSQP's phase-1 problem reaches from ``starts`` starts."""
-    geometry = allocator._geometry
+    geometry = allocator.geometry
     f_ln = geometry.least_norm(wrench_body)
     rng = np.random.default_rng(seed)
     guesses = allocator.initial_guesses(f_ln)
@@ -61,33 +65,42 @@ def least_violation(
     while len(guesses) < starts:
         guesses.append(scale * rng.standard_normal(geometry.null_basis.shape[1]))
 
-    def rows(z: np.ndarray) -> np.ndarray:
-        values, _ = allocator.constraint_values(f_ln, z[:-1], offsets_body)
-        return z[-1] - values
+    def rows(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return allocator.constraint_values(f_ln, c, offsets_body)
 
-    def rows_jacobian(z: np.ndarray) -> np.ndarray:
-        _, jacobian = allocator.constraint_values(f_ln, z[:-1], offsets_body)
+    return phase_one(rows, guesses[:starts])[0]
+
+
+def phase_one(rows: RowsFunction, guesses: list[np.ndarray]) -> tuple[float, np.ndarray]:
+    """min s subject to h(y) <= s by SLSQP from each guess y0 in turn, until one reaches
+    max h <= 0. Returns (the least max h reached, the y that reaches it)."""
+
+    def constraint(z: np.ndarray) -> np.ndarray:
+        return z[-1] - rows(z[:-1])[0]
+
+    def constraint_jacobian(z: np.ndarray) -> np.ndarray:
+        jacobian = rows(z[:-1])[1]
         return np.hstack([-jacobian, np.ones((jacobian.shape[0], 1))])
 
-    objective_gradient = np.zeros(geometry.null_basis.shape[1] + 1)
+    objective_gradient = np.zeros(guesses[0].size + 1)
     objective_gradient[-1] = 1.0
-    best = math.inf
-    for guess in guesses[:starts]:
-        values, _ = allocator.constraint_values(f_ln, guess, offsets_body)
-        z0 = np.append(guess, float(values.max()) + 1.0)
+    best, best_y = math.inf, guesses[0]
+    for guess in guesses:
+        z0 = np.append(guess, float(rows(guess)[0].max()) + 1.0)
         result = scipy.optimize.minimize(
             lambda z: float(z[-1]),
             z0,
             jac=lambda z: objective_gradient,
             method="SLSQP",
-            constraints=[{"type": "ineq", "fun": rows, "jac": rows_jacobian}],
+            constraints=[{"type": "ineq", "fun": constraint, "jac": constraint_jacobian}],
             options={"maxiter": 200, "ftol": 1e-10},
         )
-        values, _ = allocator.constraint_values(f_ln, result.x[:-1], offsets_body)
-        best = min(best, float(values.max()))
+        worst = float(rows(result.x[:-1])[0].max())
+        if worst < best:
+            best, best_y = worst, result.x[:-1]
         if best <= 0.0:
             break
-    return best
+    return best, best_y
 
 
 def static_map(
