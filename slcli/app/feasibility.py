@@ -17,7 +17,6 @@ writes the static wind envelope (:mod:`slcli.analysis.wind_envelope`) of each te
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -35,22 +34,11 @@ from slcli.analysis.wind_envelope import (
     plot_envelopes,
     write_envelope_tables,
 )
-from slcli.app.arguments import key_values
+from slcli.app.arguments import key_values, positive_number
 from slcli.config.build import assemble
 from slcli.config.compose import compose_config
 from slcli.control.allocation import ConstrainedAllocatorBase
 from slcli.errors import ConfigError, fail
-
-
-def _positive(key: str, value: str) -> float:
-    try:
-        number = float(value)
-    except ValueError:
-        number = math.nan
-    if not (math.isfinite(number) and number > 0):
-        raise ConfigError(f"{key}={value}: must be a finite number > 0")
-    return number
-
 
 MODES = ("attitude", "wind")
 WIND_KEYS = ("direction_step_deg", "max_tilt_deg", "max_speed_mps", "max_load_tilt_deg")
@@ -76,7 +64,7 @@ def feasibility_command(args: list[str]) -> int:
             elif key == "plants":
                 plants = value.split(",")
             elif key in WIND_KEYS:
-                wind[key] = _positive(key, value)
+                wind[key] = positive_number(key, value)
             elif key == "out":
                 out = Path(value)
             elif key == "sweep":
@@ -84,9 +72,9 @@ def feasibility_command(args: list[str]) -> int:
                 if not sweep.is_dir():
                     raise ConfigError(f"sweep={value}: not a sweep directory")
             elif key == "step_deg":
-                step = _positive(key, value)
+                step = positive_number(key, value)
             elif key == "max_deg":
-                largest = _positive(key, value)
+                largest = positive_number(key, value)
             else:
                 overrides.append(arg)
         if mode == "wind":
