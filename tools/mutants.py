@@ -493,7 +493,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "settling_one_sample_early",
         "slcli/outputs/metrics.py",
-        "return float(t_s[min(last + 1, t_s.size - 1)])",
+        "return float(t_s[last + 1])",
         "return float(t_s[last])",
         (METRICS,),
         "metric or summary or settling",

@@ -124,10 +124,11 @@ def acceleration_mps2(log: RunLog) -> np.ndarray:
 
 
 def settle_time_s(log: RunLog) -> float:
-    """First time after which the load stays within 1 cm and 0.5° of its reference."""
+    """First time after which the load stays within 1 cm and 0.5° of its reference (inf when
+    the run ends outside either)."""
     t_pos = settling_time(log.t_s, position_error_m(log), 0.01)
     t_att = settling_time(log.t_s, attitude_error_deg(log), 0.5)
-    return max(t_pos, t_att)
+    return math.inf if t_pos is None or t_att is None else max(t_pos, t_att)
 
 
 def decay_ratio(series: np.ndarray, log: RunLog, start_s: float, tail_s: float = 5.0) -> float:
@@ -193,7 +194,7 @@ def _violation_about(scenario: str, target_pct: float, start: float = -math.inf)
 
 def _settles(column: dict[str, Run], evidence: Evidence) -> Measured:
     t = settle_time_s(column[NOMINAL][0])
-    return Measured(f"from t = {t:.1f} s", t <= 45.0)
+    return Measured(f"from t = {t:.1f} s" if math.isfinite(t) else "never", t <= 45.0)
 
 
 def _acceleration_decays(column: dict[str, Run], evidence: Evidence) -> Measured:

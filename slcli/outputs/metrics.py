@@ -21,13 +21,16 @@ def separation_violation_pct(separation_m: ArrayLike, safety_distance_m: float) 
     return 100.0 * shortfall / max(safety_distance_m, 1e-12)
 
 
-def settling_time(t_s: np.ndarray, error_m: np.ndarray, tolerance_m: float) -> float:
-    """Earliest time after which the error stays within tolerance (end time if it never does)."""
-    outside = np.nonzero(error_m > tolerance_m)[0]
+def settling_time(t_s: np.ndarray, error_m: np.ndarray, tolerance_m: float) -> float | None:
+    """Earliest time after which the error stays within tolerance; None when the run ends
+    outside it (it never settles). A non-finite error counts as outside."""
+    outside = np.nonzero(~(error_m <= tolerance_m))[0]
     if outside.size == 0:
         return float(t_s[0])
     last = outside[-1]
-    return float(t_s[min(last + 1, t_s.size - 1)])
+    if last == t_s.size - 1:
+        return None
+    return float(t_s[last + 1])
 
 
 def _rms(x: np.ndarray) -> float:
@@ -65,6 +68,7 @@ def summarize(
     else:
         separation_min, violation_max = 0.0, 0.0
     solve_times = log.qp_solve_time_us
+    settling = settling_time(log.t_s, pos_err, settling_tolerance_m)
     summary: dict[str, Any] = {
         "status": status,
         "status_reason": status_reason,
@@ -79,7 +83,8 @@ def summarize(
         "att_err_rms_deg": _rms(att_err_deg),
         "att_err_max_deg": float(att_err_deg.max()),
         "att_err_final_deg": float(att_err_deg[-1]),
-        "settling_time_s": settling_time(log.t_s, pos_err, settling_tolerance_m),
+        "settling_time_s": settling,
+        "settled": settling is not None,
         "separation_min_m": separation_min,
         "separation_violation_max_pct": violation_max,
         "cable_tension_min_N": float(log.cable_tension_N.min()),

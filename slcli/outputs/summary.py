@@ -51,6 +51,9 @@ FAULT_TABLE_KEYS = (
     ("fault_clearance_min_m", "lost vehicle clearance [m]"),
 )
 
+#: What a null value means in the table, where "-" (no value) would say too little.
+NULL_SHOWN = {"settling_time_s": "never (outside the tolerance at the end)"}
+
 
 def format_table(summary: dict[str, Any]) -> str:
     rows = TABLE_KEYS + (FAULT_TABLE_KEYS if summary.get("fault_time_s") is not None else ())
@@ -59,5 +62,7 @@ def format_table(summary: dict[str, Any]) -> str:
     for key, label in rows:
         value = summary[key]
         shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+        if value is None:
+            shown = NULL_SHOWN.get(key, "-")
         lines.append(f"  {label:<{width}}  {shown}")
     return "\n".join(lines)

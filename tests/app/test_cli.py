@@ -28,6 +28,7 @@ SUMMARY_KEYS = [
     "att_err_max_deg",
     "att_err_final_deg",
     "settling_time_s",
+    "settled",
     "separation_min_m",
     "separation_violation_max_pct",
     "cable_tension_min_N",

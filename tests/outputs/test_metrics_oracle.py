@@ -16,6 +16,7 @@ import pytest
 
 from slcli.control.allocation import SolveStatus
 from slcli.outputs.metrics import summarize
+from slcli.outputs.summary import format_table
 
 MAX_THRUST_N = 11.9
 
@@ -65,8 +66,27 @@ def test_settling_time_is_the_first_sample_after_the_last_excursion(make_runlog:
     log.position_error_m[:] = 0.001 / math.sqrt(3.0)
     log.position_error_m[:101] = (1.0, 0.0, 0.0)
     assert _summary(log)["settling_time_s"] == pytest.approx(1.01, abs=1e-12)
+    assert _summary(log)["settled"] is True
     log.position_error_m[:101] = 0.0
     assert _summary(log)["settling_time_s"] == 0.0
+
+
+def test_a_run_that_ends_outside_the_tolerance_never_settles(make_runlog: Any) -> None:
+    """|e| = 0.001 m but 1 m on the last sample (t = 2 s), or NaN there: the run ends outside
+    the 1-cm tolerance, so settling_time_s is null (not the run length) and settled false; the
+    summary is still JSON with that null, and the run's status is not changed by it."""
+    log = make_runlog()
+    log.position_error_m[:] = 0.001 / math.sqrt(3.0)
+    for last in ((1.0, 0.0, 0.0), (math.nan, 0.0, 0.0)):
+        log.position_error_m[-1] = last
+        summary = _summary(log)
+        assert summary["settling_time_s"] is None and summary["settled"] is False
+        assert json.loads(json.dumps(summary, allow_nan=False))["settling_time_s"] is None
+    log.position_error_m[-1] = (1.0, 0.0, 0.0)
+    summary = _summary(log)
+    assert summary["status"] == "ok"
+    row = next(line for line in format_table(summary).splitlines() if "settling" in line)
+    assert row.split()[3:5] == ["never", "(outside"]
 
 
 def test_separation_violation_percentage_by_hand(make_runlog: Any) -> None:
