@@ -79,8 +79,9 @@ def execute_job(
     task_function: TaskFunction,
     singleton_state: dict[Any, Any],
 ) -> JobReturn:
-    """Hydra's joblib ``execute_job`` with :func:`sweep_job_config`; Hydra's globals (config
-    store, plugins) are restored once per worker and sweep, not for every job (~30 ms each)."""
+    """Hydra's joblib ``execute_job`` with :func:`sweep_job_config`, without the job's table
+    (``logging.table``: the launcher prints a line); Hydra's globals (config store, plugins) are
+    restored once per worker and sweep, not for every job (~30 ms each)."""
     setup_globals()
     sweep = str(config.hydra.sweep.dir)
     if sweep not in _STATE_OF:
@@ -90,6 +91,8 @@ def execute_job(
     with open_dict(sweep_config):
         sweep_config.hydra.job.id = f"{sweep_config.hydra.job.name}_{idx}"
         sweep_config.hydra.job.num = idx
+        if "logging" in sweep_config:  # the launcher prints one line per job instead
+            sweep_config.logging.table = False
     HydraConfig.instance().set_config(sweep_config)
     return run_job(
         hydra_context=hydra_context,

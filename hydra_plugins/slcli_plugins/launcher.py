@@ -14,6 +14,7 @@ import contextlib
 import json
 import os
 import signal
+import sys
 import threading
 from collections.abc import Sequence
 from pathlib import Path
@@ -79,7 +80,6 @@ class IsolatingJoblibLauncher(JoblibLauncher):
         # lazy: Hydra's plugin scan imports this module in every run, joblib only a sweep needs
         from hydra_plugins.hydra_joblib_launcher import _core
         from joblib import Parallel, delayed
-        from joblib.externals.loky import get_reusable_executor
         from joblib.externals.loky.process_executor import TerminatedWorkerError
 
         setup_globals()
@@ -92,37 +92,88 @@ class IsolatingJoblibLauncher(JoblibLauncher):
         jobs = [(initial_job_idx + k, list(o)) for k, o in enumerate(job_overrides)]
         state = Singleton.get_state()
         common = (self.hydra_context, self.config, self.task_function, state)
-        try:
-            runs = Parallel(**settings)(
-                delayed(execute_isolated)(idx, overrides, *common) for idx, overrides in jobs
-            )
-            return list(runs)
-        except TerminatedWorkerError:  # a job's process died: rerun the unfinished ones alone
-            if SWEEP_INTERRUPTED.is_set():
-                raise KeyboardInterrupt from None
-        results = []
-        for idx, overrides in jobs:
-            job_dir = sweep_dir / str(idx)
-            if (job_dir / "summary.json").exists():
-                code = _exit_code(job_dir)
-                results.append(
-                    JobReturn(overrides=overrides, status=JobStatus.COMPLETED, _return_value=code)
-                )
-                continue
+        returns: dict[int, JobReturn] = {}
+        shown = bool(OmegaConf.select(self.config, "sim.progress", default=True))
+        with _SweepProgress(sweep_dir, jobs, shown) as progress:
             try:
-                future = get_reusable_executor(max_workers=1).submit(
-                    execute_isolated, idx, overrides, *common
+                numbered = Parallel(**settings, return_as="generator_unordered")(
+                    delayed(_execute_numbered)(idx, overrides, *common) for idx, overrides in jobs
                 )
-                results.append(future.result())
-            except TerminatedWorkerError as error:
-                reason = f"the job's process died: {str(error).splitlines()[0]}"
-                _job_row(job_dir, overrides, "crashed", reason)
-                results.append(
-                    JobReturn(
-                        overrides=overrides, status=JobStatus.COMPLETED, _return_value=EXIT_INTERNAL
-                    )
-                )
-        return results
+                for idx, run in numbered:
+                    returns[idx] = run
+                    progress.finished(idx)
+            except TerminatedWorkerError:  # a job's process died: rerun the unfinished ones alone
+                if SWEEP_INTERRUPTED.is_set():
+                    raise KeyboardInterrupt from None
+                for idx, overrides in jobs:
+                    if idx not in returns:
+                        returns[idx] = _rerun_alone(sweep_dir / str(idx), idx, overrides, common)
+                        progress.finished(idx)
+        return [returns[idx] for idx, _ in jobs]
+
+
+def _execute_numbered(idx: int, overrides: Sequence[str], *common: Any) -> tuple[int, JobReturn]:
+    """:func:`execute_isolated`, its result paired with the job's number (results come back as
+    jobs finish, in any order)."""
+    return idx, execute_isolated(idx, overrides, *common)
+
+
+def _rerun_alone(
+    job_dir: Path, idx: int, overrides: list[str], common: tuple[Any, ...]
+) -> JobReturn:
+    """After a broken pool: a job that had finished keeps its summary; one that had not runs
+    again alone in a fresh worker and, if that dies too, is marked ``crashed``."""
+    from joblib.externals.loky import get_reusable_executor
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
+
+    if (job_dir / "summary.json").exists():
+        code = _exit_code(job_dir)
+        return JobReturn(overrides=overrides, status=JobStatus.COMPLETED, _return_value=code)
+    try:
+        future = get_reusable_executor(max_workers=1).submit(
+            execute_isolated, idx, overrides, *common
+        )
+        result: JobReturn = future.result()
+        return result
+    except TerminatedWorkerError as error:
+        reason = f"the job's process died: {str(error).splitlines()[0]}"
+        _job_row(job_dir, overrides, "crashed", reason)
+        return JobReturn(
+            overrides=overrides, status=JobStatus.COMPLETED, _return_value=EXIT_INTERNAL
+        )
+
+
+class _SweepProgress:
+    """One progress bar for the sweep and one line per finished job (its swept values, status
+    and two metrics, from its summary.json) in place of each job's table."""
+
+    def __init__(self, sweep_dir: Path, jobs: list[tuple[int, list[str]]], enabled: bool) -> None:
+        from tqdm import tqdm  # lazy: Hydra's plugin scan imports this module in every run
+
+        from slcli.analysis.sweep import job_values, swept_keys  # lazy: pandas
+
+        self._sweep_dir = sweep_dir
+        self._values = {idx: job_values(overrides) for idx, overrides in jobs}
+        self._swept = swept_keys(list(self._values.values()))
+        self._write = tqdm.write
+        self._bar = tqdm(total=len(jobs), desc="sweep", unit="job", disable=not enabled)
+
+    def __enter__(self) -> _SweepProgress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._bar.close()
+
+    def finished(self, idx: int) -> None:
+        from slcli.analysis.sweep import job_line
+
+        path = self._sweep_dir / str(idx) / "summary.json"
+        try:
+            summary = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError):
+            summary = None
+        self._write(job_line(idx, self._values[idx], self._swept, summary), file=sys.stdout)
+        self._bar.update()
 
 
 def _exit_code(job_dir: Path) -> int:

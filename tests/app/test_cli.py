@@ -117,6 +117,8 @@ def test_unknown_scenario_lists_valid_names(slcli: Any) -> None:
 
 
 def test_multirun_writes_sweep_summary_with_swept_columns(hover_sweep: Any) -> None:
+    """The swept values first, then the job, its status and the headline metrics, the other
+    overrides and metrics after; cells without a value are empty in both tables."""
     _, rows, sweep_dir = hover_sweep("allocation.safety_distance_m=1.3,1.45,1.6")
     assert len(rows) == 3
     assert sorted(float(r["allocation.safety_distance_m"]) for r in rows) == [1.3, 1.45, 1.6]
@@ -125,7 +127,45 @@ def test_multirun_writes_sweep_summary_with_swept_columns(hover_sweep: Any) -> N
         assert float(row["separation_min_m"]) == pytest.approx(
             float(row["allocation.safety_distance_m"]), abs=2e-3
         )
-    assert (sweep_dir / "sweep_summary.md").read_text().startswith("| job |")
+    columns = list(rows[0])
+    assert columns[:5] == [
+        "allocation.safety_distance_m",
+        "job",
+        "status",
+        "status_reason",
+        "pos_err_rms_m",
+    ]
+    assert (
+        columns.index("settled")
+        < columns.index("scenario.duration_s")
+        < columns.index("agl_err_max_m")
+    )
+    assert all(row["fault_time_s"] == "" and row["settled"] == "True" for row in rows)
+    markdown = (sweep_dir / "sweep_summary.md").read_text()
+    header, _, *body = markdown.splitlines()
+    assert header.startswith("| allocation.safety_distance_m | job | status | status_reason |")
+    assert len(body) == 3 and "None" not in markdown and "nan" not in markdown.lower()
+    names = [cell.strip() for cell in header.strip("|").split("|")]
+    for line in body:
+        cells = dict(zip(names, (cell.strip() for cell in line.strip("|").split("|")), strict=True))
+        assert cells["fault_time_s"] == "" and cells["settled"] == "True"
+
+
+def test_a_sweep_prints_one_line_per_job_and_one_progress_bar(hover_sweep: Any) -> None:
+    """Each finished job is one line naming its swept values (not the overrides every job
+    shares), its status and two metrics; no job's table, no joblib lines; one bar to 2/2."""
+    result, rows, _ = hover_sweep("plant.load.mass_kg=0.4,-1")
+    lines = result.stdout.splitlines()
+    by_job = {row["job"]: row for row in rows}
+    assert sorted(lines[:2]) == [
+        "job 0 plant.load.mass_kg=0.4: ok, pos err RMS "
+        f"{float(by_job['0']['pos_err_rms_m']):.3g} m, max separation violation 0 %",
+        "job 1 plant.load.mass_kg=-1: invalid (plant.load.mass_kg=-1.0: must be > 0)",
+    ], result.stdout
+    assert len(lines) == 3 and lines[2].startswith("sweep: 2 jobs, 1 ok; table in ")
+    assert "completed" not in result.stdout and "scenario.duration_s" not in result.stdout
+    assert "Done" not in result.stderr and "Parallel" not in result.stderr
+    assert "sweep: 100%" in result.stderr and "2/2" in result.stderr
 
 
 def test_sweep_end_stops_the_idle_launcher_workers() -> None:

@@ -316,6 +316,9 @@ def test_a_job_whose_process_dies_is_marked_crashed(tmp_path: Path) -> None:
         json.loads((sweep / str(k) / "summary.json").read_text())["status"] for k in range(3)
     ]
     assert statuses == ["ok", "crashed", "ok"]
+    lines = sorted(line for line in result.stdout.splitlines() if line.startswith("job "))
+    assert lines[0] == "job 0 x=1: ok" and lines[2] == "job 2 x=3: ok", result.stdout
+    assert lines[1].startswith("job 1 x=2: crashed (the job's process died: "), result.stdout
 
 
 def test_non_finite_metrics_are_null_and_an_ok_run_diverged(make_runlog: Any) -> None:
