@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.colors import LogNorm, Normalize
 
-from slcli.outputs.figures.common import BAD_COLOR, new_figure, save_figure
+from slcli.outputs.figures.common import BAD_COLOR, new_figure, quantity_label, save_figure
 
 if TYPE_CHECKING:
     from slcli.analysis.mode_records import KickValidation, Mode
@@ -65,8 +65,8 @@ def plot_pole_map(modes: list[Mode], out_path: Path, *, title: str = "", dpi: in
     ax_z.plot(circle.real, circle.imag, color="k", lw=0.8)
     ax_z.scatter(mu.real, mu.imag, marker="x", color="tab:blue")
     ax_z.set_aspect("equal")
-    ax_z.set_xlabel("Re μ")
-    ax_z.set_ylabel("Im μ")
+    ax_z.set_xlabel("Re μ [-]")
+    ax_z.set_ylabel("Im μ [-]")
     ax_z.set_title("period map (T_opt) eigenvalues")
     ax_z.grid(True, alpha=0.3)
     if title:
@@ -82,7 +82,7 @@ def plot_kick(validation: KickValidation, out_path: Path, *, dpi: int = 110) -> 
     ax.plot(v.t_s, v.signal, label="nonlinear loop (eq. 11 cables, warm-started SQP)")
     ax.plot(v.t_s, v.prediction, "--", label="linearised period map")
     ax.set_xlabel("time after the kick [s]")
-    ax.set_ylabel(v.state)
+    ax.set_ylabel(quantity_label(v.state))
     ax.set_title(
         f"kick: {v.nonlinear_frequency_hz:.4g} Hz / {v.nonlinear_decay_per_s:.4g} 1/s "
         f"(linear {v.linear_frequency_hz:.4g} Hz / {v.linear_decay_per_s:.4g} 1/s)"
@@ -139,16 +139,16 @@ def plot_root_locus(
     ax.grid(True, alpha=0.3)
     if scatter is not None:
         bar = fig.colorbar(scatter, ax=ax)
-        bar.set_label(key)
+        bar.set_label(quantity_label(key))
         if not numeric:
             bar.set_ticks(positions.tolist(), labels=[str(v) for v in values])
     zeta = [(-lam.real / np.abs(lam)).min() for _, lam in jobs]
     ax_zeta.plot(positions, zeta, "o-")
     ax_zeta.axhline(0.0, color=BAD_COLOR, lw=0.8)
-    ax_zeta.set_xlabel(key)
+    ax_zeta.set_xlabel(quantity_label(key))
     if logarithmic:
         ax_zeta.set_xscale("log")
-    ax_zeta.set_ylabel("least damping ratio ζ")
+    ax_zeta.set_ylabel("least damping ratio ζ [-]")
     if not numeric:
         ax_zeta.set_xticks(positions, [str(v) for v in values])
     ax_zeta.grid(True, alpha=0.3)

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from slcli.outputs.figures.common import BAD_COLOR, new_figure, save_figure
+from slcli.outputs.figures.common import BAD_COLOR, new_figure, quantity_label, save_figure
+from slcli.scenario.uncertainty import PARAMETERS
 
 DPI = 110
 
@@ -29,8 +30,8 @@ def plot_cdfs(table: pd.DataFrame, metrics: list[str], out_path: Path) -> Path:
         ax.step(sorted_values, probability, where="post", color="tab:blue")
         bad = failed[keep][order]
         ax.plot(sorted_values[bad], probability[bad], "x", color=BAD_COLOR, ms=4, label="failed")
-        ax.set_xlabel(metric)
-        ax.set_ylabel("fraction of samples")
+        ax.set_xlabel(quantity_label(metric))
+        ax.set_ylabel("fraction of samples [-]")
         ax.grid(True, alpha=0.35)
     for ax in axes[len(metrics) :]:
         ax.set_visible(False)
@@ -54,15 +55,23 @@ def plot_failure_vs(
     axes[0].bar(centres, rate, width=0.9 * (edges[1] - edges[0]), color="tab:gray")
     for x, r, c in zip(centres, rate, counts, strict=True):
         axes[0].annotate(f"n={c}", (x, r), ha="center", va="bottom", fontsize="x-small")
-    axes[0].set_ylabel("failure rate")
+    axes[0].set_ylabel("failure rate [-]")
     axes[0].set_ylim(0.0, 1.1)
     axes[0].grid(True, alpha=0.35)
     if metric is not None:
         m = pd.to_numeric(table[metric], errors="coerce").to_numpy(dtype=float)
         axes[1].plot(values[~failed], m[~failed], ".", color="tab:blue", label="ok")
         axes[1].plot(values[failed], m[failed], "x", color=BAD_COLOR, label="failed")
-        axes[1].set_ylabel(metric)
+        axes[1].set_ylabel(quantity_label(metric))
         axes[1].grid(True, alpha=0.35)
         axes[1].legend(fontsize="small")
-    axes[-1].set_xlabel(parameter.removeprefix("draw:"))
+    axes[-1].set_xlabel(parameter_label(parameter.removeprefix("draw:")))
     return save_figure(fig, out_path, DPI)
+
+
+def parameter_label(name: str) -> str:
+    """A drawn parameter with what it is and its unit: ``lift_constant: rotor lift constant k
+    (eq. 4), as k/k_nominal [-]`` (a ratio, beside parameters drawn in SI units)."""
+    spec = PARAMETERS.get(name.split("[")[0])
+    label = quantity_label(name)
+    return label if spec is None else label.replace(" [", f": {spec.doc} [", 1)

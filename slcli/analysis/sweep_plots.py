@@ -21,6 +21,7 @@ from slcli.outputs.figures.common import (  # noqa: E402
     BAD_COLOR,
     distinct_colors,
     new_figure,
+    quantity_label,
     save_figure,
 )
 
@@ -141,8 +142,8 @@ def plot_sweep_line(
         ax.text(0.5, 0.5, "no finite values", transform=ax.transAxes, ha="center", va="center")
     if cats is not None:
         ax.set_xticks(range(len(cats)), cats, rotation=30, ha="right")
-    ax.set_xlabel(x)
-    ax.set_ylabel(metric)
+    ax.set_xlabel(x if cats is not None else quantity_label(x))
+    ax.set_ylabel(quantity_label(metric))
     ax.grid(True, alpha=0.35)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="best", fontsize="small")
@@ -199,7 +200,7 @@ def plot_sweep_heatmap(
         norm=norm,
         extent=(-0.5, shown.shape[1] - 0.5, -0.5, shown.shape[0] - 0.5),
     )
-    fig.colorbar(image, ax=ax, label=metric)
+    fig.colorbar(image, ax=ax, label=quantity_label(metric))
     fontsize = float(np.clip(60.0 / max(len(xs), len(ys), 1), 6.0, 9.0))
     for r, yv in enumerate(ys):
         for c, xv in enumerate(xs):
@@ -233,8 +234,8 @@ def plot_sweep_heatmap(
                 )
     ax.set_xticks(range(len(xs)), [_fmt_tick(v) for v in xs])
     ax.set_yticks(range(len(ys)), [_fmt_tick(v) for v in ys])
-    ax.set_xlabel(x)
-    ax.set_ylabel(y)
+    ax.set_xlabel(quantity_label(x))
+    ax.set_ylabel(quantity_label(y))
     note = "  (hatched ✗: status ≠ ok)" if bad_status else ""
     if not finite.size:
         note += "  - no finite values"

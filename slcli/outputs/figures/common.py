@@ -48,6 +48,23 @@ def finish_axis(ax: Axes, ylabel: str, *, handles: Sequence[Any] | None = None) 
     )
 
 
+#: The unit of a key by its SI suffix (slcli's names carry their unit: ``mass_kg``, ``dt_s``).
+SUFFIX_UNITS = {
+    "mps2": "m/s²", "radps": "rad/s", "mps": "m/s", "kgm2": "kg m²", "Nspm": "N s/m",
+    "Npm": "N/m", "Nm": "N m", "pct": "%", "deg": "deg", "rad": "rad", "us": "µs", "hz": "Hz",
+    "Hz": "Hz", "kg": "kg", "N": "N", "s": "s", "m": "m",
+}  # fmt: skip
+
+
+def quantity_label(key: str) -> str:
+    """An axis label for a config key or metric, its unit from the name's suffix:
+    ``plant.load.mass_kg`` -> ``plant.load.mass_kg [kg]``; without one it is a ratio or a
+    count, ``[-]``."""
+    stem, _, suffix = key.split("[")[0].rpartition(".")[2].rpartition("_")
+    unit = SUFFIX_UNITS.get(suffix, "-") if stem else "-"
+    return f"{key} [{unit}]"
+
+
 def distinct_colors(count: int) -> list[Any]:
     """``count`` distinguishable colours: tab10, then tab20, then samples of turbo."""
     if count <= 10:
@@ -81,6 +98,9 @@ def fixed_layout(fig: Figure) -> None:
         if (legend := ax.get_legend()) is not None and ax.name != "3d"
     ]
     suptitle = fig.get_suptitle()
+    if fig.axes and all(ax.name == "3d" for ax in fig.axes):
+        _view_layout(fig, suptitle)
+        return
     top_in = TITLE_IN + LINE_IN * suptitle.count("\n") + (0.0 if suptitle else -LINE_IN)
     specs = [spec for ax in fig.axes if (spec := ax.get_subplotspec()) is not None]
     rows = max((spec.get_gridspec().nrows for spec in specs), default=1)
@@ -92,6 +112,23 @@ def fixed_layout(fig: Figure) -> None:
         bottom=BOTTOM_IN / height_in,
         hspace=GAP_IN / axes_in,
     )
+
+
+def _view_layout(fig: Figure, suptitle: str) -> None:
+    """Margins of a 3-D view: its tick labels lie mostly inside its axes, its z label to the
+    right; the title lines (the axes' and the figure's) on top."""
+    width_in, height_in = fig.get_size_inches()
+    lines = fig.axes[0].get_title().count("\n") + 1 + (suptitle.count("\n") + 1 if suptitle else 0)
+    fig.subplots_adjust(
+        left=0.02,
+        right=1.0 - VIEW_RIGHT_IN / width_in,
+        top=1.0 - (GAP_IN / 2 + LINE_IN * lines) / height_in,
+        bottom=VIEW_BOTTOM_IN / height_in,
+    )
+
+
+#: Room for a 3-D view's z label right of its axes, and for its lowest tick labels below [in].
+VIEW_RIGHT_IN, VIEW_BOTTOM_IN = 0.5, 0.4
 
 
 def save_figure(fig: Figure, out_path: Path, dpi: int) -> Path:

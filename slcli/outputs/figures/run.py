@@ -251,12 +251,23 @@ def _figure_forces_separation(log: RunLog) -> Figure:
     return fig
 
 
-def _equal_aspect_3d(ax: Any, points: FloatArray, pad: float = 0.05) -> None:
-    """Limits from the data range and a box aspect proportional to it (true 1:1:1 scale)."""
+#: The shortest side of a 3-D view's box against its longest. At true scale a long flight (140 m
+#: along x, a few metres across) is a strip with its tick labels piled up: shorter sides are
+#: stretched to this, and the title says by how much.
+MIN_BOX_RATIO = 0.4
+#: Snapshots whose loads are closer than this (in units of the box's longest side) share a label.
+SAME_PLACE = 0.06
+
+
+def _scaled_box_3d(ax: Any, points: FloatArray, pad: float = 0.05) -> tuple[FloatArray, str]:
+    """Limits from the data range and a box aspect proportional to it (true 1:1:1 scale), with
+    sides shorter than :data:`MIN_BOX_RATIO` of the longest stretched to it. Returns the size
+    of one metre along x, y, z in units of the box's longest side, and the note on stretched
+    axes ("" at true scale)."""
     pts = points.reshape(-1, 3)
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     if pts.size == 0:
-        return
+        return np.ones(3), ""
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     min_span = max(0.05 * float(np.max(hi - lo)), 0.2)  # flat paths still get some depth
     span = np.maximum(hi - lo, min_span)
@@ -265,11 +276,29 @@ def _equal_aspect_3d(ax: Any, points: FloatArray, pad: float = 0.05) -> None:
     ax.set_xlim(centre[0] - half[0], centre[0] + half[0])
     ax.set_ylim(centre[1] - half[1], centre[1] + half[1])
     ax.set_zlim(centre[2] - half[2], centre[2] + half[2])
-    ax.set_box_aspect(tuple(2.0 * half))
+    box = np.maximum(2.0 * half, MIN_BOX_RATIO * 2.0 * half.max())
+    ax.set_box_aspect(tuple(box))
+    stretch = box / (2.0 * half)
+    note = ", ".join(f"{name} ×{k:.2g}" for name, k in zip("xyz", stretch, strict=True) if k > 1.05)
+    metre = stretch / (2.0 * half.max())  # the longest side is 1 and not stretched
+    return metre, f"not to scale: {note} against the longest axis" if note else ""
 
 
 def _snapshot_indices(n_samples: int, count: int = _N_SNAPSHOTS) -> NDArray[np.intp]:
     return np.unique(np.linspace(0, max(n_samples - 1, 0), count).round().astype(np.intp))
+
+
+def _snapshot_groups(places: FloatArray) -> list[list[int]]:
+    """Snapshots (rows of ``places``, in box units) grouped where they are within
+    :data:`SAME_PLACE` of a group's first: one label for a load that waited there."""
+    groups: list[list[int]] = []
+    for k, place in enumerate(places):
+        near = [g for g in groups if np.linalg.norm(places[g[0]] - place) < SAME_PLACE]
+        if near:
+            near[0].append(k)
+        else:
+            groups.append([k])
+    return groups
 
 
 def _figure_trajectory_3d(log: RunLog) -> Figure:
@@ -311,19 +340,41 @@ def _figure_trajectory_3d(log: RunLog) -> Figure:
         ax.add_collection3d(Line3DCollection(segments, colors="0.25", linewidths=0.9))
         for i in range(n):
             ax.scatter(*p_quad[:, i].T, color=quad_colors[i], marker="X", s=45, depthshade=False)
-        for k, j in enumerate(idx):
-            top = corners[k, :, 2].max()
-            ax.text(p_load[j, 0], p_load[j, 1], top, f" t={log.t_s[j]:.3g}s", fontsize=7)
         drawn += [corners, quad_att]
     ax.plot([], [], color="0.25", lw=0.9, label="cables (snapshots)")
     _draw_lost_vehicles_3d(ax, log)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
-    _equal_aspect_3d(ax, np.concatenate([d.reshape(-1, 3) for d in drawn]))
+    for axis, name in zip((ax.xaxis, ax.yaxis, ax.zaxis), "xyz", strict=True):
+        axis.set_label_text(f"{name} [m]")
+        axis.labelpad = 10  # clear of the tick labels along a short, steep axis
+    metre, note = _scaled_box_3d(ax, np.concatenate([d.reshape(-1, 3) for d in drawn]))
+    box = np.asarray(ax.get_box_aspect())
+    fig.set_size_inches(9.0, 5.5 + 2.5 * box[2] / box.max())  # a flat view in a lower figure
+    if idx.size and p_load.shape[0]:
+        _label_snapshots(ax, log.t_s[idx], p_load[idx], corners[:, :, 2].max(axis=1), metre)
     ax.legend(loc="upper left", fontsize="small", ncol=2)
-    ax.set_title(_run_title(log, "Trajectory"))
+    ax.set_title(_run_title(log, "Trajectory") + (f"\n{note}" if note else ""))
     return fig
+
+
+#: Behind a label in a 3-D view: readable over the paths and cables it sits on.
+_LABEL_BOX = {"boxstyle": "round,pad=0.1", "fc": "white", "alpha": 0.7, "lw": 0}
+
+
+def _label_snapshots(
+    ax: Any, t_s: FloatArray, place_m: FloatArray, top_m: FloatArray, metre: FloatArray
+) -> None:
+    """One label "t=..." per place the load was at at the snapshot times, on the side away from
+    the nearer edge of the view (clear of the z tick labels on the right)."""
+    from mpl_toolkits.mplot3d import proj3d  # lazy: only with a 3-D view
+
+    centre = [0.5 * sum(limits) for limits in (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())]
+    centre_x = proj3d.proj_transform(*centre, ax.get_proj())[0]
+    for group in _snapshot_groups(place_m * metre):
+        x, y, z = place_m[group[0], 0], place_m[group[0], 1], top_m[group[0]]
+        times = ", ".join(f"{t_s[k]:.3g}" for k in group)
+        right = proj3d.proj_transform(x, y, z, ax.get_proj())[0] > centre_x
+        text = f"t={times} s  " if right else f"  t={times} s"
+        ax.text(x, y, z, text, fontsize=7, ha="right" if right else "left", bbox=_LABEL_BOX)
 
 
 def _draw_lost_vehicles_3d(ax: Any, log: RunLog) -> None:

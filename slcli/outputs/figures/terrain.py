@@ -17,9 +17,10 @@ matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
-from slcli.outputs.figures.common import new_figure, save_figure  # noqa: E402
+from slcli.outputs.figures.common import finish_axis, new_figure, save_figure  # noqa: E402
 from slcli.outputs.terrain_track import run_track  # noqa: E402
 from slcli.scenario.terrain.surfaces import terrain_grid  # noqa: E402
 from slcli.sim.runlog import RunLog  # noqa: E402
@@ -60,9 +61,7 @@ def figure_terrain_profile(log: RunLog) -> Figure:
     ax_h.plot(s, log.desired_position_m[:, 2], "k--", lw=1.2, label="load desired z")
     ax_h.plot(s, log.load_position_m[:, 2], color="tab:blue", lw=1.6, label="load z")
     ax_h.set_ylim(bottom=floor)
-    ax_h.set_ylabel("height [m]")
-    ax_h.legend(loc="upper left", fontsize="small", ncol=3)
-    ax_h.grid(True, alpha=0.35)
+    finish_axis(ax_h, "height [m]")  # legends right of the axes: never over the paths
     title = f"{log.scenario}: terrain profile along the path" if log.scenario else "terrain"
     ax_h.set_title(title + " (dotted: terrain under each quadrotor)")
 
@@ -70,10 +69,8 @@ def figure_terrain_profile(log: RunLog) -> Figure:
     ax_agl.plot(s, track.agl_m, color="tab:blue", lw=1.4, label="load AGL (c.g.)")
     error = track.agl_m - track.target_agl_m
     rms, worst = float(np.sqrt(np.mean(error**2))), float(np.max(np.abs(error)))
-    ax_agl.set_ylabel("AGL [m]")
+    finish_axis(ax_agl, "AGL [m]")
     ax_agl.set_title(f"AGL error: RMS {rms:.3g} m, max {worst:.3g} m", fontsize="medium")
-    ax_agl.legend(loc="best", fontsize="small")
-    ax_agl.grid(True, alpha=0.35)
 
     ax_c.plot(s, track.clearance_load_m, color="tab:blue", lw=1.4, label="load (lowest corner)")
     for i in range(n):
@@ -88,10 +85,8 @@ def figure_terrain_profile(log: RunLog) -> Figure:
         f"clearance above the terrain (allocation clearance rows bound in {binding} periods)",
         fontsize="medium",
     )
-    ax_c.set_ylabel("clearance [m]")
+    finish_axis(ax_c, "clearance [m]")
     ax_c.set_xlabel("distance along the path [m]")
-    ax_c.legend(loc="best", fontsize="small", ncol=3)
-    ax_c.grid(True, alpha=0.35)
     return fig
 
 
@@ -112,10 +107,11 @@ def figure_terrain_3d(log: RunLog) -> Figure:
     dz = float(max(np.ptp(zs), np.ptp(log.quad_position_m[..., 2]), 1.0))
     top = float(max(log.quad_position_m[..., 2].max(), zs.max()))
     ax.set_zlim(float(zs.min()), top + 0.5)
-    ax.set_box_aspect((1.0, max(dy / dx, 0.25), max(min(3 * dz / dx, 0.6), 0.2)))
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
+    ax.set_box_aspect((1.0, max(dy / dx, 0.4), max(min(3 * dz / dx, 0.6), 0.2)), zoom=1.3)
+    for axis, name in zip((ax.xaxis, ax.yaxis, ax.zaxis), "xyz", strict=True):
+        axis.set_label_text(f"{name} [m]")
+        axis.labelpad = 14  # clear of the tick labels
+        axis.set_major_locator(MaxNLocator(6))  # a short axis keeps its labels apart
     ax.legend(loc="upper left", fontsize="small")
     ax.set_title(f"{log.scenario}: terrain and paths" if log.scenario else "terrain and paths")
     return fig
