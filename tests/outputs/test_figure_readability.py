@@ -1,7 +1,7 @@
 """Every figure slcli writes, drawn from realistic data and checked for readability
 (:mod:`tests.outputs.figure_checks`): no text on text, no legend on a data line, a unit on every
 numeric axis, no squashed 3-D view. The run figures come from real runs of the report's three
-scenarios (report Figs. 2-13 are these), a fault and a terrain run."""
+scenarios (report Figs. 2-13 are these), a fault and two terrain runs (a DEM's)."""
 
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ def assert_readable(found: dict[str, list[str]], expected: set[str]) -> None:
 @pytest.mark.parametrize(
     "scenario",
     ["nominal", "offset_attachment", "constant_velocity_disturbance", "quad_failure",
-     "terrain_following"],
+     "terrain_following", "terrain_following_real"],
 )  # fmt: skip
 def test_run_figures_are_readable(scenario: str, compose: Any, tmp_path: Path) -> None:
     """The whole scenario as shipped (the report's Figs. 2-13 are the first three)."""

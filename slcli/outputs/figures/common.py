@@ -19,6 +19,7 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from slcli.files import atomic_path  # noqa: E402
 
@@ -72,6 +73,23 @@ def distinct_colors(count: int) -> list[Any]:
     if count <= 20:
         return list(matplotlib.colormaps["tab20"].colors[:count])  # type: ignore[attr-defined]
     return [matplotlib.colormaps["turbo"](v) for v in np.linspace(0.05, 0.95, count)]
+
+
+def label_view_axes(ax: Any, unit: str = "m") -> None:
+    """Axis labels ``x [m]``, ``y [m]``, ``z [m]`` of a 3-D view, padded clear of the tick
+    labels, and ticks in proportion to each side of its box (a short side keeps its labels
+    apart). Call it once the box aspect is set."""
+    box = np.asarray(ax.get_box_aspect(), dtype=float)
+    for axis, name, side in zip(
+        (ax.xaxis, ax.yaxis, ax.zaxis), "xyz", box / box.max(), strict=True
+    ):
+        axis.set_label_text(f"{name} [{unit}]")
+        axis.labelpad = 20
+        axis.set_major_locator(MaxNLocator(max(3, round(VIEW_TICKS * side))))
+
+
+#: Ticks along the longest side of a 3-D view's box.
+VIEW_TICKS = 7
 
 
 def new_figure(height_in: float, width_in: float = 10.0, *, fixed: bool = False) -> Figure:

@@ -31,6 +31,7 @@ from slcli.outputs.figures.common import (  # noqa: E402
     XYZ_COLORS,
     distinct_colors,
     finish_axis,
+    label_view_axes,
     new_figure,
     save_figure,
 )
@@ -255,19 +256,19 @@ def _figure_forces_separation(log: RunLog) -> Figure:
 #: along x, a few metres across) is a strip with its tick labels piled up: shorter sides are
 #: stretched to this, and the title says by how much.
 MIN_BOX_RATIO = 0.4
-#: Snapshots whose loads are closer than this (in units of the box's longest side) share a label.
-SAME_PLACE = 0.06
+#: Snapshot labels closer than this in the view (fractions of its width and height) would
+#: overlap: they become one label.
+SAME_PLACE = (0.1, 0.03)
 
 
-def _scaled_box_3d(ax: Any, points: FloatArray, pad: float = 0.05) -> tuple[FloatArray, str]:
+def _scaled_box_3d(ax: Any, points: FloatArray, pad: float = 0.05) -> str:
     """Limits from the data range and a box aspect proportional to it (true 1:1:1 scale), with
-    sides shorter than :data:`MIN_BOX_RATIO` of the longest stretched to it. Returns the size
-    of one metre along x, y, z in units of the box's longest side, and the note on stretched
-    axes ("" at true scale)."""
+    sides shorter than :data:`MIN_BOX_RATIO` of the longest stretched to it. Returns the note
+    on stretched axes ("" at true scale)."""
     pts = points.reshape(-1, 3)
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     if pts.size == 0:
-        return np.ones(3), ""
+        return ""
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     min_span = max(0.05 * float(np.max(hi - lo)), 0.2)  # flat paths still get some depth
     span = np.maximum(hi - lo, min_span)
@@ -277,11 +278,10 @@ def _scaled_box_3d(ax: Any, points: FloatArray, pad: float = 0.05) -> tuple[Floa
     ax.set_ylim(centre[1] - half[1], centre[1] + half[1])
     ax.set_zlim(centre[2] - half[2], centre[2] + half[2])
     box = np.maximum(2.0 * half, MIN_BOX_RATIO * 2.0 * half.max())
-    ax.set_box_aspect(tuple(box))
+    ax.set_box_aspect(tuple(box), zoom=0.9)  # room for the axis labels
     stretch = box / (2.0 * half)
     note = ", ".join(f"{name} ×{k:.2g}" for name, k in zip("xyz", stretch, strict=True) if k > 1.05)
-    metre = stretch / (2.0 * half.max())  # the longest side is 1 and not stretched
-    return metre, f"not to scale: {note} against the longest axis" if note else ""
+    return f"not to scale: {note} against the longest axis" if note else ""
 
 
 def _snapshot_indices(n_samples: int, count: int = _N_SNAPSHOTS) -> NDArray[np.intp]:
@@ -289,11 +289,12 @@ def _snapshot_indices(n_samples: int, count: int = _N_SNAPSHOTS) -> NDArray[np.i
 
 
 def _snapshot_groups(places: FloatArray) -> list[list[int]]:
-    """Snapshots (rows of ``places``, in box units) grouped where they are within
-    :data:`SAME_PLACE` of a group's first: one label for a load that waited there."""
+    """Snapshots (rows of ``places``: where the view shows them, as fractions of its width and
+    height) grouped where they are within :data:`SAME_PLACE` of a group's first: one label for
+    a load that waited there, or passed behind itself."""
     groups: list[list[int]] = []
     for k, place in enumerate(places):
-        near = [g for g in groups if np.linalg.norm(places[g[0]] - place) < SAME_PLACE]
+        near = [g for g in groups if np.all(np.abs(places[g[0]] - place) < SAME_PLACE)]
         if near:
             near[0].append(k)
         else:
@@ -343,14 +344,12 @@ def _figure_trajectory_3d(log: RunLog) -> Figure:
         drawn += [corners, quad_att]
     ax.plot([], [], color="0.25", lw=0.9, label="cables (snapshots)")
     _draw_lost_vehicles_3d(ax, log)
-    for axis, name in zip((ax.xaxis, ax.yaxis, ax.zaxis), "xyz", strict=True):
-        axis.set_label_text(f"{name} [m]")
-        axis.labelpad = 10  # clear of the tick labels along a short, steep axis
-    metre, note = _scaled_box_3d(ax, np.concatenate([d.reshape(-1, 3) for d in drawn]))
+    note = _scaled_box_3d(ax, np.concatenate([d.reshape(-1, 3) for d in drawn]))
+    label_view_axes(ax)
     box = np.asarray(ax.get_box_aspect())
     fig.set_size_inches(9.0, 5.5 + 2.5 * box[2] / box.max())  # a flat view in a lower figure
     if idx.size and p_load.shape[0]:
-        _label_snapshots(ax, log.t_s[idx], p_load[idx], corners[:, :, 2].max(axis=1), metre)
+        _label_snapshots(ax, log.t_s[idx], p_load[idx], corners[:, :, 2].max(axis=1))
     ax.legend(loc="upper left", fontsize="small", ncol=2)
     ax.set_title(_run_title(log, "Trajectory") + (f"\n{note}" if note else ""))
     return fig
@@ -360,21 +359,23 @@ def _figure_trajectory_3d(log: RunLog) -> Figure:
 _LABEL_BOX = {"boxstyle": "round,pad=0.1", "fc": "white", "alpha": 0.7, "lw": 0}
 
 
-def _label_snapshots(
-    ax: Any, t_s: FloatArray, place_m: FloatArray, top_m: FloatArray, metre: FloatArray
-) -> None:
-    """One label "t=..." per place the load was at at the snapshot times, on the side away from
-    the nearer edge of the view (clear of the z tick labels on the right)."""
+def _label_snapshots(ax: Any, t_s: FloatArray, place_m: FloatArray, top_m: FloatArray) -> None:
+    """One label "t=..." per place the view shows the load at at the snapshot times, above it
+    and turned away from the nearer side edge (clear of the tick labels at the view's edges)."""
     from mpl_toolkits.mplot3d import proj3d  # lazy: only with a 3-D view
 
-    centre = [0.5 * sum(limits) for limits in (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())]
-    centre_x = proj3d.proj_transform(*centre, ax.get_proj())[0]
-    for group in _snapshot_groups(place_m * metre):
+    limits = (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())
+    cube = np.array(np.meshgrid(*limits)).reshape(3, -1)
+    cube_2d = np.array(proj3d.proj_transform(*cube, ax.get_proj())[:2]).T
+    lo, size = cube_2d.min(axis=0), np.ptp(cube_2d, axis=0)
+    shown = np.array(proj3d.proj_transform(*place_m[:, :2].T, top_m, ax.get_proj())[:2]).T
+    shown = (shown - lo) / size  # where the view shows each snapshot, 0..1 across it
+    for group in _snapshot_groups(shown):
         x, y, z = place_m[group[0], 0], place_m[group[0], 1], top_m[group[0]]
         times = ", ".join(f"{t_s[k]:.3g}" for k in group)
-        right = proj3d.proj_transform(x, y, z, ax.get_proj())[0] > centre_x
-        text = f"t={times} s  " if right else f"  t={times} s"
-        ax.text(x, y, z, text, fontsize=7, ha="right" if right else "left", bbox=_LABEL_BOX)
+        across = shown[group[0], 0]
+        side = "right" if across > 0.6 else "left" if across < 0.4 else "center"
+        ax.text(x, y, z, f"t={times} s", fontsize=7, ha=side, va="bottom", bbox=_LABEL_BOX)
 
 
 def _draw_lost_vehicles_3d(ax: Any, log: RunLog) -> None:

@@ -17,10 +17,14 @@ matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
-from slcli.outputs.figures.common import finish_axis, new_figure, save_figure  # noqa: E402
+from slcli.outputs.figures.common import (  # noqa: E402
+    finish_axis,
+    label_view_axes,
+    new_figure,
+    save_figure,
+)  # noqa: E402
 from slcli.outputs.terrain_track import run_track  # noqa: E402
 from slcli.scenario.terrain.surfaces import terrain_grid  # noqa: E402
 from slcli.sim.runlog import RunLog  # noqa: E402
@@ -107,11 +111,11 @@ def figure_terrain_3d(log: RunLog) -> Figure:
     dz = float(max(np.ptp(zs), np.ptp(log.quad_position_m[..., 2]), 1.0))
     top = float(max(log.quad_position_m[..., 2].max(), zs.max()))
     ax.set_zlim(float(zs.min()), top + 0.5)
-    ax.set_box_aspect((1.0, max(dy / dx, 0.4), max(min(3 * dz / dx, 0.6), 0.2)), zoom=1.3)
-    for axis, name in zip((ax.xaxis, ax.yaxis, ax.zaxis), "xyz", strict=True):
-        axis.set_label_text(f"{name} [m]")
-        axis.labelpad = 14  # clear of the tick labels
-        axis.set_major_locator(MaxNLocator(6))  # a short axis keeps its labels apart
+    longest = max(dx, dy)
+    box = (max(dx / longest, 0.4), max(dy / longest, 0.4), max(min(3 * dz / longest, 0.6), 0.2))
+    ax.set_box_aspect(box, zoom=0.95)
+    fig.set_size_inches(11.0, 5.5 + 3.0 * min(box[1] / box[0], 1.0))  # a deep view is taller
+    label_view_axes(ax)
     ax.legend(loc="upper left", fontsize="small")
     ax.set_title(f"{log.scenario}: terrain and paths" if log.scenario else "terrain and paths")
     return fig
