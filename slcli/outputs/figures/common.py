@@ -19,6 +19,7 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from slcli.files import atomic_path  # noqa: E402
 
@@ -48,6 +49,23 @@ def finish_axis(ax: Axes, ylabel: str, *, handles: Sequence[Any] | None = None) 
     )
 
 
+#: The unit of a key by its SI suffix (slcli's names carry their unit: ``mass_kg``, ``dt_s``).
+SUFFIX_UNITS = {
+    "mps2": "m/s²", "radps": "rad/s", "mps": "m/s", "kgm2": "kg m²", "Nspm": "N s/m",
+    "Npm": "N/m", "Nm": "N m", "pct": "%", "deg": "deg", "rad": "rad", "us": "µs", "hz": "Hz",
+    "Hz": "Hz", "kg": "kg", "N": "N", "s": "s", "m": "m",
+}  # fmt: skip
+
+
+def quantity_label(key: str) -> str:
+    """An axis label for a config key or metric, its unit from the name's suffix:
+    ``plant.load.mass_kg`` -> ``plant.load.mass_kg [kg]``; without one it is a ratio or a
+    count, ``[-]``."""
+    stem, _, suffix = key.split("[")[0].rpartition(".")[2].rpartition("_")
+    unit = SUFFIX_UNITS.get(suffix, "-") if stem else "-"
+    return f"{key} [{unit}]"
+
+
 def distinct_colors(count: int) -> list[Any]:
     """``count`` distinguishable colours: tab10, then tab20, then samples of turbo."""
     if count <= 10:
@@ -55,6 +73,23 @@ def distinct_colors(count: int) -> list[Any]:
     if count <= 20:
         return list(matplotlib.colormaps["tab20"].colors[:count])  # type: ignore[attr-defined]
     return [matplotlib.colormaps["turbo"](v) for v in np.linspace(0.05, 0.95, count)]
+
+
+def label_view_axes(ax: Any, unit: str = "m") -> None:
+    """Axis labels ``x [m]``, ``y [m]``, ``z [m]`` of a 3-D view, padded clear of the tick
+    labels, and ticks in proportion to each side of its box (a short side keeps its labels
+    apart). Call it once the box aspect is set."""
+    box = np.asarray(ax.get_box_aspect(), dtype=float)
+    for axis, name, side in zip(
+        (ax.xaxis, ax.yaxis, ax.zaxis), "xyz", box / box.max(), strict=True
+    ):
+        axis.set_label_text(f"{name} [{unit}]")
+        axis.labelpad = 20
+        axis.set_major_locator(MaxNLocator(max(3, round(VIEW_TICKS * side))))
+
+
+#: Ticks along the longest side of a 3-D view's box.
+VIEW_TICKS = 7
 
 
 def new_figure(height_in: float, width_in: float = 10.0, *, fixed: bool = False) -> Figure:
@@ -81,6 +116,9 @@ def fixed_layout(fig: Figure) -> None:
         if (legend := ax.get_legend()) is not None and ax.name != "3d"
     ]
     suptitle = fig.get_suptitle()
+    if fig.axes and all(ax.name == "3d" for ax in fig.axes):
+        _view_layout(fig, suptitle)
+        return
     top_in = TITLE_IN + LINE_IN * suptitle.count("\n") + (0.0 if suptitle else -LINE_IN)
     specs = [spec for ax in fig.axes if (spec := ax.get_subplotspec()) is not None]
     rows = max((spec.get_gridspec().nrows for spec in specs), default=1)
@@ -92,6 +130,23 @@ def fixed_layout(fig: Figure) -> None:
         bottom=BOTTOM_IN / height_in,
         hspace=GAP_IN / axes_in,
     )
+
+
+def _view_layout(fig: Figure, suptitle: str) -> None:
+    """Margins of a 3-D view: its tick labels lie mostly inside its axes, its z label to the
+    right; the title lines (the axes' and the figure's) on top."""
+    width_in, height_in = fig.get_size_inches()
+    lines = fig.axes[0].get_title().count("\n") + 1 + (suptitle.count("\n") + 1 if suptitle else 0)
+    fig.subplots_adjust(
+        left=0.02,
+        right=1.0 - VIEW_RIGHT_IN / width_in,
+        top=1.0 - (GAP_IN / 2 + LINE_IN * lines) / height_in,
+        bottom=VIEW_BOTTOM_IN / height_in,
+    )
+
+
+#: Room for a 3-D view's z label right of its axes, and for its lowest tick labels below [in].
+VIEW_RIGHT_IN, VIEW_BOTTOM_IN = 0.5, 0.4
 
 
 def save_figure(fig: Figure, out_path: Path, dpi: int) -> Path:
