@@ -6,7 +6,8 @@ Each cell is the median of ``--repeat`` warm runs (simulation + MCAP log; no plo
 Teams: n = 3 is the report's (Table 3); n = 4, 6, 8, 12 put the attachment points on a ring of
 a larger, heavier square load (mass 0.4 kg * n / 3, ring radius growing with n so that d_s is
 reachable with 3-m cables). The physics step is the largest of 1, 0.5, 0.25, 0.2, 0.1 ms that
-the validator accepts for that plant (its fastest mode, see ``slcli.config.schema.max_stable_dt``).
+the validator accepts for that plant (its fastest mode, see
+``slcli.config.validation.max_stable_dt``).
 
     python benchmarks/run_benchmarks.py [--repeat 5] [--sizes 3 4 6 8 12]
 """

@@ -12,12 +12,16 @@ before a run starts, with one line naming the key, the value and what is allowed
   (works in OmegaConf-typed schema dataclasses too, which reject ``Literal``);
 - a range or a length: ``Annotated[float, POSITIVE]``, ``Annotated[int, Range(3)]``,
   ``Annotated[Sequence[float], Length(6), NON_NEGATIVE]`` (a range on a list applies to each
-  entry).
+  entry);
+- a mapping of names: ``Annotated[Mapping[str, float], Keys(*METRICS)]`` (each key one of the
+  names, each value checked against the value type).
 
 Keys a node's class does not declare are rejected too (``+sim.dtt_s=1`` names ``sim.dtt_s``).
 Checks across fields (``max_force_N > min_tension_N``) belong in the plugin's ``__post_init__``
-raising ``ValueError("key=value: what is allowed")``: it runs when the config is validated, still
-before the run. Example, a new plugin parameter ``load_controller.feedforward``::
+raising ``ValueError("key=value: what is allowed")`` with ``key`` one of its fields: it runs when
+the config is validated, still before the run, and the message is shown under the node's full
+key (``allocation.max_force_N=...``). A bound from this machine's memory uses
+:func:`memory_budget_bytes`. Example, a new plugin parameter ``load_controller.feedforward``::
 
     FEEDFORWARD = ("full", "gravity_only", "none")
 
@@ -32,6 +36,7 @@ This module imports nothing of slcli, so every layer can declare its parameters 
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from typing import Any
 
@@ -89,4 +94,33 @@ class Length:
         return None if len(value) == self.n else f"needs a list of {self.n} entries"
 
 
-Rule = Range | OneOf | Length
+@dataclass(frozen=True)
+class Keys:
+    """A mapping whose every key is one of a fixed set of names (metrics, parameters)."""
+
+    choices: tuple[str, ...]
+
+    def __init__(self, *choices: str) -> None:
+        object.__setattr__(self, "choices", tuple(choices))
+
+    def unknown(self, value: Any) -> list[str]:
+        """The keys of ``value`` that are not among the names."""
+        return [str(k) for k in value if k not in self.choices]
+
+    def describe(self) -> str:
+        return "unknown name; allowed: " + ", ".join(self.choices)
+
+
+Rule = Range | OneOf | Length | Keys
+
+#: The share of this machine's physical memory that one job may plan for.
+MEMORY_FRACTION = 0.5
+
+
+def memory_budget_bytes() -> float:
+    """The memory one job may plan for: :data:`MEMORY_FRACTION` of this machine's physical
+    memory (unbounded where the system does not say)."""
+    try:
+        return MEMORY_FRACTION * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # not a POSIX system: do not refuse
+        return math.inf

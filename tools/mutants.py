@@ -463,7 +463,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     Mutant(
         "dt_bound_doubled",
-        "slcli/config/schema.py",
+        "slcli/config/validation.py",
         "return min(2.5 / max(rates), 0.005)",
         "return min(5.0 / max(rates), 0.005)",
         (STATUS, CLI, REL),

@@ -9,6 +9,7 @@ defaults:
   - override /wind: dryden
   - override /uncertainty: typical
 study:
+  _target_: slcli.analysis.study.StudySettings  # its fields' allowed values: see there
   samples: 100
   seed: 0
   only: null          # rerun sample i alone with its full log (MCAP, figures)

@@ -52,8 +52,9 @@ sim:
 hydra:
   mode: MULTIRUN
   sweeper:
-    # the Optuna sweeper's own target: the primary config names slcli's per-job basic sweeper
-    _target_: hydra_plugins.hydra_optuna_sweeper.optuna_sweeper.OptunaSweeper
+    # Optuna, checked (n_trials, n_jobs >= 1; its results file whole or absent) and holding the
+    # sweep dir (the primary config names slcli's per-job basic sweeper)
+    _target_: hydra_plugins.slcli_plugins.sweeper.CheckedOptunaSweeper
     direction: [minimize, minimize, minimize]
     study_name: tune_lqr
     storage: null

@@ -5,7 +5,8 @@
 #   slcli run scenario=terrain_following_real
 surface:
   _target_: slcli.scenario.terrain.dem.JacksboroTerrain
-  origin: null
+  origin: null        # [lon, lat] of the local frame's origin (WGS84 degrees); null: the raster's centre
+  origin_crs: lonlat  # lonlat | raster: origin in the raster's own CRS units (easting, northing)
   margin_m: 100.0
   max_fill_m: 100.0
   height_scale: 1.0

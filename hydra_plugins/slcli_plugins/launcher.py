@@ -1,11 +1,12 @@
-"""The local parallel launcher: Hydra's joblib launcher with each job isolated from the others.
+"""The local launchers: Hydra's joblib and basic launchers, each job isolated from the others.
 
 Hydra's launcher lets one job take the sweep down twice over: a value its config cannot hold
 (``plant.load.mass_kg=0.4,abc``) raises while the job is composed, and a job whose process dies
 (a crash in compiled code, the kernel's OOM killer) breaks the worker pool. Here a job that cannot
 be composed gets its row (summary.json ``invalid`` with the reason) and the sweep goes on; after a
 broken pool, every job without a summary runs again alone in a fresh worker, so the one that dies
-again is marked ``crashed`` and the others still run.
+again is marked ``crashed`` and the others still run. ``hydra/launcher=basic`` runs the jobs one
+after another in this process, each composed and isolated the same way.
 """
 
 from __future__ import annotations
@@ -19,10 +20,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from hydra._internal.core_plugins.basic_launcher import BasicLauncher
 from hydra.core.singleton import Singleton
 from hydra.core.utils import JobReturn, JobStatus, setup_globals
 from hydra.types import HydraContext, TaskFunction
 from hydra_plugins.hydra_joblib_launcher.joblib_launcher import JoblibLauncher
+from hydra_plugins.hydra_submitit_launcher.submitit_launcher import LocalLauncher, SlurmLauncher
 from omegaconf import DictConfig, OmegaConf
 
 from hydra_plugins.slcli_plugins.jobs import execute_job
@@ -63,11 +66,82 @@ def execute_isolated(
     try:
         return execute_job(idx, overrides, hydra_context, config, task_function, singleton_state)
     except Exception as error:  # composing this job's config failed: its row says why
-        job_dir = Path(str(config.hydra.sweep.dir)) / str(idx)
-        _job_row(job_dir, overrides, "invalid", first_line(error))
-        return JobReturn(
-            overrides=list(overrides), status=JobStatus.COMPLETED, _return_value=EXIT_CONFIG
-        )
+        return invalid_job(config, idx, overrides, error)
+
+
+def invalid_job(
+    config: DictConfig, idx: int, overrides: Sequence[str], error: Exception
+) -> JobReturn:
+    """The row of a job whose config could not be composed (``invalid``, the reason), exit 2."""
+    job_dir = Path(str(config.hydra.sweep.dir)) / str(idx)
+    _job_row(job_dir, overrides, "invalid", first_line(error))
+    return JobReturn(
+        overrides=list(overrides), status=JobStatus.COMPLETED, _return_value=EXIT_CONFIG
+    )
+
+
+class _IsolatedSubmititJob:
+    """A submitit job (``hydra/launcher=submitit_local``, ``submitit_slurm``) that cannot be
+    composed gets its row instead of failing the sweep (it is composed in the job's process)."""
+
+    config: DictConfig | None
+
+    def __call__(
+        self,
+        sweep_overrides: list[str],
+        job_dir_key: str,
+        job_num: int,
+        job_id: str,
+        singleton_state: dict[Any, Any],
+    ) -> JobReturn:
+        try:
+            return super().__call__(  # type: ignore[misc]
+                sweep_overrides, job_dir_key, job_num, job_id, singleton_state
+            )
+        except Exception as error:  # run_job keeps the task's own errors: this is composing
+            assert self.config is not None
+            return invalid_job(self.config, job_num, sweep_overrides, error)
+
+
+class IsolatingLocalLauncher(_IsolatedSubmititJob, LocalLauncher):
+    """``hydra/launcher=submitit_local``, each job isolated."""
+
+
+class IsolatingSlurmLauncher(_IsolatedSubmititJob, SlurmLauncher):
+    """``hydra/launcher=submitit_slurm``, each job isolated."""
+
+
+def register_isolating_submitit() -> None:
+    """``hydra/launcher=submitit_local`` / ``submitit_slurm`` name the isolating launchers: the
+    submitit plugin's own config nodes (its ConfigStore entries), with their target replaced."""
+    from hydra.core.config_store import ConfigStore
+    from hydra_plugins.hydra_submitit_launcher.config import LocalQueueConf, SlurmQueueConf
+
+    store = ConfigStore.instance()
+    for name, node, launcher in (
+        ("submitit_local", LocalQueueConf, IsolatingLocalLauncher),
+        ("submitit_slurm", SlurmQueueConf, IsolatingSlurmLauncher),
+    ):
+        target = f"{launcher.__module__}.{launcher.__qualname__}"
+        store.store(group="hydra/launcher", name=name, node=node(_target_=target),
+                    provider="submitit_launcher")  # fmt: skip
+
+
+class IsolatingBasicLauncher(BasicLauncher):
+    """``hydra/launcher=basic``: the jobs in this process, one after another, each isolated."""
+
+    def launch(
+        self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int
+    ) -> Sequence[JobReturn]:
+        setup_globals()
+        assert self.config is not None and self.task_function is not None
+        assert self.hydra_context is not None
+        Path(str(self.config.hydra.sweep.dir)).mkdir(parents=True, exist_ok=True)
+        common = (self.hydra_context, self.config, self.task_function, Singleton.get_state())
+        return [
+            execute_isolated(initial_job_idx + k, list(overrides), *common)
+            for k, overrides in enumerate(job_overrides)
+        ]
 
 
 class IsolatingJoblibLauncher(JoblibLauncher):

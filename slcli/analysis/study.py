@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 import pandas as pd
@@ -31,6 +31,7 @@ import pandas as pd
 from slcli.files import write_json_atomic, write_text_atomic
 from slcli.outputs.summary import summary_for
 from slcli.processes import default_worker_signals, interrupt_on_signals
+from slcli.rules import Keys, OneOf, Range, memory_budget_bytes
 from slcli.scenario.uncertainty import ParameterUncertainty
 from slcli.sim.loop import simulate
 from slcli.sim.system import System
@@ -56,50 +57,80 @@ KEY_METRICS = (
     "wind_speed_rms_mps",
 )
 PARAMETER_PREFIX = "draw:"
+FAILURE_FIGURE = "failure_vs_parameter.png"
+#: The columns of a table without samples (an empty shard): what the merge needs.
+EMPTY_COLUMNS = ("sample", "failed", "failure", "status")
+#: The numeric metrics of a study table: every scalar of summary.json but status, reason and
+#: EXCLUDED_KEYS (a test checks this against a real run's summary). Those of a fault or a
+#: terrain that the run does not have are null, which fails any criterion on them.
+METRICS = (
+    "sim_time_s", "pos_err_rms_m", "pos_err_max_m", "pos_err_final_m", "att_err_rms_deg",
+    "att_err_max_deg", "att_err_final_deg", "settling_time_s", "separation_min_m",
+    "separation_violation_max_pct", "cable_tension_min_N", "cable_tension_max_N",
+    "cable_slack_time_s", "thrust_max_N", "thrust_ratio_max", "qp_solves", "qp_failures",
+    "qp_relaxed", "agl_err_rms_m", "agl_err_max_m", "clearance_min_load_m",
+    "clearance_min_quad_m", "clearance_binding_periods", "wind_speed_rms_mps", "fault_time_s",
+    "reconfigured_time_s", "post_fault_pos_err_max_m", "post_fault_att_err_max_deg",
+    "post_fault_separation_min_m", "post_fault_tension_max_N", "fault_clearance_min_m",
+)  # fmt: skip
+#: Bytes of one table row while a study runs (a dict of ~60 entries, its pickled copy from the
+#: worker, its DataFrame cells): bounds the samples one job may hold.
+BYTES_PER_ROW = 20_000
+
+Criteria = Annotated[Mapping[str, float], Keys(*METRICS)]
+
+
+def core_count() -> int:
+    """The cores this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
 
 
 @dataclass(frozen=True)
 class StudySettings:
-    """The ``study`` config node (README "Monte-Carlo studies")."""
+    """The ``study`` config node (README "Monte-Carlo studies"); the fields' allowed values as
+    :mod:`slcli.rules` declares them, the checks across fields in ``__post_init__``."""
 
-    samples: int = 100
-    seed: int = 0
-    only: int | None = None  # rerun sample i alone, with its full log
-    shard: int = 0  # this job runs the samples i with i % shards == shard
-    shards: int = 1
-    keep_logs: str = "none"  # none | worst: rerun the worst keep_worst samples with full logs
-    keep_worst: int = 3
-    worst_by: str = "separation_min_m"  # the metric that ranks samples (lowest is worst)
-    failure_below: Mapping[str, float] = field(default_factory=dict)  # metric < value: failure
-    failure_above: Mapping[str, float] = field(default_factory=dict)  # metric > value: failure
-    workers: int = 0  # 0: one per core
-    chunk_size: int = 4
+    samples: Annotated[int, Range(1)] = 100
+    seed: Annotated[int, Range(0)] = 0
+    only: Annotated[int, Range(0)] | None = None  # rerun sample i alone, with its full log
+    shard: Annotated[int, Range(0)] = 0  # this job runs the samples i with i % shards == shard
+    shards: Annotated[int, Range(1)] = 1
+    # none | worst: rerun the worst keep_worst samples with full logs
+    keep_logs: Annotated[str, OneOf("none", "worst")] = "none"
+    keep_worst: Annotated[int, Range(0)] = 3
+    # the metric that ranks samples (lowest is worst)
+    worst_by: Annotated[str, OneOf(*METRICS)] = "separation_min_m"
+    failure_below: Criteria = field(default_factory=dict)  # metric < value: failure
+    failure_above: Criteria = field(default_factory=dict)  # metric > value: failure
+    workers: Annotated[int, Range(0)] = 0  # 0: one per core
+    chunk_size: Annotated[int, Range(1)] = 4
 
     def __post_init__(self) -> None:
-        checks = (
-            (self.samples >= 1, "samples", self.samples, "must be >= 1"),
-            (self.shards >= 1, "shards", self.shards, "must be >= 1"),
-            (
-                0 <= self.shard < self.shards,
-                "shard",
-                self.shard,
-                f"must be in 0..{self.shards - 1}",
-            ),
-            (
-                self.keep_logs in ("none", "worst"),
-                "keep_logs",
-                self.keep_logs,
-                "allowed: none, worst",
-            ),
-            (self.keep_worst >= 0, "keep_worst", self.keep_worst, "must be >= 0"),
-            (self.workers >= 0, "workers", self.workers, "must be >= 0 (0: one per core)"),
-            (self.chunk_size >= 1, "chunk_size", self.chunk_size, "must be >= 1"),
-        )
-        for ok, key, value, allowed in checks:
-            if not ok:
-                raise ValueError(f"{key}={value}: {allowed}")
-        if self.only is not None and not 0 <= self.only < self.samples:
-            raise ValueError(f"only={self.only}: must be in 0..{self.samples - 1}")
+        if not self.shard < self.shards:
+            raise ValueError(f"shard={self.shard}: must be in 0..{self.shards - 1} (< shards)")
+        if self.only is not None and not self.only < self.samples:
+            raise ValueError(f"only={self.only}: must be in 0..{self.samples - 1} (< samples)")
+        if self.workers > core_count():
+            raise ValueError(
+                f"workers={self.workers}: must be <= {core_count()}, the cores of this machine "
+                "(0: one per core)"
+            )
+        rows, budget = self.job_samples(), memory_budget_bytes()
+        if rows * BYTES_PER_ROW > budget:
+            raise ValueError(
+                f"samples={self.samples}: this job's {rows} samples need about "
+                f"{rows * BYTES_PER_ROW / 2**30:.3g} GiB for their table; at most "
+                f"{budget / 2**30:.3g} GiB (half of this machine's) allowed, i.e. <= "
+                f"{int(budget // BYTES_PER_ROW)} samples a job (split the study: study.shards)"
+            )
+
+    def job_samples(self) -> int:
+        """How many samples this job runs."""
+        if self.only is not None:
+            return 1
+        return len(range(self.shard, self.samples, self.shards))
 
     def indices(self) -> list[int]:
         """The sample indices this job runs."""
@@ -187,8 +218,7 @@ def run_sample(index: int) -> dict[str, Any]:
 
 
 def _worker_count(settings: StudySettings, jobs: int) -> int:
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return max(1, min(jobs, settings.workers or cores or 1))
+    return max(1, min(jobs, settings.workers or core_count()))
 
 
 def run_samples(
@@ -225,7 +255,8 @@ def run_samples(
     wall = time.perf_counter() - start
     sample_walls = np.array([row.pop("_wall_time_s") for row in rows])
     sample_cpus = np.array([row.pop("_cpu_time_s") for row in rows])
-    table = pd.DataFrame(rows).sort_values("sample", kind="stable").reset_index(drop=True)
+    table = pd.DataFrame(rows, columns=None if rows else list(EMPTY_COLUMNS))
+    table = table.sort_values("sample", kind="stable").reset_index(drop=True)
     timing = {
         "wall_time_s": wall,
         "workers": float(workers),
@@ -343,24 +374,28 @@ def study_stats(table: pd.DataFrame, settings: StudySettings) -> dict[str, Any]:
 def write_study_outputs(
     table: pd.DataFrame, settings: StudySettings, out_dir: Path, extra: Mapping[str, Any]
 ) -> dict[str, Any]:
-    """study_summary.csv, study_stats.json (with ``extra`` merged in) and the figures."""
+    """study_summary.csv, study_stats.json (with ``extra`` merged in) and the figures; a figure
+    this table has none of (no samples, nothing correlated with failure) is removed, so an
+    earlier study's figure never stands beside this table."""
     out_dir.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out_dir / "study_summary.csv", table.to_csv(index=False))
     stats = study_stats(table, settings) | dict(extra)
     write_json_atomic(out_dir / "study_stats.json", stats)
+    cdfs, failure_vs = out_dir / "figures" / "study_cdfs.png", out_dir / "figures" / FAILURE_FIGURE
+    parameter = stats["most_influential_parameter"]
+    for figure, drawn in ((cdfs, len(table) > 0), (failure_vs, parameter is not None)):
+        if not drawn:
+            figure.unlink(missing_ok=True)
     if len(table):
         from slcli.analysis.study_plots import plot_cdfs, plot_failure_vs  # lazy: matplotlib
 
-        plot_cdfs(
-            table, [m for m in KEY_METRICS if m in table], out_dir / "figures" / "study_cdfs.png"
-        )
-        parameter = stats["most_influential_parameter"]
+        plot_cdfs(table, [m for m in KEY_METRICS if m in table], cdfs)
         if parameter is not None:
             plot_failure_vs(
                 table,
                 PARAMETER_PREFIX + parameter,
                 settings.worst_by if settings.worst_by in table else None,
-                out_dir / "figures" / "failure_vs_parameter.png",
+                failure_vs,
             )
     return stats
 

@@ -30,7 +30,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from omegaconf.errors import OmegaConfBaseException
 
 from slcli.config.compose import compose_config, user_config_dir
-from slcli.config.schema import register_configs
+from slcli.config.registration import register_configs
 from slcli.errors import (
     EXIT_CONFIG,
     EXIT_INTERNAL,
@@ -99,7 +99,22 @@ def composition_error(error: Exception) -> str:
     if mark is not None and getattr(mark, "name", None):
         what = ": ".join(str(t) for t in (getattr(error, "context", None), error.problem) if t)  # type: ignore[attr-defined]
         return f"{mark.name}, line {mark.line + 1}: {what or first_line(error)}"
+    keyed = _keyed_cause(error)
+    if keyed is not None:  # a value of a config file that its schema rejects: name the key
+        reason = " ".join(str(keyed.msg).strip().splitlines()[0].split())  # type: ignore[attr-defined]
+        return f"{keyed.full_key}: {reason}"  # type: ignore[attr-defined]
     return first_line(error)
+
+
+def _keyed_cause(error: BaseException) -> BaseException | None:
+    """The OmegaConf error behind ``error`` that names the key it is about, if any (Hydra's
+    "ValidationError raised while composing config" names none)."""
+    seen: BaseException | None = error
+    while seen is not None:
+        if isinstance(seen, OmegaConfBaseException) and getattr(seen, "full_key", None):
+            return seen
+        seen = seen.__cause__ or seen.__context__
+    return None
 
 
 def config_problem(cfg: DictConfig) -> str | None:
@@ -297,7 +312,12 @@ def _launch(
         if sweep and SweepSummaryCallback.active_dir is not None:
             close_interrupted_sweep(SweepSummaryCallback.active_dir)
         raise
-    return 0 if _multirun() else _LastRun.code
+    finally:
+        if sweep:
+            from hydra_plugins.slcli_plugins.sweeper import release_sweep_dir  # lazy: after scan
+
+            release_sweep_dir()
+    return 0 if sweep or _multirun() else _LastRun.code
 
 
 def _interrupt_sweep(signum: int, frame: object) -> None:

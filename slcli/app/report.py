@@ -23,12 +23,13 @@ from slcli.analysis.report import (
     point_mass_peak_m,
     render_markdown,
 )
-from slcli.app.arguments import key_values
+from slcli.app.arguments import key_values, output_dir
 from slcli.app.experiment import Experiment, run_experiment
+from slcli.app.hydra_app import prevalidate
 from slcli.config.build import assemble
 from slcli.config.compose import compose_config
 from slcli.control.allocation import ConstrainedAllocatorBase
-from slcli.errors import ConfigError, fail
+from slcli.errors import EXIT_OUTPUT, ConfigError, OutputError, fail
 from slcli.files import write_text_atomic
 
 #: Rays of the static attitude map: (roll, pitch) directions, in 2.5° steps up to 45°.
@@ -132,16 +133,22 @@ def write_report(out_dir: Path, overrides: list[str] | None = None) -> Evidence:
 
 
 def report_command(args: list[str]) -> int:
-    out = Path("results/report")
+    out = "results/report"
     overrides = []
     try:
         for arg, key, value in key_values(args, "report takes out=DIR and key=value overrides"):
             if key == "out":
-                out = Path(value)
+                out = value
             else:
                 overrides.append(arg)
-        write_report(out, overrides)
+        problem = prevalidate(overrides)
+        if problem is not None:
+            raise ConfigError(problem)
+        folder = output_dir(out)
+        write_report(folder, overrides)
     except ConfigError as error:
         return fail(str(error))
-    print(f"report written to {out / 'report.md'}", file=sys.stderr)
+    except OutputError as error:
+        return fail(str(error), EXIT_OUTPUT)
+    print(f"report written to {folder / 'report.md'}", file=sys.stderr)
     return 0

@@ -10,6 +10,8 @@ the shards' tables (:func:`merge_study_shards`).
 
 from __future__ import annotations
 
+import contextlib
+import shutil
 import sys
 from pathlib import Path
 from typing import Any
@@ -22,6 +24,7 @@ from slcli.analysis.study import (
     merge_tables,
     run_samples,
     sample_system,
+    study_stats,
     table_row,
     worst_samples,
     write_study_outputs,
@@ -29,8 +32,9 @@ from slcli.analysis.study import (
 from slcli.app.run import EXIT_CODES, simulate_and_write
 from slcli.config.build import assemble, build_study
 from slcli.config.hashing import config_hash
-from slcli.errors import EXIT_CONFIG, EXIT_INTERRUPTED, EXIT_OK, ConfigError, fail
+from slcli.errors import EXIT_CONFIG, EXIT_INTERRUPTED, EXIT_OK, ConfigError, OutputError, fail
 from slcli.files import write_json_atomic
+from slcli.processes import interrupt_on_signals
 from slcli.scenario.uncertainty import ParameterUncertainty
 from slcli.sim.system import System
 
@@ -64,7 +68,11 @@ def _progress(done: int, total: int) -> None:
 
 
 def run_study(cfg: DictConfig, out_dir: Path) -> int:
-    """Run the study of ``cfg`` into ``out_dir``; returns the exit code."""
+    """Run the study of ``cfg`` into ``out_dir``; returns the exit code.
+
+    A signal in any phase (samples, tables, figures, reruns) stops the study: the file being
+    written is dropped, summary.json says ``interrupted`` (exit 130). When an output cannot be
+    written, summary.json still says what the study found, with ``output_error`` (exit 4)."""
     try:
         settings, uncertainty = build_study(cfg)
         base = assemble(cfg)
@@ -75,43 +83,72 @@ def run_study(cfg: DictConfig, out_dir: Path) -> int:
         return fail(str(error), EXIT_CONFIG)
     out_dir.mkdir(parents=True, exist_ok=True)
     cfg_hash = config_hash(cfg)
+    summary: dict[str, Any] = {"config_hash": cfg_hash}
+    try:
+        with interrupt_on_signals():  # the start-up handler (exit at once) ends here
+            return _study_phases(cfg, base, uncertainty, settings, out_dir, summary)
+    except KeyboardInterrupt:  # the workers are stopped, the file being written dropped
+        done = "status" in summary  # the samples had finished: their outputs were being written
+        reason = (
+            "interrupted while writing the outputs: the study's files are incomplete (rerun it)"
+            if done
+            else "interrupted before the last sample: no study table written (rerun the study)"
+        )
+        interrupted = summary | {"status": "interrupted", "status_reason": reason}
+        write_json_atomic(out_dir / "summary.json", interrupted)
+        print(f"study: {reason}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except OutputError as error:
+        if "status" in summary and error.filename != str(out_dir / "summary.json"):
+            with contextlib.suppress(OutputError):
+                write_json_atomic(out_dir / "summary.json", summary | {"output_error": str(error)})
+        raise
+
+
+def _study_phases(
+    cfg: DictConfig,
+    base: System,
+    uncertainty: ParameterUncertainty,
+    settings: StudySettings,
+    out_dir: Path,
+    summary: dict[str, Any],
+) -> int:
+    """The study's samples, then its outputs; ``summary`` gets the study's result as soon as
+    the samples are done (what summary.json says if a later phase fails)."""
+    cfg_hash = summary["config_hash"]
     if settings.only is not None:
         row = rerun_sample(cfg, base, uncertainty, settings, settings.only, out_dir)
         write_study_outputs(pd.DataFrame([row]), settings, out_dir, {"config_hash": cfg_hash})
         print(f"study: sample {settings.only}: {row['status']}, failed={row['failed']} "
               f"({row['failure'] or 'no criterion crossed'}); outputs in {out_dir}")  # fmt: skip
         return EXIT_CODES.get(str(row["status"]), EXIT_OK)
-    try:
-        table, timing = run_samples(base, uncertainty, settings, cfg_hash, _progress)
-    except KeyboardInterrupt:  # SIGINT/SIGTERM: the workers are stopped, nothing half-written
-        reason = "interrupted before the last sample: no study table written (rerun the study)"
-        interrupted = {"status": "interrupted", "status_reason": reason, "config_hash": cfg_hash}
-        write_json_atomic(out_dir / "summary.json", interrupted)
-        print(f"study: {reason}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    table, timing = run_samples(base, uncertainty, settings, cfg_hash, _progress)
+    stats = study_stats(table, settings)
+    low, high = stats["failure_probability_wilson95"]
+    summary.update(
+        status="ok",
+        status_reason="",
+        scenario=str(cfg.scenario.name),
+        study_samples=stats["samples"],
+        study_failures=stats["failures"],
+        failure_probability=stats["failure_probability"],
+        failure_probability_low=low,
+        failure_probability_high=high,
+        most_influential_parameter=stats["most_influential_parameter"],
+        wall_time_s=timing["wall_time_s"],
+    )
     extra = {"config_hash": cfg_hash, "shard": settings.shard, "shards": settings.shards,
              "timing": timing}  # fmt: skip
-    stats = write_study_outputs(table, settings, out_dir, extra)
+    write_study_outputs(table, settings, out_dir, extra)
+    shutil.rmtree(out_dir / "worst", ignore_errors=True)  # an earlier study's reruns
     for index in worst_samples(table, settings):
         rerun_sample(cfg, base, uncertainty, settings, index, out_dir / "worst" / f"sample_{index}")
-    low, high = stats["failure_probability_wilson95"]
-    summary = {
-        "status": "ok",
-        "status_reason": "",
-        "scenario": str(cfg.scenario.name),
-        "study_samples": stats["samples"],
-        "study_failures": stats["failures"],
-        "failure_probability": stats["failure_probability"],
-        "failure_probability_low": low,
-        "failure_probability_high": high,
-        "most_influential_parameter": stats["most_influential_parameter"],
-        "wall_time_s": timing["wall_time_s"],
-        "config_hash": cfg_hash,
-    }
     write_json_atomic(out_dir / "summary.json", summary)
+    probability = stats["failure_probability"]
+    shown = "n/a" if probability is None else f"{probability:.3f}"
     print(
         f"study: {stats['samples']} samples, {stats['failures']} failed: P(failure) = "
-        f"{stats['failure_probability']:.3f} (95 % Wilson {low:.3f}-{high:.3f}); most "
+        f"{shown} (95 % Wilson {low:.3f}-{high:.3f}); most "
         f"influential: {stats['most_influential_parameter']}; {timing['wall_time_s']:.1f} s on "
         f"{int(timing['workers'])} workers; outputs in {out_dir}"
     )
@@ -127,7 +164,7 @@ def merge_study_shards(config: DictConfig, sweep_dir: Path) -> bool:
     node = OmegaConf.to_container(config.study, resolve=True)
     assert isinstance(node, dict)
     node.update(shard=0, only=None)
-    settings = StudySettings(**{str(k): v for k, v in node.items()})
+    settings = StudySettings(**{str(k): v for k, v in node.items() if k != "_target_"})
     merged = merge_tables(tables)
     stats = write_study_outputs(merged, settings, sweep_dir, {"merged_from": len(tables)})
     print(f"study: merged {len(tables)} shards, {stats['samples']} samples, "

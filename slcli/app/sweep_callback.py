@@ -41,7 +41,7 @@ class SweepSummaryCallback(Callback):
         if config.get("tune") is not None:  # +sweep=tune_lqr: the Pareto front
             from slcli.app.tune import write_tuning_outputs  # lazy: matplotlib, tuning sweeps only
 
-            write_tuning_outputs(sweep_dir, table)
+            write_tuning_outputs(sweep_dir, table, list(config.hydra.overrides.task))
         ok = int((table["status"] == "ok").sum()) if "status" in table else 0
         print(f"sweep: {len(table)} jobs, {ok} ok; table in {sweep_dir / 'sweep_summary.csv'}")
         if config.get("study") is not None:  # issue 16: study shards -> one study table

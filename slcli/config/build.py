@@ -7,30 +7,28 @@ The terrain is built once and shared with a trajectory whose ``terrain`` is ``${
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import make_dataclass
-from typing import TYPE_CHECKING, Any
+import re
+from typing import Any
 
 import numpy as np
-from hydra.utils import instantiate
+from hydra.utils import get_object, instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from slcli.config.checks import check_config
 from slcli.config.faults import fault_plan
-from slcli.config.schema import team_geometry, validate
+from slcli.config.validation import team_geometry, validate
 from slcli.errors import ConfigError, show_value
 from slcli.model.params import PlantParams, rotor_set_max_thrust_N
 from slcli.model.quadrotor import mixer_matrices
 from slcli.model.rotation import euler_to_matrix, matrix_to_quaternion
+from slcli.rules import memory_budget_bytes
 from slcli.scenario.terrain.surfaces import TerrainValueError
 from slcli.scenario.trajectory import Trajectory
 from slcli.scenario.uncertainty import ParameterUncertainty
 from slcli.sim.kernel import DivergenceLimits
 from slcli.sim.system import SimSettings, System
 from slcli.sim.terrain_guard import TerrainSetup
-
-if TYPE_CHECKING:
-    from slcli.analysis.study import StudySettings
 
 
 def _plugin(cfg: DictConfig, key: str, share: dict[str, Any] | None = None) -> Any:
@@ -53,7 +51,26 @@ def _plugin(cfg: DictConfig, key: str, share: dict[str, Any] | None = None) -> A
         if isinstance(cause, TerrainValueError):
             raise ConfigError(f"{key}.{cause}") from error
         target = node.get("_target_", "?") if isinstance(node, DictConfig) else "?"
-        raise ConfigError(f"{key} ({target}): {str(cause).splitlines()[0]}") from error
+        message = str(cause).splitlines()[0] if str(cause) else type(cause).__name__
+        if isinstance(cause, ValueError) and _names_a_field(message, node):
+            raise ConfigError(f"{key}.{message}") from error  # a plugin's own cross-check
+        raise ConfigError(f"{key} ({target}): {message}") from error
+
+
+def _names_a_field(message: str, node: Any) -> bool:
+    """Whether a plugin's error message starts with one of its fields (``shard=4: ...``), the
+    form :mod:`slcli.rules` asks of checks across fields."""
+    name = re.match(r"([A-Za-z_]\w*)[=.:]", message)
+    if name is None or not isinstance(node, DictConfig):
+        return False
+    try:
+        target = get_object(str(node.get("_target_")))
+    except Exception:  # not importable: instantiate has said so already
+        return False
+    fields = (
+        {f.name for f in dataclasses.fields(target)} if dataclasses.is_dataclass(target) else set()
+    )
+    return name.group(1) in fields | {str(k) for k in node}
 
 
 def plant_params(cfg: DictConfig, cable: Any) -> PlantParams:
@@ -107,6 +124,8 @@ def assemble(cfg: DictConfig) -> System:
     surface = build_surface(cfg)
     trajectory = build_trajectory(cfg, surface)
     terrain = terrain_setup(cfg, surface)
+    wind = _plugin(cfg, "wind")
+    check_wind_field(cfg, wind, trajectory)
     start = cfg.scenario.initial_position_m
     system = System(
         plant=plant,
@@ -130,11 +149,29 @@ def assemble(cfg: DictConfig) -> System:
             cfg.plant.quadrotor.lift_constant, cfg.plant.quadrotor.rotor_speed_max_radps
         ),
         terrain=terrain,
-        wind=_plugin(cfg, "wind"),
+        wind=wind,
         faults=fault_plan(cfg, plant.n_quadrotors, plant.quad_mass_kg),
     )
     check_start(system.initial_position_m, system.trajectory)
     return system
+
+
+def check_wind_field(cfg: DictConfig, wind: Any, trajectory: Trajectory) -> None:
+    """A wind whose field costs memory (``field_bytes``: Dryden turbulence along the air path)
+    must fit this machine's budget (the reference sampled every ``TRACK_STEP_S``)."""
+    field_bytes = getattr(wind, "field_bytes", None)
+    if not callable(field_bytes):
+        return
+    duration = float(cfg.scenario.duration_s)
+    t = np.linspace(0.0, duration, max(2, math.ceil(duration / TRACK_STEP_S) + 1))
+    needed, budget = field_bytes(t, trajectory.sample(t).velocity_mps), memory_budget_bytes()
+    if needed > budget:
+        ppl = float(cfg.wind.points_per_length)
+        raise ConfigError(
+            f"wind.points_per_length={ppl!r}: the turbulence field along this run's air path "
+            f"needs about {needed / 2**30:.3g} GiB; at most {budget / 2**30:.3g} GiB (half of "
+            f"this machine's) allowed, i.e. points_per_length <= {ppl * budget / needed:.4g}"
+        )
 
 
 def build_terrain(cfg: DictConfig) -> TerrainSetup | None:
@@ -234,27 +271,15 @@ def check_start(initial_position_m: np.ndarray, trajectory: Trajectory) -> None:
         )
 
 
-def build_study(cfg: DictConfig) -> tuple[StudySettings, ParameterUncertainty]:
-    """The ``study`` settings and the ``uncertainty`` plugin of a Monte-Carlo study (issue 16);
-    raises ConfigError naming the key."""
-    from slcli.analysis.study import StudySettings  # lazy: pandas only for studies
-
+def build_study(cfg: DictConfig) -> tuple[Any, ParameterUncertainty]:
+    """The ``study`` settings (the plugin its ``_target_`` names) and the ``uncertainty`` plugin
+    of a Monte-Carlo study; raises ConfigError naming the key."""
     node = OmegaConf.select(cfg, "study")
-    data = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else None
-    if not isinstance(data, dict):
+    if not (isinstance(node, DictConfig) and "_target_" in node):
         raise ConfigError(
             f"study={show_value(node)}: needs the study settings (+study=monte_carlo)"
         )
-    check_config(
-        OmegaConf.create({"study": data}), make_dataclass("Study", [("study", StudySettings)])
-    )
-    try:
-        settings = StudySettings(**{str(k): v for k, v in data.items()})
-    except ValueError as error:
-        raise ConfigError(f"study.{error}") from None
-    for key in (*settings.failure_below, *settings.failure_above, settings.worst_by):
-        if not isinstance(key, str) or not key.replace("_", "").isalnum():
-            raise ConfigError(f"study: {key!r} is not a summary metric name")
+    settings = _plugin(cfg, "study")
     uncertainty = _plugin(cfg, "uncertainty")
     if not isinstance(uncertainty, ParameterUncertainty):
         raise ConfigError(f"uncertainty={type(uncertainty).__name__}: needs a ParameterUncertainty")

@@ -19,19 +19,47 @@ from typing import Any
 
 from hydra.utils import get_object
 from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf.errors import InterpolationResolutionError
 
 from slcli.errors import ConfigError, show_value
-from slcli.rules import Length, OneOf, Range
+from slcli.rules import Keys, Length, OneOf, Range
 
 #: Hydra's own keys of an instantiable node (not parameters of the target).
 HYDRA_KEYS = frozenset({"_target_", "_convert_", "_recursive_", "_partial_", "_args_"})
 
 
 def check_config(cfg: DictConfig, schema: type) -> None:
-    """Check ``cfg`` (composed, resolvable) against the dataclass ``schema``."""
-    container = OmegaConf.to_container(cfg, resolve=True)
-    assert isinstance(container, dict)  # a DictConfig resolves to a dict
+    """Check ``cfg`` (composed) against the dataclass ``schema``; a value whose interpolation
+    cannot be resolved (``${div:400,0}``) is named by its key."""
+    container = resolved(cfg)
     _check_fields(container, schema, "")
+
+
+def resolved(cfg: DictConfig) -> dict[Any, Any]:
+    """``cfg`` as plain containers, every interpolation resolved; raises ConfigError naming the
+    key whose interpolation fails and why (a resolver's own error, a missing key)."""
+    try:
+        container = OmegaConf.to_container(cfg, resolve=True)
+    except InterpolationResolutionError as error:
+        cause = error.__cause__ or error
+        reason = str(cause).splitlines()[0] if str(cause) else type(cause).__name__
+        key = error.full_key or "?"
+        value = _raw_value(OmegaConf.to_container(cfg, resolve=False), key)
+        raise ConfigError(f"{key}={show_value(value)}: cannot be resolved: {reason}") from None
+    assert isinstance(container, dict)  # a DictConfig resolves to a dict
+    return container
+
+
+def _raw_value(container: Any, key: str) -> Any:
+    """The unresolved value at dotted ``key`` of ``container`` (the interpolation as written)."""
+    for part in key.split("."):
+        if isinstance(container, dict):
+            container = container.get(part)
+        elif isinstance(container, list) and part.isdigit() and int(part) < len(container):
+            container = container[int(part)]
+        else:
+            return None
+    return container
 
 
 @cache
@@ -100,7 +128,10 @@ def _check_value(value: Any, hint: Any, key: str) -> None:
     for rule in rules:
         if value is None:
             continue
-        if isinstance(rule, Range) and _is_sequence(value):
+        if isinstance(rule, Keys) and isinstance(value, Mapping):
+            for name in rule.unknown(value):
+                _fail(f"{key}.{name}", value[name], rule.describe())
+        elif isinstance(rule, Range) and _is_sequence(value):
             for entry in value:
                 if entry is not None and (problem := rule.problem(entry)):
                     _fail(key, value, f"entries {problem}")
@@ -153,8 +184,12 @@ def _check_type(value: Any, hint: Any, key: str) -> None:
             _fail(key, value, "must be a string")
     elif origin in (list, tuple, Sequence) or hint in (list, tuple):
         _check_sequence(value, origin or hint, args, key)
-    elif origin in (dict, Mapping) and not isinstance(value, Mapping):
-        _fail(key, value, "must be a mapping")
+    elif origin in (dict, Mapping) or hint in (dict, Mapping):
+        if not isinstance(value, Mapping):
+            _fail(key, value, "must be a mapping")
+        entry_hint = args[1] if len(args) == 2 else Any
+        for name, entry in value.items():
+            _check_value(entry, entry_hint, f"{key}.{name}")
 
 
 def _check_sequence(value: Any, origin: Any, args: tuple[Any, ...], key: str) -> None:

@@ -13,7 +13,7 @@ from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig
 
 from hydra_plugins.slcli_plugins.searchpath import USER_CONFIG_DIR_ENV
-from slcli.config.schema import register_configs
+from slcli.config.registration import register_configs
 from slcli.files import conf_dir
 
 

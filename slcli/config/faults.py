@@ -6,6 +6,7 @@ Every rejection names the key, the value and the allowed range (exit 2).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
@@ -76,5 +77,21 @@ def fault_plan(cfg: DictConfig, n_quadrotors: int, quad_mass_kg: float) -> Fault
     min_tension = _number(
         "fault.min_tension_after_N", fault.get("min_tension_after_N"), 0.0, math.inf
     )
-    ordered = tuple(sorted(events, key=lambda e: e.time_s))
+    ordered = compound_degradations(sorted(events, key=lambda e: e.time_s))
     return FaultPlan(ordered, delay, gains, min_tension)
+
+
+def compound_degradations(events: list[FaultEvent]) -> tuple[FaultEvent, ...]:
+    """The events (in time order) with each ``motor_degradation`` of a rotor already degraded
+    carrying the product of the efficiencies so far: the second fault takes its share of what
+    the rotor has left (0.5 then 0.9 leaves 0.45), as the plant applies each event's efficiency
+    as the rotor's whole."""
+    left: dict[tuple[int, int], float] = {}
+    compounded = []
+    for event in events:
+        if event.kind == "motor_degradation":
+            rotor = (event.quad, event.rotor)
+            left[rotor] = left.get(rotor, 1.0) * event.efficiency
+            event = replace(event, efficiency=left[rotor])
+        compounded.append(event)
+    return tuple(compounded)

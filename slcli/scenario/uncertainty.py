@@ -17,7 +17,7 @@ from typing import Annotated, Any, NamedTuple
 import numpy as np
 
 from slcli.model.params import PlantParams
-from slcli.rules import POSITIVE
+from slcli.rules import NON_NEGATIVE, Keys, Range
 
 
 class ParameterSpec(NamedTuple):
@@ -85,19 +85,27 @@ def truncated_normal(
     raise ValueError(f"cannot draw values > {lower} around {mean} with sigma {sigma}")
 
 
+SPREADS = ("relative", "absolute")
+#: A parameter's spread: ``{relative: sigma/nominal}`` or ``{absolute: sigma}``.
+Spread = Annotated[Mapping[str, Annotated[float, NON_NEGATIVE]], Keys(*SPREADS)]
+
+
 @dataclass(frozen=True)
 class ParameterUncertainty:
-    """The config group ``uncertainty``: a spread per parameter name of :data:`PARAMETERS`."""
+    """The config group ``uncertainty``: a spread per parameter name of :data:`PARAMETERS`.
 
-    parameters: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
-    truncate_sigmas: Annotated[float, POSITIVE] = 3.0
+    ``truncate_sigmas`` >= 0.1: the rejection sampler then accepts a draw with probability
+    >= 4 % (a narrower band would never finish)."""
+
+    parameters: Annotated[Mapping[str, Spread], Keys(*PARAMETERS)] = field(default_factory=dict)
+    truncate_sigmas: Annotated[float, Range(0.1)] = 3.0
 
     def __post_init__(self) -> None:
         for name, spread in self.parameters.items():
             if name not in PARAMETERS:
                 raise ValueError(f"parameters.{name}: unknown; allowed: {', '.join(PARAMETERS)}")
             kinds = set(spread)
-            if len(kinds) != 1 or not kinds <= {"relative", "absolute"}:
+            if len(kinds) != 1 or not kinds <= set(SPREADS):
                 raise ValueError(
                     f"parameters.{name}={dict(spread)}: needs exactly one of relative, absolute"
                 )

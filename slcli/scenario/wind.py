@@ -29,7 +29,7 @@ import numpy as np
 import scipy.linalg
 from numba import njit
 
-from slcli.rules import NON_NEGATIVE, POSITIVE, Length, OneOf, Range
+from slcli.rules import NON_NEGATIVE, Length, OneOf, Range
 
 FT_M = 0.3048
 KNOT_MPS = 0.514444
@@ -40,6 +40,12 @@ WIND_AT_6M_MPS = {"light": 15 * KNOT_MPS, "moderate": 30 * KNOT_MPS, "severe": 4
 LOW_ALTITUDE_BOUNDS_M = (10 * FT_M, 1000 * FT_M)
 
 INTENSITIES = tuple(WIND_AT_6M_MPS)
+#: The shortest explicit length scale [m]: the team (~1 m across) feels one sample of the field
+#: (module docstring), which stands for the gust over the team only when the gust is longer.
+MIN_LENGTH_SCALE_M = 1.0
+#: Peak bytes per point of the field's grid while a component is generated (noise, states,
+#: series, the interpolated copy).
+BYTES_PER_GRID_POINT = 100
 Vector3 = Annotated[Sequence[float], Length(3)]
 GroundHeight = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -220,7 +226,7 @@ class DrydenWind:
     wind_at_6m_mps: Annotated[float, NON_NEGATIVE] | None = None
     height_m: Annotated[float, NON_NEGATIVE] | None = None
     sigma_mps: Annotated[Sequence[float], Length(3), NON_NEGATIVE] | None = None
-    length_scale_m: Annotated[Sequence[float], Length(3), POSITIVE] | None = None
+    length_scale_m: Annotated[Sequence[float], Length(3), Range(MIN_LENGTH_SCALE_M)] | None = None
     seed: Annotated[int, NON_NEGATIVE] = 0
     points_per_length: Annotated[float, Range(2.0)] = 20.0
 
@@ -230,6 +236,18 @@ class DrydenWind:
                 "intensity=None: needs one of intensity, wind_at_6m_mps or sigma_mps "
                 f"(intensity allowed: {', '.join(INTENSITIES)})"
             )
+
+    def field_bytes(self, t_s: np.ndarray, velocity_mps: np.ndarray) -> float:
+        """Peak memory of the turbulence field along the reference (times ``t_s``, velocities
+        ``velocity_mps``): the grid over the air path at the shortest length scale this wind
+        can have (the explicit ones, or the low-altitude model's at its lowest height)."""
+        path_m = air_path_m(t_s, velocity_mps, _mean_vector(self.mean_mps))[-1]
+        shortest = (
+            min(self.length_scale_m)
+            if self.length_scale_m is not None
+            else min(low_altitude_scales(0.0, 1.0).length_scale_m)
+        )
+        return (path_m * self.points_per_length / shortest + 2) * BYTES_PER_GRID_POINT
 
     def scales(self, height_m: float) -> TurbulenceScales:
         """Sigma and L at ``height_m`` above ground, with any explicit values taking over."""

@@ -17,7 +17,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from slcli.analysis.study import StudySettings, failure_correlations, study_stats, wilson_interval
+from slcli.analysis.study import (
+    EXCLUDED_KEYS,
+    METRICS,
+    StudySettings,
+    failure_correlations,
+    study_stats,
+    wilson_interval,
+)
 from slcli.outputs.mcap import read_topic_messages
 
 #: A short, cheap study: 6 samples of 3 s of the nominal maneuver in light turbulence.
@@ -219,3 +226,16 @@ def test_pool_workers_die_on_terminate_whichever_thread_takes_the_signal() -> No
         pytest.fail("the pool's workers survived its terminate: the script hung")
     assert script.returncode == 0, err
     assert out.splitlines()[-1] == "pool left"
+
+
+def test_the_study_metrics_are_the_numeric_keys_of_a_runs_summary(compose) -> None:
+    """The names ``failure_below`` / ``failure_above`` / ``worst_by`` accept: every key of a
+    real run's summary.json but its status, reason and the keys a study table leaves out."""
+    from slcli.config.build import assemble
+    from slcli.outputs.summary import summary_for
+    from slcli.sim.loop import simulate
+
+    system = assemble(compose("scenario=hover", "scenario.duration_s=0.1"))
+    summary = summary_for(simulate(system), system, 1.0, "hash")
+    expected = set(summary) - set(EXCLUDED_KEYS) - {"status", "status_reason"}
+    assert set(METRICS) == expected

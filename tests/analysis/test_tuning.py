@@ -57,3 +57,21 @@ def test_pulse_is_a_kick_of_its_duration() -> None:
     impulse = wrench.sum(axis=0) * 0.001
     np.testing.assert_allclose(impulse, [0.0, 0.3, 0.0, 0.0, 0.0, 0.0], atol=1e-9)
     assert wrench[t < 1.0].max() == 0.0 and wrench[t >= 1.5].max() == 0.0
+
+
+def test_a_trial_flies_the_users_plant_with_its_own_scenarios_and_controller() -> None:
+    from slcli.analysis.tuning import TRIAL_RUNS
+    from slcli.app.tune import passed_on, trial_configs
+
+    task = ["+sweep=tune_lqr", "plant.load.mass_kg=0.8", "params.q_rate=3.0", "scenario=hover",
+            "load_controller.integral_gain=0.1", "allocation.safety_distance_m=1.3"]  # fmt: skip
+    overrides = passed_on(task)
+    assert overrides == ["plant.load.mass_kg=0.8", "allocation.safety_distance_m=1.3"]
+    gain = {"_target_": "slcli.control.lqr.LqrLoadController", "integral_gain": 0.2}
+    configs = trial_configs(gain, overrides)
+    assert list(configs) == [name for name, _ in TRIAL_RUNS]
+    for name, run in TRIAL_RUNS:
+        cfg = configs[name]
+        assert cfg.plant.load.mass_kg == 0.8 and cfg.allocation.safety_distance_m == 1.3
+        assert f"scenario={cfg.scenario.name}" == run[0]
+        assert cfg.load_controller.integral_gain == 0.2

@@ -334,3 +334,18 @@ def test_non_finite_metrics_are_null_and_an_ok_run_diverged(make_runlog: Any) ->
     assert summary["status_reason"].startswith("non-finite pos_err_rms_m, pos_err_max_m")
     assert summary["pos_err_max_m"] is None and summary["cable_force_final_N"][0][2] is None
     json.dumps(summary, allow_nan=False)  # what summary.json needs
+
+
+def test_a_second_degradation_of_a_rotor_takes_its_share_of_what_is_left(compose) -> None:
+    """0.5, then 0.9 of the same rotor leaves 0.45 of its lift (not 0.9: no repair)."""
+    from slcli.config.faults import fault_plan
+
+    cfg = compose(
+        "scenario=hover", "fault=motor_degradation", "fault.quad=1", "fault.rotor=2",
+        "fault.efficiency=0.5", "fault.time_s=1",
+        "fault.more=[{kind:motor_degradation,quad:1,rotor:2,efficiency:0.9,time_s:2},"
+        "{kind:motor_degradation,quad:0,rotor:2,efficiency:0.8,time_s:3}]",
+    )  # fmt: skip
+    plan = fault_plan(cfg, 3, 0.468)
+    assert plan is not None
+    assert [e.efficiency for e in plan.events] == pytest.approx([0.5, 0.45, 0.8])

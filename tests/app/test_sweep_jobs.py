@@ -17,7 +17,7 @@ from hydra.types import HydraContext, RunMode
 from omegaconf import OmegaConf
 
 from hydra_plugins.slcli_plugins import jobs
-from slcli.config.schema import register_configs
+from slcli.config.registration import register_configs
 from slcli.files import conf_dir
 
 SWEEPS = sorted(p.stem for p in (conf_dir() / "sweep").glob("*.yaml"))

@@ -211,7 +211,7 @@ def _utm_tif(path: Path, hole: tuple[slice, slice] | None) -> tuple[Path, np.nda
 
 def test_utm_geotiff_heights_gradients_and_hessian(tmp_path: Path) -> None:
     path, grid = _utm_tif(tmp_path / "utm.tif", None)
-    surface = GeoTiffTerrain(path=str(path), origin=[E0, N0])
+    surface = GeoTiffTerrain(path=str(path), origin=[E0, N0], origin_crs="raster")
     assert not surface.frame.geographic
     surface.read_around(_track(heading_deg=-20.0))
     assert surface.filled_cells == 3
@@ -240,14 +240,16 @@ def test_utm_geotiff_heights_gradients_and_hessian(tmp_path: Path) -> None:
 
 def test_flight_over_a_large_hole_or_off_the_raster_is_refused(tmp_path: Path) -> None:
     path, _ = _utm_tif(tmp_path / "holed.tif", (slice(40, 80), slice(80, 110)))  # 1.2 x 0.9 km
-    surface = GeoTiffTerrain(path=str(path), origin=[E0, N0])
+    surface = GeoTiffTerrain(path=str(path), origin=[E0, N0], origin_crs="raster")
     with pytest.raises(ValueError, match=r"max_fill_m=100\.0: the flight crosses a nodata hole"):
         surface.read_around(_track(length_m=1400.0, heading_deg=0.0))
-    small = GeoTiffTerrain(path=str(path), origin=[E0, N0])
+    small = GeoTiffTerrain(path=str(path), origin=[E0, N0], origin_crs="raster")
     small.read_around(_track(length_m=300.0, heading_deg=0.0))  # stays clear of the hole
     assert small.filled_cells > 100  # filled: the hole reaches into the window's margin
     with pytest.raises(ValueError, match=r"origin=\[500000.0, 5000000.0\]: the flight leaves"):
-        GeoTiffTerrain(path=str(path), origin=[E0, N0]).read_around(_track(length_m=5000.0))
+        GeoTiffTerrain(path=str(path), origin=[E0, N0], origin_crs="raster").read_around(
+            _track(length_m=5000.0)
+        )
 
 
 def test_slcli_run_over_a_large_hole_exits_2_with_one_line(tmp_path: Path) -> None:
@@ -257,6 +259,7 @@ def test_slcli_run_over_a_large_hole_exits_2_with_one_line(tmp_path: Path) -> No
     args = [
         "run", "scenario=terrain_following_real", "terrain=geotiff",
         f"terrain.surface.path={path}", f"terrain.surface.origin=[{E0},{N0}]",
+        "terrain.surface.origin_crs=raster",
         "scenario.trajectory.frame=local", "scenario.trajectory.start=[-700,0,0,0,0]",
         "scenario.trajectory.heading_deg=0", "params.route_m=1400", "sim.progress=false",
     ]  # fmt: skip
@@ -285,7 +288,7 @@ def test_huge_tile_reads_only_the_window_around_the_flight(tmp_path: Path) -> No
         y = north - (off + rows + 0.5) * CELL - N0
         sink.write(_utm_field(x, y)[0].astype(np.float32), 1, window=Window(off, off, 768, 768))
     assert path.stat().st_size < 5_000_000
-    surface = GeoTiffTerrain(path=str(path), origin=[E0, N0])
+    surface = GeoTiffTerrain(path=str(path), origin=[E0, N0], origin_crs="raster")
     assert surface.raster_shape == (size, size)
     track = _track(length_m=400.0)
     surface.read_around(track)

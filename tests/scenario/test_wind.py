@@ -13,8 +13,10 @@ from slcli.model.rotation import quaternions_to_matrices
 from slcli.scenario.wind import (
     FT_M,
     KNOT_MPS,
+    MIN_LENGTH_SCALE_M,
     DrydenWind,
     NoWind,
+    dryden_series,
     low_altitude_scales,
 )
 
@@ -53,6 +55,17 @@ def test_dryden_matches_its_spectrum(seed: int) -> None:
         expected = time_scale if k == 0 else 0.5 * time_scale
         measured = integral_time_scale(turbulence[:, k], dt_s, 6.0 * time_scale)
         assert measured == pytest.approx(expected, rel=0.20), k
+
+
+@pytest.mark.parametrize("length_m", [MIN_LENGTH_SCALE_M, 45.0])
+def test_a_dryden_series_has_unit_variance_down_to_the_shortest_length_scale(
+    length_m: float,
+) -> None:
+    """At the bound (1 m) the discretised filters keep the unit variance of their output."""
+    rng = np.random.default_rng(4)
+    for order in (1, 2):
+        series = dryden_series(order, length_m, length_m / 20.0, 200_000, rng)
+        assert series.std() == pytest.approx(1.0, rel=0.05), order
 
 
 def test_turbulence_axes_follow_the_mean_wind() -> None:

@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
+from slcli.rules import memory_budget_bytes
 from slcli.scenario.terrain.surfaces import (
     HeightMapTerrain,
     MappedTerrain,
@@ -62,6 +63,11 @@ EXTRA = "slcli[dem]"
 PAD_CELLS = 8  # cells read beyond the margin: the spline there is within ~1e-5 of the full grid's
 MAP_NODES = 17  # per axis, the grid on which the local-metres -> cell-index map is fitted
 WGS84 = "EPSG:4326"
+ORIGIN_CRS = ("lonlat", "raster")
+MIN_CELLS = 4  # per axis: the bicubic spline's least grid (HeightMapTerrain)
+#: Peak bytes per cell of the window while it is read and fitted: the raster's values and
+#: mask, the float grid, the nearest-valid fill (indices and distances), the spline.
+BYTES_PER_CELL = 80
 
 
 def _rasterio(target: str) -> Any:
@@ -154,12 +160,16 @@ def _positive(key: str, value: Any) -> float:
 class RasterTerrain(ABC):
     """A DEM raster as a terrain (module docstring); subclasses say where the raster comes from.
 
-    ``origin`` (raster CRS units; None: the raster's centre) fixes the local frame, known as soon
-    as the plugin is built (``frame``, ``lonlat_to_local``: for waypoints). The heights exist after
-    ``read_around(track)``; before, ``height``/``gradient``/``hessian`` raise.
+    ``origin`` (None: the raster's centre) fixes the local frame, known as soon as the plugin is
+    built (``frame``, ``lonlat_to_local``: for waypoints); it is WGS84 longitude, latitude with
+    ``origin_crs: lonlat`` (what a map shows, whatever the raster's CRS), or in the raster's own
+    CRS units with ``origin_crs: raster``; it must lie on the raster. The heights exist after
+    ``read_around(track)``; before, ``height``/``gradient``/``hessian`` raise. The window read
+    is bounded by this machine's memory (``BYTES_PER_CELL`` a cell).
     """
 
     origin: Sequence[float] | None = None
+    origin_crs: str = "lonlat"
     margin_m: float = 100.0
     max_fill_m: float = 100.0
     band: int = 1
@@ -174,17 +184,51 @@ class RasterTerrain(ABC):
             value = getattr(self, key)
             if not (isinstance(value, int | float) and math.isfinite(value)):
                 raise TerrainValueError(key, value, "must be a finite number")
+        if self.origin_crs not in ORIGIN_CRS:
+            raise TerrainValueError(
+                "origin_crs", self.origin_crs, f"allowed: {', '.join(ORIGIN_CRS)}"
+            )
         with self._open() as dataset:
             if dataset.crs is None:
                 raise TerrainValueError("path", self._name, "the raster has no CRS")
             if not (isinstance(self.band, int) and 1 <= self.band <= dataset.count):
                 raise TerrainValueError("band", self.band, f"allowed: 1..{dataset.count}")
             self.raster_shape: tuple[int, int] = (int(dataset.height), int(dataset.width))
+            if min(self.raster_shape) < MIN_CELLS:
+                raise TerrainValueError(
+                    "path", self._name,
+                    f"the raster has {dataset.height} x {dataset.width} cells; a terrain needs at "
+                    f"least {MIN_CELLS} x {MIN_CELLS} (bicubic)",
+                )  # fmt: skip
             self.raster_transform = dataset.transform
             self.nodata = dataset.nodatavals[self.band - 1]
             centre = dataset.transform @ (dataset.width / 2, dataset.height / 2)
-            origin = centre if self.origin is None else _vector2("origin", self.origin)
+            origin = centre if self.origin is None else self._origin_in_raster_crs(dataset.crs)
             self.frame = LocalFrame(dataset.crs, (float(origin[0]), float(origin[1])))
+        if self.origin is not None:
+            col, row = ~self.raster_transform @ self.frame.origin
+            ny, nx = self.raster_shape
+            if not (0.0 <= col <= nx and 0.0 <= row <= ny):
+                crs = "WGS84 lon, lat" if self.origin_crs == "lonlat" else "the raster's CRS units"
+                raise TerrainValueError(
+                    "origin", list(self.origin),
+                    f"outside the raster {self._name} (cell column {col:.4g}, row {row:.4g} of "
+                    f"{nx} x {ny}; origin is read as {crs}, origin_crs: {self.origin_crs})",
+                )  # fmt: skip
+
+    def _origin_in_raster_crs(self, crs: Any) -> tuple[float, float]:
+        """``origin`` in the raster's CRS (from lon/lat unless ``origin_crs: raster``)."""
+        lon, lat = _vector2("origin", self.origin)
+        if self.origin_crs == "raster" or crs == WGS84:
+            return lon, lat
+        if not (-180.0 <= lon <= 180.0 and -90.0 <= lat <= 90.0):
+            raise TerrainValueError(
+                "origin", [lon, lat],
+                "not a longitude, latitude in degrees (for the raster's own CRS units set "
+                "origin_crs: raster)",
+            )  # fmt: skip
+        x, y = _transform(WGS84, crs, [lon], [lat])
+        return float(x[0]), float(y[0])
         self.window: Any = None  # rasterio Window read, after read_around
         self._surface: MappedTerrain | None = None
 
@@ -252,9 +296,23 @@ class RasterTerrain(ABC):
         c1 = min(nx, math.ceil(box_col.max()) + PAD_CELLS + 1)
         r0 = max(0, math.floor(box_row.min()) - PAD_CELLS)
         r1 = min(ny, math.ceil(box_row.max()) + PAD_CELLS + 1)
+        cells, budget = (c1 - c0) * (r1 - r0), memory_budget_bytes()
+        if cells * BYTES_PER_CELL > budget:
+            raise TerrainValueError(
+                "margin_m", self.margin_m,
+                f"the window of {self._name} around the flight plus the margin has {c1 - c0} x "
+                f"{r1 - r0} cells, about {cells * BYTES_PER_CELL / 2**30:.3g} GiB; at most "
+                f"{budget / 2**30:.3g} GiB (half of this machine's) allowed, i.e. "
+                f"{int(budget // BYTES_PER_CELL)} cells (a smaller margin_m, or a coarser DEM)",
+            )  # fmt: skip
         self.window = Window(c0, r0, c1 - c0, r1 - r0)
+        rasterio = _rasterio(type(self).__name__)
         with self._open() as dataset:
-            data = dataset.read(self.band, window=self.window, masked=True)
+            try:
+                data = dataset.read(self.band, window=self.window, masked=True)
+            except rasterio.errors.RasterioError as error:  # a truncated or corrupt file
+                message = str(error).splitlines()[0]
+                raise TerrainValueError("path", self._name, f"cannot read: {message}") from error
         grid = np.asarray(np.ma.getdata(data), dtype=float)
         missing = np.ma.getmaskarray(data) | ~np.isfinite(grid)
         if self.nodata is not None and math.isfinite(self.nodata):
