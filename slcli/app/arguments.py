@@ -5,10 +5,11 @@
 from __future__ import annotations
 
 import math
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from slcli.errors import ConfigError
+from slcli.errors import ConfigError, OutputError
 
 
 def key_values(args: list[str], usage: str) -> Iterator[tuple[str, str, str]]:
@@ -38,3 +39,16 @@ def positive_number(key: str, value: str, largest: float = math.inf) -> float:
         bound = f" and <= {largest:g}" if math.isfinite(largest) else ""
         raise ConfigError(f"{key}={value}: must be a finite number > 0{bound}")
     return number
+
+
+def output_dir(value: str) -> Path:
+    """The ``out=DIR`` of a command, created and found writable before the command's work (a
+    file is created and removed there); :class:`~slcli.errors.OutputError` (exit 4) if not."""
+    folder = Path(value)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as error:
+        raise OutputError(folder, error) from error
+    return folder
