@@ -463,7 +463,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     Mutant(
         "dt_bound_doubled",
-        "slcli/config/schema.py",
+        "slcli/config/validation.py",
         "return min(2.5 / max(rates), 0.005)",
         "return min(5.0 / max(rates), 0.005)",
         (STATUS, CLI, REL),
@@ -493,7 +493,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "settling_one_sample_early",
         "slcli/outputs/metrics.py",
-        "return float(t_s[min(last + 1, t_s.size - 1)])",
+        "return float(t_s[last + 1])",
         "return float(t_s[last])",
         (METRICS,),
         "metric or summary or settling",

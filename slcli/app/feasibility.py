@@ -17,7 +17,6 @@ writes the static wind envelope (:mod:`slcli.analysis.wind_envelope`) of each te
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -35,29 +34,20 @@ from slcli.analysis.wind_envelope import (
     plot_envelopes,
     write_envelope_tables,
 )
-from slcli.app.arguments import key_values
+from slcli.app.arguments import key_values, output_dir, positive_number
 from slcli.config.build import assemble
 from slcli.config.compose import compose_config
 from slcli.control.allocation import ConstrainedAllocatorBase
-from slcli.errors import ConfigError, fail
-
-
-def _positive(key: str, value: str) -> float:
-    try:
-        number = float(value)
-    except ValueError:
-        number = math.nan
-    if not (math.isfinite(number) and number > 0):
-        raise ConfigError(f"{key}={value}: must be a finite number > 0")
-    return number
-
+from slcli.errors import EXIT_OUTPUT, ConfigError, OutputError, fail
 
 MODES = ("attitude", "wind")
 WIND_KEYS = ("direction_step_deg", "max_tilt_deg", "max_speed_mps", "max_load_tilt_deg")
+#: The most attitudes one map may have: 101 x 201 (max_deg / 100 apart), ~2 min on one core.
+MAX_STEPS = 100
 
 
 def feasibility_command(args: list[str]) -> int:
-    out, sweep, step, largest = Path("results/feasibility"), None, 2.5, 45.0
+    out, sweep, step, step_text, largest = "results/feasibility", None, 2.5, "2.5", 45.0
     mode, plants = "attitude", ["report", "four_corners"]
     wind = {"direction_step_deg": 15.0, "max_tilt_deg": 45.0, "max_speed_mps": 40.0,
             "max_load_tilt_deg": 30.0}  # fmt: skip
@@ -76,24 +66,32 @@ def feasibility_command(args: list[str]) -> int:
             elif key == "plants":
                 plants = value.split(",")
             elif key in WIND_KEYS:
-                wind[key] = _positive(key, value)
+                wind[key] = positive_number(key, value)
             elif key == "out":
-                out = Path(value)
+                out = value
             elif key == "sweep":
                 sweep = Path(value)
                 if not sweep.is_dir():
                     raise ConfigError(f"sweep={value}: not a sweep directory")
             elif key == "step_deg":
-                step = _positive(key, value)
+                step, step_text = positive_number(key, value, 90.0), value
             elif key == "max_deg":
-                largest = _positive(key, value)
+                largest = positive_number(key, value, 90.0)
             else:
                 overrides.append(arg)
         if mode == "wind":
             return wind_envelope_command(out, plants, wind, load_attitude, overrides)
+        if step < largest / MAX_STEPS:
+            raise ConfigError(
+                f"step_deg={step_text}: must be >= max_deg / {MAX_STEPS} = {largest / MAX_STEPS:g} "
+                f"(at most {MAX_STEPS + 1} x {2 * MAX_STEPS + 1} attitudes)"
+            )
         system = assemble(compose_config([*overrides, "sim.progress=false"]))
+        folder = output_dir(out)
     except ConfigError as error:
         return fail(str(error))
+    except OutputError as error:
+        return fail(str(error), EXIT_OUTPUT)
     if not isinstance(system.allocator, ConstrainedAllocatorBase):
         return fail(
             "allocation: the static map needs a constrained allocation (nullspace_qp, slsqp)"
@@ -101,23 +99,30 @@ def feasibility_command(args: list[str]) -> int:
     rolls = np.arange(0.0, largest + 1e-9, step)
     pitches = np.concatenate([-rolls[:0:-1], rolls])
     points = static_map(system.plant, system.allocator, rolls, pitches)
-    out.mkdir(parents=True, exist_ok=True)
-    write_static_csv(points, out / "static_feasibility.csv")
-    dynamic = collect(sweep) if sweep is not None else None
-    plot_feasibility(points, out / "attitude_feasibility.png", dynamic)
+    try:
+        write_static_csv(points, folder / "static_feasibility.csv")
+        dynamic = collect(sweep) if sweep is not None else None
+        plot_feasibility(points, folder / "attitude_feasibility.png", dynamic)
+    except OutputError as error:
+        return fail(str(error), EXIT_OUTPUT)
     limits = {
         name: largest_feasible(points, direction)
         for name, direction in {"roll": (1, 0), "pitch+": (0, 1), "pitch-": (0, -1),
                                 "both+": (1, 1), "both-": (1, -1)}.items()
     }  # fmt: skip
-    print(" ".join(f"{k}={v:g}" for k, v in limits.items()), f"(deg; outputs in {out})")
+    print(" ".join(f"{k}={v:g}" for k, v in limits.items()), f"(deg; outputs in {folder})")
     return 0
 
 
 def wind_envelope_command(
-    out: Path, plants: list[str], wind: dict[str, float], load_attitude: str, overrides: list[str]
+    out_dir: str,
+    plants: list[str],
+    wind: dict[str, float],
+    load_attitude: str,
+    overrides: list[str],
 ) -> int:
-    """The static wind envelope of each team in ``plants``: tables and one polar figure."""
+    """The static wind envelope of each team in ``plants``: tables and one polar figure; ``out``
+    is created once every team is assembled (a bad override leaves nothing behind)."""
     systems = {
         plant: assemble(compose_config([*overrides, f"plant={plant}", "sim.progress=false"]))
         for plant in plants
@@ -126,8 +131,8 @@ def wind_envelope_command(
         if not isinstance(system.allocator, ConstrainedAllocatorBase):
             raise ConfigError("allocation: the wind envelope needs a constrained allocation "
                               "(nullspace_qp, slsqp)")  # fmt: skip
+    out = output_dir(out_dir)
     directions = np.arange(-180.0, 180.0 - 1e-9, wind["direction_step_deg"])
-    out.mkdir(parents=True, exist_ok=True)
     envelopes = {}
     suffix = "" if load_attitude == "level" else f"_{load_attitude}"
     for plant, system in systems.items():
