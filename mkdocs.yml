@@ -53,6 +53,8 @@ nav:
       - Faults: how-to/faults.md
       - Terrain and DEMs: how-to/terrain.md
       - Foxglove: how-to/foxglove.md
+      - Videos of a run (slcli render): render.md
+      - A run's data in Python, CSV, Parquet (slcli export, load_run): export.md
       - Wind: wind.md
       - Adding a plugin: adding-a-plugin.md
   - Reference:

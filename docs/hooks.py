@@ -191,7 +191,10 @@ def config_page() -> str:
         "*allowed* is one line `slcli: error: KEY=VALUE: ...`, exit 2. Units follow from the "
         "key's last part (`_m`, `_s`, `_N`, `_deg`, `_radps`, ...). Checks that span several "
         "keys (a stable time step, distinct attachment points, a run that fits in memory) run "
-        "after these.",
+        "after these. An empty *allowed* cell on a number or a string means the class "
+        "declares no rule in its annotation: either any value goes (a height offset, a free "
+        "name) or the plugin checks it in its own constructor (the look-ahead windows, the DEM "
+        "reader's `origin_crs`), with the same one-line error.",
         "",
         "## Defaults (`slcli run` with no override)",
         "",
@@ -249,44 +252,117 @@ def _function_keys(function: Any) -> list[tuple[str, ast.expr | None]]:
     return found
 
 
-def null_when(value: ast.expr) -> str:
-    """When a summary value is null: the ``None`` branches its expression has, else only when
-    it is not finite (a diverged run)."""
-    conditions = []
-    for node in ast.walk(value):
-        if isinstance(node, ast.IfExp):
-            test = ast.unparse(node.test)
-            if isinstance(node.body, ast.Constant) and node.body.value is None:
-                conditions.append(f"`{test}`")
-            elif isinstance(node.orelse, ast.Constant) and node.orelse.value is None:
-                conditions.append(f"not `{test}`")
-    return " or ".join(conditions) or "not finite"
+#: Null meanings shared by many keys.
+NEVER = "never"
+DIVERGED = "not finite: the run diverged to NaN/inf (`status` is then `diverged`)"
+NO_FAULT = "the run has no fault, or the fault comes after the run's end"
+
+#: What each summary key means and when it is null. The key set must be the one
+#: ``summarize`` writes (checked at build time, both ways), so a new metric cannot go
+#: undocumented and a removed one cannot linger here.
+METRICS: dict[str, tuple[str, str]] = {
+    "status": ("`ok`, `diverged`, `infeasible` or `interrupted`", NEVER),
+    "status_reason": ("why the run ended as it did", NEVER),
+    "scenario": ("`scenario.name`", NEVER),
+    "n_quadrotors": ("team size", NEVER),
+    "sim_time_s": ("simulated time (less than `scenario.duration_s` if the run stopped)", NEVER),
+    "wall_time_s": (
+        "wall time of the simulation: set-up, a first run's compile, the loop, the log",
+        NEVER,
+    ),
+    "realtime_factor": ("`sim_time_s / wall_time_s`", NEVER),
+    "pos_err_rms_m": ("RMS of the load position error \\|p - p_des\\| over the log", DIVERGED),
+    "pos_err_max_m": ("largest load position error", DIVERGED),
+    "pos_err_final_m": ("load position error at the last log sample", DIVERGED),
+    "att_err_rms_deg": ("RMS of the load attitude error (rotation angle of R^T R_des)", DIVERGED),
+    "att_err_max_deg": ("largest load attitude error", DIVERGED),
+    "att_err_final_deg": ("load attitude error at the last log sample", DIVERGED),
+    "settling_time_s": (
+        "earliest time after which the position error stays within `scenario.settling_tolerance_m`",
+        "the run ends outside the tolerance: it never settles (`settled` is false)",
+    ),
+    "settled": (
+        "the position error ends, and stays from `settling_time_s` on, in tolerance",
+        NEVER,
+    ),
+    "separation_min_m": ("smallest distance between two quadrotors", DIVERGED),
+    "separation_violation_max_pct": (
+        "largest 100 max(0, d_s - d) / d_s over time and pairs (d_s: "
+        "`allocation.safety_distance_m`)",
+        DIVERGED,
+    ),
+    "cable_tension_min_N": ("smallest cable tension (0: a cable went slack)", DIVERGED),
+    "cable_tension_max_N": ("largest cable tension", DIVERGED),
+    "cable_slack_time_s": ("time during which at least one cable was slack", DIVERGED),
+    "thrust_max_N": ("largest thrust of any quadrotor", DIVERGED),
+    "thrust_ratio_max": ("largest thrust over the rotors' maximum (1: saturated)", DIVERGED),
+    "qp_solves": ("allocation QPs solved (one per allocation period)", NEVER),
+    "qp_failures": ("allocation periods whose QP was infeasible or failed numerically", NEVER),
+    "qp_relaxed": ("allocation periods solved by the elastic (relaxed) QP", NEVER),
+    "qp_solve_time_median_us": ("median wall time of one allocation", NEVER),
+    "agl_err_rms_m": ("RMS of the load's height above ground minus its target", DIVERGED),
+    "agl_err_max_m": ("largest \\|height above ground - target\\|", DIVERGED),
+    "clearance_min_load_m": ("closest approach of the load's lowest point to the ground", DIVERGED),
+    "clearance_min_quad_m": ("closest approach of a quadrotor's c.g. to the ground", DIVERGED),
+    "clearance_binding_periods": ("allocation periods with a clearance row at its margin", NEVER),
+    "wind_speed_rms_mps": ("RMS of the wind speed at the load (0 in still air)", DIVERGED),
+    "fault_time_s": ("time of the first fault", "the run has no fault"),
+    "reconfigured_time_s": (
+        "time of the last allocation rebuild for a smaller team",
+        NO_FAULT + "; or no fault removed a vehicle (motor degradation) or was detected in time",
+    ),
+    "post_fault_pos_err_max_m": ("largest load position error from the first fault on", NO_FAULT),
+    "post_fault_att_err_max_deg": ("largest load attitude error from the first fault on", NO_FAULT),
+    "post_fault_separation_min_m": (
+        "closest pair of the vehicles that stay in the team, after the fault",
+        NO_FAULT + "; or fewer than two vehicles stay",
+    ),
+    "post_fault_tension_max_N": (
+        "largest tension of the cables still attached, after the fault",
+        NO_FAULT + "; or no cable stays attached",
+    ),
+    "fault_clearance_min_m": (
+        "closest approach of a vehicle that left the team to the load box and to the others",
+        NO_FAULT + "; or no fault removed a vehicle",
+    ),
+    "cable_force_final_N": (
+        "world-frame cable force on the load at the end, [x, y, z] per cable",
+        "an entry is null when not finite",
+    ),  # fmt: skip
+    "lqr_gain": (
+        "the 6 x 12 LQR gain the load controller used (nested lists)",
+        "the load controller is not an LQR",
+    ),  # fmt: skip
+    "config_hash": ("hash of the resolved config's physics (equal configs, equal hashes)", NEVER),
+}
 
 
 def metrics_page() -> str:
-    found = _function_keys(metrics.summarize)
-    without_fault = {name for name, value in found if value is None}
-    seen: dict[str, list[str]] = {}
-    for name, value in found:
-        if name in seen or value is None:
-            continue
-        when = null_when(value)
-        if name in without_fault:
-            when = f"the run has no fault; {when}"
-        seen[name] = [f"`{name}`", unit_of(name), when]
-    if not seen:
+    found = [name for name, _ in _function_keys(metrics.summarize)]
+    if not found:
         raise RuntimeError("no summary keys found in slcli.outputs.metrics.summarize")
+    keys = list(dict.fromkeys(found))
+    undocumented = [k for k in keys if k not in METRICS]
+    stale = [k for k in METRICS if k not in keys]
+    if undocumented or stale:
+        raise RuntimeError(
+            f"docs/hooks.py METRICS out of step with summarize: undocumented {undocumented}, "
+            f"no longer written {stale}"
+        )
+    rows = [[f"`{k}`", unit_of(k), *METRICS[k]] for k in keys]
     return "\n".join(
         [
             "# Summary metrics (`summary.json`)",
             "",
-            "Generated from the source of `slcli.outputs.metrics.summarize` at build time. "
-            "Every run writes these keys (a sweep's `sweep_summary.csv` has one column each). "
-            "JSON has no NaN: a non-finite value becomes `null`, and a run that would end `ok` "
-            "with one ends `diverged`, its `status_reason` naming the keys. A run whose outputs "
-            "could not all be written adds `output_error`.",
+            "The keys are read from the source of `slcli.outputs.metrics.summarize` at build "
+            "time; the build fails when a key is written but not described here, or described "
+            "but no longer written. Every run writes every key (a sweep's `sweep_summary.csv` "
+            "has one column each; an empty cell is a null). JSON has no NaN: a non-finite value "
+            "becomes `null`, and a run that would end `ok` with one ends `diverged`, its "
+            "`status_reason` naming the keys. A run whose outputs could not all be written adds "
+            "`output_error`. Errors are measured against the desired trajectory.",
             "",
-            table(["key", "unit", "null when"], list(seen.values())),
+            table(["key", "unit", "meaning", "null when"], rows),
             "",
         ]
     )

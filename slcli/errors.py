@@ -1,4 +1,4 @@
-"""Error types and the process exit codes every command shares (README "Exit codes")."""
+"""Error types and the process exit codes every command shares (docs/reference/exit-codes.md)."""
 
 from __future__ import annotations
 

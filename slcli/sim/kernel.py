@@ -286,8 +286,8 @@ def advance(
 
 #: Compiling the kernel and the compiled helpers it reaches into an empty numba cache: ~6 s on
 #: the 2-core reference machine, shared with a forked child (slcli.sim.compile_ahead; ~13 s on
-#: one core): a cold run 8.2 s whole process, a warm one 2.1 s (README "Performance"); later
-#: runs load the machine code from the cache.
+#: one core): a cold run 8.2 s whole process, a warm one 2.1 s (docs/developer/performance.md);
+#: later runs load the machine code from the cache.
 COMPILE_ESTIMATE_S = 10
 
 
