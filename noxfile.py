@@ -82,7 +82,7 @@ def fresh(session: nox.Session) -> None:
 def fresh_numba_cache(session: nox.Session) -> None:
     """An empty NUMBA_CACHE_DIR of the session's own: numba's cache=True keys a function on its
     own file only, so a warm cache can hold machine code built from an older version of a helper
-    inlined from another file (README "Testing")."""
+    inlined from another file (docs/developer/testing.md)."""
     cache = Path(session.create_tmp()) / "numba-cache"
     shutil.rmtree(cache, ignore_errors=True)
     session.env["NUMBA_CACHE_DIR"] = str(cache)

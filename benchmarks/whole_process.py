@@ -1,4 +1,4 @@
-"""What a user waits for, whole process (issue 15): a run, a sweep, the first run after install.
+"""What a user waits for, whole process: a run, a sweep, the first run after install.
 
 Every figure is a median over interleaved repetitions (A B A B ...: the machine's speed drifts,
 pairing keeps ratios honest) of complete ``slcli`` processes, start-up and set-up included:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
+HOOKS = ROOT / "docs" / "hooks.py"
 MAX_README_LINES = 150
 QUICK_START_BLOCKS = [
     "pip install uv==0.13.15 && uv run --locked slcli run scenario=offset_attachment\n",
@@ -53,10 +54,50 @@ def _issue_references(paths: list[Path], root: Path = ROOT) -> list[str]:
     return found
 
 
+#: Everything a reader of the project reads: code, config, docs, tests, tools.
+SOURCES = [
+    ROOT / name
+    for name in ("slcli", "conf", "docs", "tests", "tools", "benchmarks", "hydra_plugins")
+] + [README, ROOT / "noxfile.py"]
+#: A pointer from a comment or docstring into the docs site, or into a README section.
+DOCS_PAGE = re.compile(r"\bdocs/[\w/.-]+?\.md\b")
+README_SECTION = re.compile(r'README "([^"]+)"')
+
+
+def _text_files(paths: list[Path]) -> list[Path]:
+    files = []
+    for path in paths:
+        for file in sorted(path.rglob("*")) if path.is_dir() else [path]:
+            if file.suffix in TEXT_SUFFIXES and file.is_file() and file != Path(__file__):
+                files.append(file)
+    return files
+
+
 def test_no_issue_numbers_in_code_config_or_docs() -> None:
     """A comment says why, not when: "(issue 17)" means nothing to a reader of the code."""
-    found = _issue_references([ROOT / "slcli", ROOT / "conf", ROOT / "docs", README])
+    found = _issue_references(_text_files(SOURCES))
     assert not found, "\n".join(found)
+
+
+def test_pointers_into_the_docs_lead_somewhere() -> None:
+    """A comment that sends the reader to ``docs/<page>.md`` or to a README section names a page
+    that exists and a section heading the README has."""
+    headings = {
+        line.lstrip("#").strip() for line in README.read_text().splitlines() if line.startswith("#")
+    }
+    # the reference pages docs/hooks.py generates at build time (its PAGES table)
+    generated = set(re.findall(r'^    "([\w/-]+\.md)": \w+,$', HOOKS.read_text(), re.MULTILINE))
+    assert generated, "no generated pages found in docs/hooks.py"
+    broken = []
+    for file in _text_files(SOURCES):
+        text = file.read_text(errors="replace")
+        for page in DOCS_PAGE.findall(text):
+            if not (ROOT / page).is_file() and page.removeprefix("docs/") not in generated:
+                broken.append(f"{file.relative_to(ROOT)}: {page}")
+        for section in README_SECTION.findall(text):
+            if not any(heading.startswith(section) for heading in headings):
+                broken.append(f"{file.relative_to(ROOT)}: README {section!r}")
+    assert not broken, "\n".join(broken)
 
 
 def test_the_issue_check_finds_a_reference(tmp_path: Path) -> None:

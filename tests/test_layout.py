@@ -1,4 +1,4 @@
-"""Layout rules the import linter does not check (README "Code map"): lazy imports say why,
+"""Layout rules the import linter does not check (docs/developer/code-map.md): lazy imports say why,
 plugins declare every member the loop reads."""
 
 from __future__ import annotations

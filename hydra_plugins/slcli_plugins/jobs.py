@@ -1,5 +1,5 @@
 """One sweep job in a launcher's worker: Hydra's ``execute_job``, its config composed once per set
-of config-group choices (issue 15).
+of config-group choices.
 
 Hydra composes every job of a sweep from scratch (``load_sweep_config``: the defaults list, every
 YAML file, the structured schemas): ~0.2 s a job, as long as a 60-s simulation. Most sweeps only

@@ -1,4 +1,4 @@
-"""Closed-loop modes (issue 14): the linearised period map against the nonlinear loop."""
+"""Closed-loop modes: the linearised period map against the nonlinear loop."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Monte-Carlo studies (issue 16): the study table and statistics on a small N from real
+"""Monte-Carlo studies: the study table and statistics on a small N from real
 ``slcli run +study=monte_carlo`` subprocesses; reproducibility by seed, by sample alone, by
 shard; the Wilson interval and the failure correlation."""
 

@@ -1,4 +1,4 @@
-"""The LQR tuning study (issue 14): its metrics, the Pareto front, and a real two-trial study."""
+"""The LQR tuning study: its metrics, the Pareto front, and a real two-trial study."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""``slcli analyze`` end to end (issue 14): files, a bad trim time, a sweep's root locus."""
+"""``slcli analyze`` end to end: files, a bad trim time, a sweep's root locus."""
 
 from __future__ import annotations
 

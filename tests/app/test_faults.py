@@ -1,4 +1,4 @@
-"""Every fault ends cleanly (issue 12): signals in every phase, outputs that cannot be written,
+"""Every fault ends cleanly: signals in every phase, outputs that cannot be written,
 a state that becomes NaN, a user's config tree, a poisoned or crashing sweep job, two runs into
 one dir. Real subprocesses, real signals, a real full disk (tmpfs) when root; the signal tests
 wait for a marker of the phase (the progress bar, a ``.part`` file, a job's summary) and pause
@@ -98,7 +98,7 @@ def test_signal_while_writing_drops_the_file_being_written(background: Any, tmp_
 def test_signal_while_the_figure_helpers_draw_drops_their_files(
     background: Any, tmp_path: Path
 ) -> None:
-    """A single run's figures are drawn by forked helpers (issue 15): a signal to the run while
+    """A single run's figures are drawn by forked helpers: a signal to the run while
     they write stops them too, and nothing half-written or a summary is left."""
     out = tmp_path / "run"
     process = background(

@@ -198,7 +198,7 @@ def test_one_shipped_sweep_runs_with_its_table_and_plot(
 ) -> None:
     """``+sweep=attachment_offsets`` cut to two 2-s jobs (no offset and the largest), in-process
     jobs one after another: both ok, the swept value in each row, its line plot written; the
-    offsets barely change the separation (README §5.2: 0.7 % violation)."""
+    offsets barely change the separation (docs/results/reproduction.md, §5.2: 0.7 % violation)."""
     sweep_dir = tmp_path / "offsets"
     result = slcli(
         "run", "+sweep=attachment_offsets", "hydra/launcher=basic", "params.offset_m=0.0,0.08",
@@ -233,7 +233,8 @@ PINNED_53 = {
 def test_constant_velocity_disturbance_through_its_step(disturbed: Outcome) -> None:
     """The step pushes the load along +y and down (errors are desired - actual), the soft LQR
     (K_p = 0.5 N/m) lets it drift metres before the integral acts, the team closes to 0.86 m
-    (the README's §5.3 minimum separation): pinned values with their tolerances."""
+    (the §5.3 minimum separation of docs/results/reproduction.md): pinned values with their
+    tolerances."""
     log = disturbed.log
     t = np.asarray(log.t_s)
     after = t >= 35.0

@@ -1,4 +1,4 @@
-"""A sweep job's config composed once per choice of config groups (issue 15) is the config Hydra
+"""A sweep job's config composed once per choice of config groups is the config Hydra
 composes for it (``load_sweep_config``), key for key: on every shipped sweep, on plain value
 sweeps, with group choices mixed in, and for a value the config cannot hold."""
 

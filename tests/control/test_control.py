@@ -96,7 +96,8 @@ def _separations(positions: np.ndarray) -> np.ndarray:
 
 def test_report_design_model_reproduces_eq36_gains(plant: PlantParams) -> None:
     """Eq. 36 with the printed +A_l/m_l (eq. 12): K_p 0.5, K_v 1.0071, K_att 0.8 and the rate
-    gains 0.0955, 0.1246, 0.1308 (the printed three 0.0955: a typo, README "Modelling choices")."""
+    gains 0.0955, 0.1246, 0.1308 (the printed three 0.0955 are a typo:
+    docs/results/reproduction.md)."""
     gain = _controller(plant, design_model="report").gain
     assert gain.shape == (6, 12)
     expected = np.zeros((6, 12))
@@ -210,7 +211,7 @@ def _state_on_reference(ref: Reference) -> LoadState:
 
 def test_lqr_wrench_on_reference_is_the_feedforward(plant: PlantParams) -> None:
     """Zero tracking error: F = m_l (g e_z + a_des) + A_l v_des, M = 0 (eq. 16
-    has no gravity term: README "Modelling choices"), sampled mid-way through the §5.1 move."""
+    has no gravity term: docs/results/reproduction.md), sampled mid-way through the §5.1 move."""
     trajectory = PoseTrajectory(moves=[Move("position", 0.0, 20.0, (5, 3, 8, 10, -10, 70))])
     ref = trajectory.sample(np.array([6.0]))
     controller = _controller(plant)
@@ -265,8 +266,8 @@ def test_nullspace_qp_hover_spreads_quadrotors_to_safety_distance(
 def test_nullspace_qp_hover_rear_quadrotor_carries_twice_the_front_share(
     geometry: AllocationGeometry,
 ) -> None:
-    """Hover split: vertical shares 0.981, 0.981, 1.962 N (rear = 2 x front; README "Modelling
-    choices")."""
+    """Hover split: vertical shares 0.981, 0.981, 1.962 N (rear = 2 x front;
+    docs/results/reproduction.md)."""
     allocator = NullspaceQpAllocator()
     allocator.reset(geometry)
     forces = allocator.allocate(HOVER_WRENCH, NO_OFFSETS).forces_body_N
@@ -438,7 +439,7 @@ def _fresh_allocate(system: System, x: np.ndarray, wrench: np.ndarray) -> np.nda
 def test_allocation_forces_rotate_with_the_load(
     hover_system: System, euler_deg: tuple[float, float, float]
 ) -> None:
-    """Frames (README "Modelling choices"): F_CG is in the world frame, M and rho_i in the body
+    """Frames (docs/results/reproduction.md): F_CG is in the world frame, M and rho_i in the body
     frame. For a rotated load the world cable forces are R times those of the level load with
     the body-frame wrench, and they still sum to F_CG with moment R M about the c.g. (eq. 17)."""
     rotation = euler_to_matrix(*np.radians(euler_deg))

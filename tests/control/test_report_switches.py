@@ -1,6 +1,7 @@
-"""The report-faithful switches (README "Modelling choices and report errata"): the load
-controller's feed-forward, the allocation's cable offsets, the trimmed attitude integral, their
-validation and the ``+experiment=report_faithful`` overlay; and the one predicted position P_i."""
+"""The report-faithful switches (docs/results/reproduction.md, "Modelling choices and report
+errata"): the load controller's feed-forward, the allocation's cable offsets, the trimmed attitude
+integral, their validation and the ``+experiment=report_faithful`` overlay; and the one predicted
+position P_i."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Figures drawn by the forked helpers of a single run (issue 15): the same PNGs as drawn
+"""Figures drawn by the forked helpers of a single run: the same PNGs as drawn
 in-process, errors reported as the run's own, nothing left behind when the run stops them."""
 
 from __future__ import annotations

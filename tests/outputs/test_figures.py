@@ -196,7 +196,7 @@ def _assert_inside(drawn: tuple[str, Any, Any]) -> None:
 def test_run_figures_fit_their_fixed_layout(
     make_runlog: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """No layout engine for the run figures (issue 15): titles, labels and the outside
+    """No layout engine for the run figures: titles, labels and the outside
     legends must still lie inside the figure, for 3 and for 12 quadrotors (66 pairs)."""
     kept = _drawn_figures(monkeypatch)
     run_figures.plot_run(make_runlog(3, 2.0), tmp_path / "a")

@@ -1,4 +1,4 @@
-"""The /wind channel (issue 16): the air velocity at the load, read back from a real MCAP file
+"""The /wind channel: the air velocity at the load, read back from a real MCAP file
 (CRCs checked); runs in still air have no /wind topic."""
 
 from __future__ import annotations

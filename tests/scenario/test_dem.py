@@ -1,4 +1,4 @@
-"""Issue 18: real terrain from digital elevation models (GeoTIFF, the Jacksboro sample DEM).
+"""Real terrain from digital elevation models (GeoTIFF, the Jacksboro sample DEM).
 
 The GeoTIFFs are written here with rasterio, in EPSG:4326 and in UTM zone 33N, with nodata cells:
 heights at the cell centres equal the source grid, gradients match the grid's central differences

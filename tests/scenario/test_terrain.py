@@ -1,4 +1,4 @@
-"""Issue 7: terrain plugins, the terrain-following reference, clearance rows and the scenario.
+"""Terrain plugins, the terrain-following reference, clearance rows and the scenario.
 
 Checks: analytic gradients and Hessians against finite differences; the height map reproduces
 its grid and is continuous (value and gradient) across cells; bad terrain values give one-line

@@ -1,4 +1,4 @@
-"""Uncertainty sampling (issue 16): truncation to +-k sigma and to physical values, draws that
+"""Uncertainty sampling: truncation to +-k sigma and to physical values, draws that
 depend only on (seed, sample index), and what each drawn parameter does to the plant."""
 
 from __future__ import annotations

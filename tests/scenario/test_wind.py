@@ -1,4 +1,4 @@
-"""Wind (issue 16): the Dryden generator against its own spectrum, the MIL-F-8785C low-altitude
+"""Wind: the Dryden generator against its own spectrum, the MIL-F-8785C low-altitude
 scales, and the steady state of a hovering team in a constant wind (drag on the airspeed)."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Faults in flight (issue 17): reconfigured allocation, recovery, free fall, the 3 -> 2 case."""
+"""Faults in flight: reconfigured allocation, recovery, free fall, the 3 -> 2 case."""
 
 from __future__ import annotations
 
@@ -212,7 +212,7 @@ FOUR_CORNERS = np.array([[0.4, 0.2, 0.1], [0.4, -0.2, 0.1], [-0.4, -0.2, 0.1], [
 
 @pytest.mark.parametrize("lost", [0, 1, 2, 3])
 def test_a_corner_team_that_loses_one_leaves_the_diagonal_vehicle_no_lift_at_hover(lost: int):
-    """Why the rebuilt team's T_min defaults to 0 (README "Faults"): with the c.g. on the
+    """Why the rebuilt team's T_min defaults to 0 (docs/results/faults.md): with the c.g. on the
     diagonal of the remaining three attachment points (all at the same height), no allocation
     gives the vehicle opposite the lost one any lift at level hover; at the §5.1 final attitude
     losing quadrotor 0 or 3 leaves no allocation inside the cones at all (the fault_timing

@@ -1,4 +1,4 @@
-"""The first run after installing (issue 15): numba compiles the kernel into its on-disk cache;
+"""The first run after installing: numba compiles the kernel into its on-disk cache;
 the run says so in one line before the progress bar, whose clock starts after compiling."""
 
 from __future__ import annotations

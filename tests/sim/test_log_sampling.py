@@ -1,8 +1,9 @@
 """The log has exactly the samples it should, for any valid (duration, dt, T_opt, log rate, scene
 rate): one per tick of the log clock (on the physics step nearest to it), plus the final state.
 
-Before issue 12 a log rate that did not divide the physics rate wrote one row past the compiled
-log buffer (heap corruption, rc 134) and 700 Hz was silently logged at 1000 Hz.
+The cases that matter: a log rate that does not divide the physics rate (one row too many would
+write past the compiled log buffer: heap corruption, rc 134), and 700 Hz logged at 700 Hz, not
+silently at 1000 Hz.
 """
 
 from __future__ import annotations
