@@ -109,3 +109,11 @@ def test_the_issue_check_finds_a_reference(tmp_path: Path) -> None:
         "a.py:2: y = 2  # Issues 16/17",
         "b.yaml:1: k: 1  # see issue #3",
     ]
+
+
+def test_readme_links_lead_to_files() -> None:
+    """The README is read on the forge, outside the docs site: its relative links name files of
+    the tree (the site's strict build checks the docs pages' own links)."""
+    targets = re.findall(r"\]\(([^)#\s]+)", README.read_text())
+    missing = [t for t in targets if "://" not in t and not (ROOT / t).exists()]
+    assert targets and not missing, missing
