@@ -1,10 +1,14 @@
 """Bare plant + per-step geometric control: 60 s of the 3-quadrotor team at dt = 1 ms in one
-compiled call (the allocation held at its hover value). Prints the median of 5 warm runs."""
+compiled call (the allocation held at its hover value). Prints the median of 5 warm runs.
+
+    python benchmarks/bare_plant.py [duration_s]
+"""
 
 from __future__ import annotations
 
 import json
 import statistics
+import sys
 import time
 
 import numpy as np
@@ -15,7 +19,7 @@ from slcli.control.allocation import AllocationGeometry
 from slcli.control.interfaces import ReferencePreview
 from slcli.model.faults import no_faults
 from slcli.model.state import POS, QUAT, state_size
-from slcli.sim.kernel import LogBuffers, Scratch, advance
+from slcli.sim.kernel import KernelInputs, LogBuffers, Scratch, advance
 from slcli.sim.period import control_period
 from slcli.sim.trim import hover_trim
 
@@ -34,7 +38,7 @@ def main(duration_s: float = 60.0, dt_s: float = 0.001, repeat: int = 5) -> dict
     x[POS + 2], x[QUAT] = 1.0, 1.0  # the load 1 m up, level
     preview = ReferencePreview(system.trajectory.sample(np.zeros(1)), 0, 1)
     _, _, _, forces = control_period(system, x, preview, 0.0)
-    n_steps = round(duration_s / dt_s)
+    n, n_steps = p.n_quadrotors, round(duration_s / dt_s)
     zeros3 = np.zeros((n_steps, 3))
     disturbance = np.zeros((n_steps, 6))
     times = []
@@ -43,16 +47,21 @@ def main(duration_s: float = 60.0, dt_s: float = 0.001, repeat: int = 5) -> dict
                                   system.initial_quaternion_wxyz, forces)  # fmt: skip
         log_steps = np.arange(0, n_steps + 1, LOG_EVERY_STEPS)
         n_log = log_steps.size
-        log = LogBuffers(np.zeros((n_log, x0.size)), np.zeros((n_log, p.n_quadrotors, 5)),
-                         np.zeros((n_log, p.n_quadrotors)), np.zeros((n_log, 3)))  # fmt: skip
-        scratch = Scratch(np.zeros((6, x0.size)), np.zeros(x0.size), np.zeros((p.n_quadrotors, 4)))
+        log = LogBuffers(np.zeros((n_log, x0.size)), np.zeros((n_log, n, 5)),
+                         np.zeros((n_log, n)), np.zeros((n_log, 3)))  # fmt: skip
+        inputs = KernelInputs(
+            x=x0, p=p, model=p, gains=gains, limits=s.limits, allocated_force=forces,
+            attitude_integral=integral, desired_velocity=zeros3, desired_acceleration=zeros3,
+            disturbance=disturbance, wind=zeros3, dt_s=dt_s, first_step=0, log_steps=log_steps,
+            log_row=0, log=log, scratch=Scratch(np.zeros((6, x0.size)), np.zeros((n, 4))),
+            faults=no_faults(n),
+        )  # fmt: skip
         start = time.perf_counter()
-        advance(x0, p, p, gains, s.limits, forces, integral, zeros3, zeros3, disturbance, zeros3,
-                dt_s, 0, log_steps, 0, log, scratch, no_faults(p.n_quadrotors))  # fmt: skip
+        advance(*inputs)
         times.append(time.perf_counter() - start)
     wall = statistics.median(times[1:])
     return {"sim_time_s": duration_s, "wall_time_s": wall, "us_per_step": wall / n_steps * 1e6}
 
 
 if __name__ == "__main__":
-    print(json.dumps(main()))
+    print(json.dumps(main(*(float(a) for a in sys.argv[1:2]))))
