@@ -422,7 +422,7 @@ def cli_output(*args: str) -> str:
 
 def cli_page() -> str:
     parts = ["# Command line", "", "Generated at build time by running the CLI.", ""]
-    for args in (("--help",), ("run", "--help")):
+    for args in (("--help",), ("--version",), ("run", "--help")):
         parts += [f"## `slcli {' '.join(args)}`", "", "```text", cli_output(*args), "```", ""]
     return "\n".join(parts)
 
