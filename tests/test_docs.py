@@ -16,8 +16,9 @@ QUICK_START_BLOCKS = [
     "pip install uv==0.13.15 && uv run --locked slcli run scenario=offset_attachment\n",
     "pip install uv==0.13.15 && uv run --locked --only-group nox nox -s tests\n",
 ]
-#: "issue 17", "Issue 7", "issues 16/17", "issue #3": a reference to the tracker's history.
-ISSUE_REFERENCE = re.compile(r"\bissues? #?[0-9]", re.IGNORECASE)
+#: "issue 17", "Issue 7", "issues 16/17", "issue #3": a reference to the tracker's history, also
+#: when a docstring or a comment wraps between the word and the number.
+ISSUE_REFERENCE = re.compile(r"\bissues?[\s#]*[0-9]", re.IGNORECASE)
 TEXT_SUFFIXES = {".py", ".md", ".yaml", ".yml", ".json", ".csv", ".txt", ".toml", ".cfg"}
 
 
@@ -48,9 +49,11 @@ def _issue_references(paths: list[Path], root: Path = ROOT) -> list[str]:
         for file in files:
             if file.suffix not in TEXT_SUFFIXES or not file.is_file():
                 continue
-            for number, line in enumerate(file.read_text(errors="replace").splitlines(), 1):
-                if ISSUE_REFERENCE.search(line):
-                    found.append(f"{file.relative_to(root)}:{number}: {line.strip()}")
+            text = file.read_text(errors="replace")
+            lines = text.splitlines()
+            for match in ISSUE_REFERENCE.finditer(text):
+                number = text.count("\n", 0, match.start()) + 1
+                found.append(f"{file.relative_to(root)}:{number}: {lines[number - 1].strip()}")
     return found
 
 
@@ -104,10 +107,14 @@ def test_the_issue_check_finds_a_reference(tmp_path: Path) -> None:
     """The pattern catches the forms the history used, and not words that merely end in it."""
     (tmp_path / "a.py").write_text("x = 1  # issue 17\ny = 2  # Issues 16/17\nz = 3  # tissue 4\n")
     (tmp_path / "b.yaml").write_text("k: 1  # see issue #3\n")
+    (tmp_path / "c.py").write_text(
+        '"""A damaged rotor, issue\n    17: the rows."""\n# the tissue\n# 4\n'
+    )
     assert _issue_references([tmp_path], root=tmp_path) == [
         "a.py:1: x = 1  # issue 17",
         "a.py:2: y = 2  # Issues 16/17",
         "b.yaml:1: k: 1  # see issue #3",
+        'c.py:1: """A damaged rotor, issue',
     ]
 
 

@@ -4,7 +4,7 @@
 # and returns three objectives, all minimised (slcli.analysis.tuning): the §5.3 attitude error
 # RMS over 60-70 s [deg], the §5.3 separation violation after the disturbance [%] and the §5.1
 # separation violation [%]. The sweep dir gets sweep_summary.csv, pareto.png (the report's design
-# starred), report_design.json and tuning_targets.csv (which of the issue's targets each meets).
+# starred), report_design.json and tuning_targets.csv (which of the tuning targets each meets).
 # This search space is the second study's: a first, 64-trial study over both design models and
 # K_pI in [0.02, 0.3] found no trial meeting every target (the report's +A_l/m_l model never
 # settled after the §5.3 step, slow integrals left the position off by > 5 cm) and led to it.

@@ -83,7 +83,7 @@ def objectives(metrics: dict[str, Any]) -> list[float]:
 
 
 def meets_targets(metrics: dict[str, Any], report_post_violation_pct: float) -> dict[str, bool]:
-    """The issue's targets for a tuned design."""
+    """The targets a tuned design must meet (docs/results/tuning.md, "Targets")."""
     return {
         "cv_settles": metrics["cv_att_rms_60_70_deg"] < 0.5
         and metrics["cv_pos_err_final_m"] < 0.05,

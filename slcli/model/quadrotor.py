@@ -65,8 +65,9 @@ def degraded_rotor_wrench(
     speeds: tuple[float, float, float, float],
     efficiency: tuple[float, float, float, float],
 ) -> tuple[float, float, float, float]:
-    """Eq. 4 with rotor j's lift constant k scaled by ``efficiency[j]`` (a damaged rotor, issue
-    17): the roll, pitch and thrust rows scale, the yaw row (drag constant b) does not."""
+    """Eq. 4 with rotor j's lift constant k scaled by ``efficiency[j]`` (a damaged rotor, fault
+    kind ``motor_degradation``): the roll, pitch and thrust rows scale, the yaw row (drag
+    constant b) does not."""
     w1, w2, w3, w4 = speeds
     s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
     l1, l2, l3, l4 = s1 * efficiency[0], s2 * efficiency[1], s3 * efficiency[2], s4 * efficiency[3]
