@@ -112,20 +112,24 @@ class IsolatingSlurmLauncher(_IsolatedSubmititJob, SlurmLauncher):
     """``hydra/launcher=submitit_slurm``, each job isolated."""
 
 
-def register_isolating_submitit() -> None:
-    """``hydra/launcher=submitit_local`` / ``submitit_slurm`` name the isolating launchers: the
-    submitit plugin's own config nodes (its ConfigStore entries), with their target replaced."""
+def register_isolating_launchers() -> None:
+    """``hydra/launcher=basic`` / ``submitit_local`` / ``submitit_slurm`` name the isolating
+    launchers: Hydra's and the submitit plugin's own config nodes (their ConfigStore entries),
+    with their target replaced. A config file of the same name would be matched against
+    Hydra's schema by name, which Hydra deprecates with a warning at every sweep."""
+    from hydra._internal.core_plugins.basic_launcher import BasicLauncherConf
     from hydra.core.config_store import ConfigStore
     from hydra_plugins.hydra_submitit_launcher.config import LocalQueueConf, SlurmQueueConf
 
     store = ConfigStore.instance()
-    for name, node, launcher in (
-        ("submitit_local", LocalQueueConf, IsolatingLocalLauncher),
-        ("submitit_slurm", SlurmQueueConf, IsolatingSlurmLauncher),
+    for name, node, launcher, provider in (
+        ("basic", BasicLauncherConf, IsolatingBasicLauncher, "hydra"),
+        ("submitit_local", LocalQueueConf, IsolatingLocalLauncher, "submitit_launcher"),
+        ("submitit_slurm", SlurmQueueConf, IsolatingSlurmLauncher, "submitit_launcher"),
     ):
         target = f"{launcher.__module__}.{launcher.__qualname__}"
         store.store(group="hydra/launcher", name=name, node=node(_target_=target),
-                    provider="submitit_launcher")  # fmt: skip
+                    provider=provider)  # fmt: skip
 
 
 class IsolatingBasicLauncher(BasicLauncher):

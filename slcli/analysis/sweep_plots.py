@@ -86,8 +86,11 @@ def plot_sweep_line(
     ys = pd.to_numeric(df[metric], errors="coerce").to_numpy(dtype=float) if len(df) else xs
     groups: list[tuple[Any, NDArray[np.bool_]]] = [(None, np.ones(len(df), dtype=bool))]
     if group is not None and group in df.columns and len(df):
-        groups = [(g, (df[group] == g).to_numpy()) for g in _sorted_unique(df[group])]
-    ok = (status == "ok").to_numpy()
+        groups = [
+            (g, (df[group] == g).to_numpy(dtype=bool, na_value=False))
+            for g in _sorted_unique(df[group])
+        ]
+    ok = (status == "ok").to_numpy(dtype=bool, na_value=False)  # a nullable column: NA is not ok
     finite = np.isfinite(ys)
     group_colors = distinct_colors(len(groups))
     for k, (g, sel) in enumerate(groups):

@@ -50,4 +50,4 @@ def register_plugins() -> None:
         searchpath.UserConfigDirFirst,
     ):
         plugins.register(plugin)
-    launcher.register_isolating_submitit()
+    launcher.register_isolating_launchers()

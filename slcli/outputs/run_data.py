@@ -100,7 +100,9 @@ def export_run(run: RunData, out_dir: Path, fmt: str) -> list[Path]:
                 frame.to_parquet(tmp, index=False)
             else:
                 with open(tmp, "wb") as stream:  # a path would get ".npz" appended
+                    # every column is numeric, so savez pickles nothing (numpy < 2.1 has no
+                    # allow_pickle argument here and would store it as an array)
                     columns = {name: frame[name].to_numpy() for name in frame.columns}
-                    np.savez(stream, allow_pickle=False, **columns)
+                    np.savez(stream, **columns)
         paths.append(path)
     return paths

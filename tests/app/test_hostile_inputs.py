@@ -174,10 +174,10 @@ TRACEBACKS = {
         HOVER, "fault=motor_degradation", "fault.efficiency=1.5", says=("fault.efficiency=1.5",)
     ),
     "fault-more-kind": row(
-        HOVER, "fault.more=[{kind:explode,quad:0,time_s:0.1}]", says=("fault.more.0.kind=explode",)
+        HOVER, "fault.more=[{{kind:explode,quad:0,time_s:0.1}}]", says=("fault.more.0.kind=explode",)
     ),
     "fault-more-time": row(
-        HOVER, "fault.more=[{kind:quad_loss,quad:0}]", says=("fault.more.0.time_s",)
+        HOVER, "fault.more=[{{kind:quad_loss,quad:0}}]", says=("fault.more.0.time_s",)
     ),
     "fault-more-list": row(HOVER, "fault.more=5", says=("fault.more",)),
     "dem-margin": row(DEM, "terrain.surface.margin_m=-1", says=("terrain.surface.margin_m=-1",)),

@@ -1,5 +1,5 @@
 """Every figure slcli writes, drawn from realistic data and checked for readability
-(:mod:`tests.outputs.figure_checks`): no text on text, no legend on a data line, a unit on every
+(:mod:`tests.figure_checks`): no text on text, no legend on a data line, a unit on every
 numeric axis, no squashed 3-D view. The run figures come from real runs of the report's three
 scenarios (report Figs. 2-13 are these), a fault and two terrain runs (a DEM's)."""
 
@@ -23,7 +23,7 @@ from slcli.analysis.tuning import OBJECTIVES, plot_pareto
 from slcli.config.build import assemble
 from slcli.outputs.figures.workers import draw_figures
 from slcli.sim.loop import simulate
-from tests.outputs.figure_checks import checked_savefig
+from tests.figure_checks import checked_savefig
 
 RUN_FIGURES = {"states.png", "errors.png", "forces_separation.png", "trajectory_3d.png"}
 TERRAIN_FIGURES = {"terrain_profile.png", "terrain_3d.png"}
@@ -200,7 +200,7 @@ def test_the_checks_find_each_kind_of_problem() -> None:
     """A figure with every fault the checks look for, each reported; its mended copy is clean."""
     from matplotlib.figure import Figure
 
-    from tests.outputs.figure_checks import figure_problems
+    from tests.figure_checks import figure_problems
 
     def draw(broken: bool) -> Figure:
         fig = Figure(figsize=(4.0, 3.0), layout="constrained")

@@ -84,7 +84,7 @@ def test_load_run_columns_are_the_logged_arrays(run_dir: tuple[Path, RunLog]) ->
 
 def _read_back(path: Path, fmt: str) -> pd.DataFrame:
     if fmt == "csv":
-        return pd.read_csv(path)
+        return pd.read_csv(path, float_precision="round_trip")  # the exact parser
     if fmt == "parquet":
         return pd.read_parquet(path)
     with np.load(path, allow_pickle=False) as arrays:

@@ -185,7 +185,7 @@ def squashed_3d(fig: Figure) -> list[str]:
 
 
 def figure_problems(fig: Figure) -> list[str]:
-    """Everything :mod:`this module <tests.outputs.figure_checks>` finds wrong with ``fig``."""
+    """Everything :mod:`this module tests.figure_checks>` finds wrong with ``fig``."""
     renderer, drawn = _draw_recording_texts(fig)
     owners = {id(t): lg for lg in _legends(fig) for t in [*lg.get_texts(), lg.get_title()]}
     texts = [DrawnText(text, box, owners.get(id(text))) for text, box in drawn]
