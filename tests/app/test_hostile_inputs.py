@@ -174,7 +174,9 @@ TRACEBACKS = {
         HOVER, "fault=motor_degradation", "fault.efficiency=1.5", says=("fault.efficiency=1.5",)
     ),
     "fault-more-kind": row(
-        HOVER, "fault.more=[{{kind:explode,quad:0,time_s:0.1}}]", says=("fault.more.0.kind=explode",)
+        HOVER,
+        "fault.more=[{{kind:explode,quad:0,time_s:0.1}}]",
+        says=("fault.more.0.kind=explode",),
     ),
     "fault-more-time": row(
         HOVER, "fault.more=[{{kind:quad_loss,quad:0}}]", says=("fault.more.0.time_s",)
