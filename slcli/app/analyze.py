@@ -22,12 +22,10 @@ SWEEP_DIR = "results/analyze/sweeps/${now:%Y-%m-%d_%H-%M-%S}"
 
 def analyze_config(cfg: DictConfig, out_dir: Path) -> int:
     """Analyse one composed config into ``out_dir``; returns the process exit code."""
-    from slcli.analysis.modes import (  # lazy: the simulation's imports only inside a job
-        AnalysisError,
-        analyze_system,
-        format_modes,
-        write_analysis,
-    )
+    # lazy: the simulation's imports only inside a job
+    from slcli.analysis.modes import analyze_system
+    from slcli.analysis.modes_files import format_modes, write_analysis
+    from slcli.analysis.period_map import AnalysisError
 
     settings = cfg.analyze
     time_s = float(cfg.scenario.duration_s if settings.time_s is None else settings.time_s)

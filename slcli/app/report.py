@@ -11,7 +11,8 @@ import numpy as np
 from tqdm import tqdm
 
 from slcli.analysis.feasibility import largest_feasible, static_map
-from slcli.analysis.report import (
+from slcli.analysis.report import figure_names, render_markdown
+from slcli.analysis.report_evidence import (
     COLUMNS,
     DISTURBANCE,
     DISTURBANCE_N,
@@ -19,10 +20,8 @@ from slcli.analysis.report import (
     SCENARIOS,
     Evidence,
     Run,
-    figure_names,
-    point_mass_peak_m,
-    render_markdown,
 )
+from slcli.analysis.report_measures import point_mass_peak_m
 from slcli.app.arguments import key_values
 from slcli.app.experiment import Experiment, run_experiment
 from slcli.app.hydra_app import split_config_dir

@@ -4,7 +4,7 @@ Each period: the load state -> the load controller's wrench F_CG (eq. 12-16) -> 
 in the load frame (eq. 17-22) -> cable forces in the world frame, held while one call of the
 compiled kernel (:func:`slcli.sim.kernel.advance`) runs the period's physics steps with the
 quadrotor controllers (eq. 23-34). :func:`slcli.sim.loop.simulate` and the closed-loop analysis
-(:class:`slcli.analysis.modes.PeriodMap`) both step through :func:`control_period` and
+(:class:`slcli.analysis.period_map.PeriodMap`) both step through :func:`control_period` and
 :func:`kernel_call`.
 
 A run ends at the scenario's end or at the first :class:`Ending` one of the checks below

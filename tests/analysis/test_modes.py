@@ -7,16 +7,12 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from slcli.analysis.modes import (
-    FrozenActiveSetAllocator,
-    PeriodMap,
-    StateLayout,
-    analyze_system,
-    find_trim,
-    fit_mode,
-    smooth_plant,
-    steady_reference,
-)
+from slcli.analysis.closed_loop_trim import find_trim
+from slcli.analysis.frozen_allocation import FrozenActiveSetAllocator
+from slcli.analysis.kick_validation import fit_mode
+from slcli.analysis.modes import analyze_system
+from slcli.analysis.period_map import PeriodMap, smooth_plant, steady_reference
+from slcli.analysis.state_layout import StateLayout
 from slcli.config.build import assemble
 from slcli.errors import ConfigError
 from slcli.model.cable import DAMPING_STRETCHING_ONLY, DAMPING_WHILE_TAUT

@@ -9,8 +9,9 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from slcli.analysis.report import (
-    CLAIMS,
+from slcli.analysis.report import evaluate, render_markdown
+from slcli.analysis.report_claims import CLAIMS
+from slcli.analysis.report_evidence import (
     DISTURBANCE,
     NOMINAL,
     OFFSET,
@@ -18,11 +19,8 @@ from slcli.analysis.report import (
     Claim,
     Evidence,
     Run,
-    evaluate,
-    point_mass_peak_m,
-    predicted_separation_m,
-    render_markdown,
 )
+from slcli.analysis.report_measures import point_mass_peak_m, predicted_separation_m
 from slcli.model.rotation import quaternions_to_matrices
 from slcli.outputs.metrics import summarize
 from slcli.sim.runlog import RunLog

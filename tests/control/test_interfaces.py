@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from slcli.analysis.modes import PeriodMap, steady_reference
+from slcli.analysis.period_map import PeriodMap, steady_reference
 from slcli.config.build import assemble
 from slcli.control.interfaces import LoadState, ReferencePreview
 from slcli.control.templates.load_controller_template import TemplateLoadController

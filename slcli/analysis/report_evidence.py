@@ -1,0 +1,73 @@
+"""What ``slcli report`` runs and what its claims read: the three scenarios of report §5, the
+two columns (slcli's defaults and ``+experiment=report_faithful``), the probes (a scenario rerun
+with one switch changed, to isolate one cause) and the evidence gathered from them."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from slcli.sim.runlog import RunLog
+
+NOMINAL, OFFSET, DISTURBANCE = "nominal", "offset_attachment", "constant_velocity_disturbance"
+SCENARIOS = (
+    (NOMINAL, "§5.1 position and attitude maneuver", 2),
+    (OFFSET, "§5.2 cables attached off the quadrotors' c.g.", 6),
+    (DISTURBANCE, "§5.3 constant velocity with constant disturbance", 10),
+)
+COLUMNS = {"default": (), "faithful": ("+experiment=report_faithful",)}
+DISTURBANCE_TIME_S = 35.0  # §5.3: the step starts at t = 35 s
+DISTURBANCE_N = (0.0, 2.0, -1.0)  # §5.3: 2 N along y, -1 N along z
+ACCELERATION_END_S = 7.0  # §5.3: 0 -> 2 m/s from t = 1 s in 6 s
+
+
+@dataclass(frozen=True)
+class Probe:
+    """A scenario rerun from the defaults with one switch changed, to isolate one cause."""
+
+    name: str
+    scenario: str
+    overrides: tuple[str, ...]
+
+
+PROBES = (
+    Probe("physical design", DISTURBANCE, ("load_controller.design_model=physical",)),
+    Probe("e_RI from zero", OFFSET, ("quad_controller.trim_integral=false",)),
+    Probe("offsets ignored", OFFSET, ("allocation.model_offsets=false",)),
+)
+
+Run = tuple[RunLog, dict[str, Any]]
+
+
+@dataclass(frozen=True)
+class Measured:
+    text: str
+    agrees: bool
+
+
+@dataclass
+class Evidence:
+    """Everything the claims and notes read: both columns, the probes and the side analyses."""
+
+    columns: dict[str, dict[str, Run]]
+    probes: dict[str, Run]
+    attitude_limits_deg: dict[str, float]  # static feasibility: largest angle along each ray
+    point_mass_peak_m: dict[str, float]  # ideal point mass under the run's gains, §5.3 step
+    max_force_N: float
+    cone_face_deg: float  # half-angle of the cone polygon's faces (inscribed in the cone)
+    # load_drag_Nspm, integral_gain, physical_velocity_gain, cable_stiffness_Npm,
+    # cone_half_angle_deg, min_tension_N
+    extra: dict[str, float] = field(default_factory=dict)
+
+
+Measure = Callable[[dict[str, Run], "Evidence"], Measured]
+
+
+@dataclass(frozen=True)
+class Claim:
+    section: str
+    statement: str
+    criterion: str
+    measure: Measure
+    explain: Callable[[Evidence], str] | None = None
