@@ -26,15 +26,30 @@ def figure_names(first_number: int) -> dict[str, str]:
     return {name: f"fig{first_number + k:02d}.png" for k, name in enumerate(RUN_FIGURES)}
 
 
+def shortest_run_s(evidence: Evidence) -> float:
+    """The end of the shortest run (both columns and the probes): the notes read them all."""
+    runs = [run for column in evidence.columns.values() for run in column.values()]
+    return min(float(log.t_s[-1]) for log, _ in [*runs, *evidence.probes.values()])
+
+
 def evaluate(evidence: Evidence) -> list[tuple[Claim, dict[str, Measured]]]:
-    """Every claim measured in every column."""
-    return [
-        (
-            claim,
-            {name: claim.measure(column, evidence) for name, column in evidence.columns.items()},
-        )
-        for claim in CLAIMS
-    ]
+    """Every claim measured in every column; a claim whose windows end after the shortest run
+    (a report of shortened runs) is not judged."""
+    end_s = shortest_run_s(evidence)
+    results = []
+    for claim in CLAIMS:
+        if end_s < claim.needs_s:
+            text = f"not judged: runs end at {end_s:g} s, the criterion needs {claim.needs_s:g} s"
+            measured = {name: Measured(text, None) for name in evidence.columns}
+        else:
+            measured = {
+                name: claim.measure(column, evidence) for name, column in evidence.columns.items()
+            }
+        results.append((claim, measured))
+    return results
+
+
+AGREEMENT = {True: "yes", False: "**no**", None: "not judged"}
 
 
 def render_markdown(evidence: Evidence) -> str:
@@ -57,11 +72,10 @@ def render_markdown(evidence: Evidence) -> str:
     notes: list[str] = []
     for claim, measured in evaluate(evidence):
         cells = " | ".join(
-            f"{measured[name].text} | {'yes' if measured[name].agrees else '**no**'}"
-            for name in names
+            f"{measured[name].text} | {AGREEMENT[measured[name].agrees]}" for name in names
         )
         note = ""
-        if claim.explain is not None and not all(m.agrees for m in measured.values()):
+        if claim.explain is not None and any(m.agrees is False for m in measured.values()):
             text = claim.explain(evidence)
             if text not in notes:
                 notes.append(text)

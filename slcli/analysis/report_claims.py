@@ -12,6 +12,7 @@ from slcli.analysis.report_evidence import (
     DISTURBANCE,
     DISTURBANCE_N,
     DISTURBANCE_TIME_S,
+    MANEUVER_END_S,
     NOMINAL,
     OFFSET,
     Claim,
@@ -63,9 +64,12 @@ def _violation_about(scenario: str, target_pct: float, start: float = -math.inf)
     return measure
 
 
+SETTLED_BY_S = 45.0  # §5.1: "decay to zero after about 40 s"
+
+
 def _settles(column: dict[str, Run], evidence: Evidence) -> Measured:
     t = settle_time_s(column[NOMINAL][0])
-    return Measured(f"from t = {t:.1f} s", t <= 45.0)
+    return Measured(f"from t = {t:.1f} s", t <= SETTLED_BY_S)
 
 
 def _acceleration_decays(column: dict[str, Run], evidence: Evidence) -> Measured:
@@ -229,18 +233,21 @@ CLAIMS = (
         "settled (1 cm, 0.5°) by 45 s",
         _settles,
         note_gravity_feedforward,
+        needs_s=SETTLED_BY_S,
     ),
     Claim(
         "§5.1",
         "load acceleration smooth and moderate, vibrates slowly until it decays",
         "last-10-s RMS < 5 % of the peak",
         _acceleration_decays,
+        needs_s=SETTLED_BY_S,
     ),
     Claim(
         "§5.1",
         "the rear quadrotor carries more weight than the two front ones",
         "final vertical cable force",
         _rear_carries_more,
+        needs_s=SETTLED_BY_S,
     ),
     Claim(
         "§5.1",
@@ -248,12 +255,14 @@ CLAIMS = (
         "max violation < 1 %",
         _violation_below(NOMINAL, 1.0),
         note_nominal_violation,
+        needs_s=MANEUVER_END_S,
     ),
     Claim(
         "§5.1",
         "at steady state the constraints hold, settling close to the bound",
         "last 10 s: < 0.1 %, closest ≤ 1.05 d_s",
         _steady_constraints(NOMINAL),
+        needs_s=SETTLED_BY_S,
     ),
     Claim(
         "§5.2",
@@ -261,6 +270,7 @@ CLAIMS = (
         "RMS above §5.1's, final < 1 cm",
         _position_inferior,
         note_inferior,
+        needs_s=SETTLED_BY_S,
     ),
     Claim(
         "§5.2",
@@ -268,6 +278,7 @@ CLAIMS = (
         "max above §5.1's, final < 0.5°",
         _attitude_significant,
         note_inferior,
+        needs_s=SETTLED_BY_S,
     ),
     Claim(
         "§5.2",
@@ -275,6 +286,7 @@ CLAIMS = (
         "peak load acceleration above §5.1's",
         _acceleration_higher,
         note_inferior,
+        needs_s=MANEUVER_END_S,
     ),
     Claim(
         "§5.2",
@@ -282,12 +294,14 @@ CLAIMS = (
         "12.5-37.5 %",
         _violation_about(OFFSET, 25.0),
         note_offset_violation,
+        needs_s=MANEUVER_END_S,
     ),
     Claim(
         "§5.2",
         "at steady state the constraints hold, settling close to the bound",
         "last 10 s: < 0.1 %, closest ≤ 1.05 d_s",
         _steady_constraints(OFFSET),
+        needs_s=SETTLED_BY_S,
     ),
     Claim(
         "§5.3",
@@ -295,12 +309,14 @@ CLAIMS = (
         "peak in 1-10 s, < 1 cm at 34-35 s",
         _acceleration_error_compensated,
         note_gravity_feedforward,
+        needs_s=DISTURBANCE_TIME_S,
     ),
     Claim(
         "§5.3",
         "the acceleration causes a vibrating θ error that decays",
         "30-35 s max < 25 % of 1-10 s max",
         _pitch_vibration_decays,
+        needs_s=DISTURBANCE_TIME_S,
     ),
     Claim(
         "§5.3",
@@ -308,6 +324,7 @@ CLAIMS = (
         "max violation before 35 s < 5 %",
         _violation_below(DISTURBANCE, 5.0, end=DISTURBANCE_TIME_S),
         note_disturbance_before,
+        needs_s=DISTURBANCE_TIME_S,
     ),
     Claim(
         "§5.3",
@@ -315,6 +332,7 @@ CLAIMS = (
         "last-5-s RMS < 20 % of the peak after 35 s",
         _errors_decay_after_step,
         note_decay,
+        needs_s=DISTURBANCE_TIME_S + 10.0,
     ),
     Claim(
         "§5.3",
@@ -322,6 +340,7 @@ CLAIMS = (
         "ΔF within 0.2 N of (0, −2, 1) N, σ < 0.1 N",
         _forces_new_steady_state,
         note_forces_steady,
+        needs_s=DISTURBANCE_TIME_S + 5.0,
     ),
     Claim(
         "§5.3",
@@ -329,6 +348,7 @@ CLAIMS = (
         "5-15 % after 35 s",
         _violation_about(DISTURBANCE, 10.0, DISTURBANCE_TIME_S),
         note_disturbance_after,
+        needs_s=DISTURBANCE_TIME_S + 5.0,
     ),
     Claim(
         "§5.3",
@@ -336,6 +356,7 @@ CLAIMS = (
         "last 5 s < 20 % of the peak",
         _violation_decays,
         note_decay,
+        needs_s=DISTURBANCE_TIME_S + 10.0,
     ),
     Claim(
         "§5.4",
@@ -343,6 +364,7 @@ CLAIMS = (
         "§5.3 ok and its errors decay",
         _robust,
         note_decay,
+        needs_s=DISTURBANCE_TIME_S + 10.0,
     ),
     Claim(
         "§5.4",
@@ -350,12 +372,14 @@ CLAIMS = (
         "min over §5.1-5.3 ≥ 1 m",
         _never_below_1m,
         note_disturbance_after,
+        needs_s=DISTURBANCE_TIME_S + 5.0,
     ),
     Claim(
         "§5.4",
         "forces always below the maximum allowed",
         "thrust < available, allocated ≤ F_max",
         _forces_below_max,
+        needs_s=DISTURBANCE_TIME_S + 5.0,
     ),
     Claim(
         "§5.4",
@@ -363,6 +387,7 @@ CLAIMS = (
         "min tension > 0 in §5.1-5.3",
         _taut,
         note_taut,
+        needs_s=DISTURBANCE_TIME_S + 5.0,
     ),
     Claim(
         "§5.4",
@@ -376,5 +401,6 @@ CLAIMS = (
         "ψ is not limited",
         "§5.1's 70° yaw completes",
         _yaw_unlimited,
+        needs_s=MANEUVER_END_S,
     ),
 )

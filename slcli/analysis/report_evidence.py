@@ -20,6 +20,7 @@ COLUMNS = {"default": (), "faithful": ("+experiment=report_faithful",)}
 DISTURBANCE_TIME_S = 35.0  # §5.3: the step starts at t = 35 s
 DISTURBANCE_N = (0.0, 2.0, -1.0)  # §5.3: 2 N along y, -1 N along z
 ACCELERATION_END_S = 7.0  # §5.3: 0 -> 2 m/s from t = 1 s in 6 s
+MANEUVER_END_S = 20.0  # §5.1: to (5, 3, 8) m and (10, -10, 70)° in 20 s
 
 
 @dataclass(frozen=True)
@@ -43,7 +44,7 @@ Run = tuple[RunLog, dict[str, Any]]
 @dataclass(frozen=True)
 class Measured:
     text: str
-    agrees: bool
+    agrees: bool | None  # None: not judged (the runs are too short for the criterion)
 
 
 @dataclass
@@ -66,8 +67,14 @@ Measure = Callable[[dict[str, Run], "Evidence"], Measured]
 
 @dataclass(frozen=True)
 class Claim:
+    """One stated result. ``needs_s``: how long every run must last for it to be judged — the
+    windows its criterion and note read, the §5.1 maneuver's end for a peak, the settled end
+    for a final or steady value, the §5.3 step for "at all times"; a report of shorter runs
+    marks it not judged."""
+
     section: str
     statement: str
     criterion: str
     measure: Measure
     explain: Callable[[Evidence], str] | None = None
+    needs_s: float = 0.0

@@ -46,21 +46,25 @@ def _quiet(log: RunLog) -> RunLog:
     return log
 
 
-@pytest.fixture()
-def evidence(make_runlog: Callable[..., RunLog]) -> Evidence:
+def _evidence(make_runlog: Callable[..., RunLog], duration_s: float) -> Evidence:
+    def run() -> Run:
+        return _run(_quiet(make_runlog(duration_s=duration_s)))
+
     columns = {
-        name: {
-            s: _run(_quiet(make_runlog(duration_s=70.0))) for s in (NOMINAL, OFFSET, DISTURBANCE)
-        }
-        for name in ("default", "faithful")
+        name: {s: run() for s in (NOMINAL, OFFSET, DISTURBANCE)} for name in ("default", "faithful")
     }
-    probes = {p.name: _run(_quiet(make_runlog(duration_s=70.0))) for p in PROBES}
+    probes = {p.name: run() for p in PROBES}
     return Evidence(
         columns, probes, dict(LIMITS), {"y": 2.9, "z": 1.4}, 6.0, 42.7,
         {"load_drag_Nspm": 0.3, "integral_gain": 0.075, "physical_velocity_gain": 0.4071,
          "cable_stiffness_Npm": 100.0,
          "cone_half_angle_deg": 45.0, "min_tension_N": 0.2},
     )  # fmt: skip
+
+
+@pytest.fixture()
+def evidence(make_runlog: Callable[..., RunLog]) -> Evidence:
+    return _evidence(make_runlog, 70.0)
 
 
 def _claim(start: str) -> Claim:
@@ -181,6 +185,31 @@ def test_report_markdown_has_both_columns_and_a_note_per_disagreement(
         has_note = "(#note-" in line
         disagrees = not all(m.agrees for m in measured.values())
         assert has_note == (disagrees and claim.explain is not None), claim.statement
+
+
+@pytest.mark.parametrize("duration_s", [8.0, 36.0])
+def test_a_report_of_short_runs_marks_what_it_cannot_judge(
+    make_runlog: Callable[..., RunLog], duration_s: float
+) -> None:
+    """A quick look (``slcli report scenario.duration_s=8``): a claim whose windows, maneuver,
+    settled end or §5.3 step lie past the runs' end is not judged, in both columns and without a
+    note; every other claim is measured as in a full report."""
+    short = _evidence(make_runlog, duration_s)
+    end_s = float(_log(short, NOMINAL).t_s[-1])
+    text = render_markdown(short)
+    rows = [line for line in text.splitlines() if line.startswith("| §5")]
+    judged = 0
+    for (claim, measured), line in zip(evaluate(short), rows, strict=True):
+        cells = [cell.strip() for cell in line.split("|")]
+        if claim.needs_s > end_s:
+            assert cells[5] == cells[7] == "not judged" and cells[8] == "", claim.statement
+            assert f"runs end at {end_s:g} s" in cells[4], claim.statement
+            assert all(m.agrees is None for m in measured.values())
+        else:
+            assert cells[5] in ("yes", "**no**") and cells[7] in ("yes", "**no**"), line
+            judged += 1
+    assert judged == sum(claim.needs_s <= end_s for claim in CLAIMS) > 0
+    assert (_claim("x error grows").needs_s <= end_s) == (duration_s > 35.0)
 
 
 def _simulate_point_mass(kp: float, kv: float, ki: float, step: float) -> float:

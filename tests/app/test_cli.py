@@ -182,6 +182,22 @@ def test_report_writes_twelve_figures_and_both_columns(slcli: Any, tmp_path: Pat
         assert summary["status"] == "ok"
 
 
+def test_a_report_of_short_runs_exits_0_with_the_unjudged_claims_marked(
+    slcli: Any, tmp_path: Path
+) -> None:
+    """``slcli report scenario.duration_s=8``, a quick look: the runs end before the §5.1
+    maneuver does, so every claim on them reads "not judged"; the static limits are measured."""
+    result = slcli("report", f"out={tmp_path}", "scenario.duration_s=8", "logging.mcap=false")
+    assert result.returncode == 0, result.stderr
+    rows = [line for line in (tmp_path / "report.md").read_text().splitlines() if "| §5" in line]
+    cells = {row.split("|")[2].strip(): [c.strip() for c in row.split("|")] for row in rows}
+    compensated = cells["x error grows while accelerating, then is compensated"]
+    assert compensated[5] == compensated[7] == "not judged"
+    assert compensated[4] == "not judged: runs end at 8 s, the criterion needs 35 s"
+    static = cells["attitude limited to ≈ 30° for φ or θ, ≈ 20° for both"]  # needs no run time
+    assert static[4].startswith("static: roll ") and static[5] in ("yes", "**no**")
+
+
 def test_report_rejects_a_bad_override_with_exit_2(slcli: Any, tmp_path: Path) -> None:
     result = slcli("report", f"out={tmp_path}", "load_controller.feedforward=eq16")
     assert result.returncode == 2
