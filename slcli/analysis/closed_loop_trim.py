@@ -126,9 +126,14 @@ def find_trim(phi: PeriodMap, relative_step: float, max_iterations: int = 8) -> 
     matrix, r0 = jacobian(phi, base, frozen, relative_step)
     residual = float(np.max(np.abs(r0) / layout.step_sizes(base, relative_step)))
     if residual > 1.0:
+        start = (
+            ""
+            if declares(phi.controller, Capability.INTEGRAL_STATE)
+            else " (from the load controller's state after reset: it declares no integral_state)"
+        )
         raise AnalysisError(
             f"no trim: Newton's method left a residual of {residual:.3g} finite-difference steps "
-            f"after {iterations} iterations"
+            f"after {iterations} iterations{start}"
         )
     forces_frozen, _ = phi.forces(base, frozen)
     forces_real, _ = phi.forces(base, real)

@@ -27,6 +27,7 @@ from slcli.analysis.closed_loop_trim import Trim, find_trim
 from slcli.analysis.kick_validation import validate_kick
 from slcli.analysis.mode_records import KickValidation, Mode
 from slcli.analysis.period_map import PeriodMap, smooth_plant, steady_reference
+from slcli.control.capabilities import Capability, declares
 from slcli.sim.loop import linear_gain
 from slcli.sim.system import System
 
@@ -75,6 +76,25 @@ class Analysis:
     modes: list[Mode]
     validation: KickValidation | None
     lqr_gain: np.ndarray | None  # None: a design without a linear gain
+    limitations: list[str]  # what the analysis cannot do for this load controller, and why
+
+
+def limitations_of(controller: object, n_states: int) -> list[str]:
+    """One line per optional capability the load controller lacks: what the analysis does
+    without it."""
+    lines = []
+    if not declares(controller, Capability.LINEAR_GAIN):
+        lines.append(
+            "no linear_gain capability: there is no feedback gain to report "
+            "(summary.json lqr_gain is null)"
+        )
+    if not declares(controller, Capability.INTEGRAL_STATE):
+        lines.append(
+            "no integral_state capability: the trim is searched from the controller's state "
+            "after reset, not solved for the integral that commands the trim wrench; its "
+            f"{n_states} state entries are named load_controller.state_<k>"
+        )
+    return lines
 
 
 def analyze_system(
@@ -102,4 +122,5 @@ def analyze_system(
         modes,
         validation,
         linear_gain(system.load_controller),
+        limitations_of(system.load_controller, linear.layout.n_integral),
     )

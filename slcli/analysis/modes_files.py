@@ -100,8 +100,9 @@ def format_modes(analysis: Analysis, count: int = 8) -> str:
     lines = [
         f"closed-loop modes of {analysis.scenario} at t={analysis.time_s:g} s "
         f"({len(analysis.names)} states, T_opt={analysis.period_s:g} s; least damped first)",
-        f"  {'f [Hz]':>8} {'zeta':>8} {'Re lambda':>10}  dominant states",
     ]
+    lines += [f"  load_controller: {line}" for line in analysis.limitations]
+    lines.append(f"  {'f [Hz]':>8} {'zeta':>8} {'Re lambda':>10}  dominant states")
     for m in analysis.modes[:count]:
         states = ", ".join(f"{s} {p:.2f}" for s, p in m.dominant_states[:3])
         lines.append(

@@ -28,6 +28,7 @@ def test_kick_along_least_damped_hover_mode_decays_as_predicted(
     system = assemble(compose("scenario=hover", f"load_controller.design_model={design}"))
     analysis = analyze_system(system, 30.0)
     least = analysis.modes[0]
+    assert analysis.limitations == []  # the LQR declares a linear gain and an integral state
     assert all(abs(m.discrete) < 1.0 for m in analysis.modes)  # hover is stable
     assert least.damping_ratio == min(m.damping_ratio for m in analysis.modes)
     v = analysis.validation

@@ -49,6 +49,7 @@ def user_tree(tmp_path_factory: pytest.TempPathFactory) -> Path:
         text=True, timeout=900,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr[-3000:]
+    (folder / "out" / "commands.stdout").write_text(done.stdout)  # what the page's user reads
     return folder
 
 
@@ -66,7 +67,8 @@ def _summary(path: Path) -> dict[str, object]:
 
 def test_the_pages_commands_run_the_load_controller_everywhere(user_tree: Path) -> None:
     """A controller without a linear gain or an integral state: the run's ``lqr_gain`` is null,
-    the sweep's two jobs and the study's four samples ran, the analysis found the trim."""
+    the sweep's two jobs and the study's four samples ran, the analysis found the trim and says
+    what it does without the two capabilities."""
     out = user_tree / "out"
     run = _summary(out / "run")
     assert run["status"] == "ok" and run["lqr_gain"] is None
@@ -78,6 +80,9 @@ def test_the_pages_commands_run_the_load_controller_everywhere(user_tree: Path) 
     modes = json.loads((out / "analyze" / "modes.json").read_text())
     assert modes["trim"]["residual"] < 1e-2
     assert not any(s.startswith("lqr.") for s in modes["states"])  # no integral states
+    printed = (out / "commands.stdout").read_text()
+    assert "load_controller: no linear_gain capability: there is no feedback gain" in printed
+    assert "load_controller: no integral_state capability: the trim is searched from" in printed
 
 
 @pytest.mark.parametrize("family", ["allocator", "quad_controller"])
