@@ -48,7 +48,7 @@ from mcap_protobuf.decoder import DecoderFactory
 from numpy.lib.stride_tricks import as_strided
 from numpy.typing import NDArray
 
-from slcli import __version__
+from slcli.version import __version__
 from slcli.files import atomic_path
 from slcli.outputs.mcap.channels import Channel, log_times_ns, sample_channels
 from slcli.outputs.mcap.scene import scene_channels
