@@ -101,8 +101,9 @@ def export_run(run: RunData, out_dir: Path, fmt: str) -> list[Path]:
             else:
                 with open(tmp, "wb") as stream:  # a path would get ".npz" appended
                     # every column is numeric, so savez pickles nothing (numpy < 2.1 has no
-                    # allow_pickle argument here and would store it as an array)
+                    # allow_pickle argument here and would store it as an array); the stubs
+                    # fear a column named allow_pickle, which the channels do not have
                     columns = {name: frame[name].to_numpy() for name in frame.columns}
-                    np.savez(stream, **columns)
+                    np.savez(stream, **columns)  # type: ignore[arg-type]
         paths.append(path)
     return paths

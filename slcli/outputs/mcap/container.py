@@ -48,11 +48,11 @@ from mcap_protobuf.decoder import DecoderFactory
 from numpy.lib.stride_tricks import as_strided
 from numpy.typing import NDArray
 
-from slcli.version import __version__
 from slcli.files import atomic_path
 from slcli.outputs.mcap.channels import Channel, log_times_ns, sample_channels
 from slcli.outputs.mcap.scene import scene_channels
 from slcli.sim.runlog import RunLog
+from slcli.version import __version__
 
 #: Chunk compression (ZSTD, LZ4 or NONE) and zstd level, chosen by measurement on the nominal
 #: 60 s, 100 Hz, 3-quadrotor run (26 406 messages, 14.7 MB of records in 14 chunks; time to
