@@ -24,6 +24,7 @@ import piqp
 
 from slcli.app.hydra_app import compose_config
 from slcli.config.build import assemble
+from slcli.control.allocation import AllocationGeometry
 from slcli.control.lqr import LoadState
 from slcli.control.mpc import STATES, LoadMpcBase, ModelPreview, MpcLoadController, frame_matrix
 from slcli.control.mpc_forces import MpcForceController
@@ -136,12 +137,17 @@ def main(periods: int = 120) -> dict[str, float]:
     out["mpc_box_condensed_dense_median_us"] = statistics.median(times[1:])
     for cold in (False, True):
         forces_mpc = MpcForceController()
-        forces_mpc.reset(plant)
+        forces_mpc.reset_model(plant)
+        forces_mpc.reset(
+            AllocationGeometry(
+                plant.load_attachment_m, plant.cable_length_m, plant.cable_stiffness_Npm
+            )
+        )
 
         def forces(
             state: LoadState, preview: list[ReferencePoint], c: MpcForceController = forces_mpc
         ) -> np.ndarray:
-            result = c.forces(state, preview, mpc_step)
+            result = c.plan(state, preview, mpc_step)
             return frame_matrix(state.rotation) @ c.geometry.g @ (result.forces_body_N.ravel())
 
         times = fly(forces_mpc, forces, reference, periods, cold)

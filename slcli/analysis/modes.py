@@ -75,7 +75,7 @@ from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, qu
 from slcli.scenario.trajectory import ReferencePoint
 from slcli.sim.kernel import DIVERGENCE_REASONS, OK, KernelInputs, LogBuffers, Scratch, advance
 from slcli.sim.loop import linear_gain
-from slcli.sim.period import allocate_world, control_period, kernel_call, load_state
+from slcli.sim.period import allocate_world, control_period, kernel_call, load_state, plans_forces
 from slcli.sim.system import System
 from slcli.sim.trim import hover_trim
 
@@ -681,6 +681,14 @@ def analyze_system(
     validate: bool = True,
 ) -> Analysis:
     """Trim, linearise, decompose and (``validate``) kick the least-damped mode."""
+    if plans_forces(system):
+        allocator = type(system.allocator)
+        raise ConfigError(
+            f"allocation ({allocator.__module__}.{allocator.__name__}): the analysis freezes "
+            "the eq. 22 allocation at the trim and this design plans the cable forces over a "
+            "horizon instead (use load_controller=mpc with allocation=nullspace_qp for the "
+            "wrench MPC linearised about its trim)"
+        )
     reference = steady_reference(system, time_s)
     linear = PeriodMap(system, reference, smooth_plant(system.plant))
     exact = PeriodMap(system, reference)  # eq. 11 as simulated, for the kick

@@ -43,6 +43,7 @@ EXCLUDED_KEYS = (
     "wall_time_s",
     "realtime_factor",
     "qp_solve_time_median_us",
+    "control_time_median_us",
     "scenario",
     "n_quadrotors",
 )

@@ -2,7 +2,9 @@
 
 Logging (MCAP at the configured rate) is included, plotting excluded. Cold start (interpreter,
 imports, config composition and loading the compiled kernels from numba's on-disk cache) is
-measured apart in a fresh subprocess.
+measured apart in a fresh subprocess. Per period: ``qp_solve_time_median_us`` is the
+allocation's QP, ``control_time_median_us`` the whole control period (load controller, e.g. the
+wrench MPC, plus allocation; or the cable-force MPC alone).
 """
 
 from __future__ import annotations
@@ -36,23 +38,24 @@ def cold_start_s() -> float:
 
 def warm_runs(
     overrides: list[str], repeat: int, out_dir: Path
-) -> tuple[Experiment, list[float], list[float]]:
+) -> tuple[Experiment, list[float], list[float], list[float]]:
     """One warm-up run (JIT and caches), then ``repeat`` timed runs without figures or table:
-    (the last run, the wall times, each run's median QP time [us])."""
+    (the last run, the wall times, each run's median QP time and median control period [us])."""
     overrides = [*overrides, "logging.figures=false", "logging.table=false"]
     run_experiment(overrides, out_dir / "warmup")
-    walls, qp_medians = [], []
+    walls, qp_medians, control_medians = [], [], []
     for k in range(repeat):
         experiment = run_experiment(overrides, out_dir / f"run{k}")
         walls.append(experiment.wall_time_s)
         qp_medians.append(experiment.summary["qp_solve_time_median_us"])
-    return experiment, walls, qp_medians
+        control_medians.append(experiment.summary["control_time_median_us"])
+    return experiment, walls, qp_medians, control_medians
 
 
 def bench(overrides: list[str], repeat: int) -> dict[str, Any]:
     cold = cold_start_s()
     with tempfile.TemporaryDirectory() as tmp:
-        experiment, walls, qp_medians = warm_runs(overrides, repeat, Path(tmp))
+        experiment, walls, qp_medians, control_medians = warm_runs(overrides, repeat, Path(tmp))
     summary = experiment.summary
     wall = float(np.median(walls))
     dt = float(experiment.cfg.sim.dt_s)
@@ -64,6 +67,8 @@ def bench(overrides: list[str], repeat: int) -> dict[str, Any]:
         "physics_dt_s": dt,
         "steps_per_s": summary["sim_time_s"] / dt / wall,
         "qp_solve_time_median_us": float(np.median(qp_medians)),
+        # load controller + allocation (or a force planner such as the cable-force MPC)
+        "control_time_median_us": float(np.median(control_medians)),
         "n_quadrotors": summary["n_quadrotors"],
         "cold_start_s": cold,
         "repeat": repeat,

@@ -78,7 +78,8 @@ def point_mass_peaks(experiment: Experiment) -> dict[str, float]:
 
 def check_design(overrides: list[str], user_dir: Path | None) -> None:
     """The report's claims read the load controller's linear gain (eq. 36) and the allocator's
-    constraint rows (the static attitude map): a design without either is refused up front."""
+    constraint rows (the static attitude map), and every column's settings must apply to the
+    design: a design without either, or one a column cannot configure, is refused up front."""
     system = assemble(compose_config([*overrides, "sim.progress=false"], user_dir))
     needs = (
         ("load_controller", system.load_controller, Capability.LINEAR_GAIN),
@@ -91,6 +92,14 @@ def check_design(overrides: list[str], user_dir: Path | None) -> None:
                 f"reproduces the report's claims, which need the {capability.value} capability "
                 "this design does not declare (slcli.control.interfaces)"
             )
+    for column, settings in COLUMNS.items():
+        try:
+            assemble(compose_config([*settings, *overrides, "sim.progress=false"], user_dir))
+        except ConfigError as error:
+            raise ConfigError(
+                f"slcli report's {column} column ({' '.join(settings) or 'the defaults'}) does "
+                f"not apply to this design: {error}"
+            ) from error
 
 
 def write_report(

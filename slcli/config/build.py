@@ -18,6 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 from slcli.config.checks import check_config
 from slcli.config.faults import fault_plan
 from slcli.config.schema import team_geometry, validate
+from slcli.control.capabilities import Capability, declares
 from slcli.control.interfaces import FAMILIES, missing_members
 from slcli.errors import ConfigError, show_value
 from slcli.model.params import PlantParams, rotor_set_max_thrust_N
@@ -150,7 +151,22 @@ def assemble(cfg: DictConfig) -> System:
         faults=fault_plan(cfg, plant.n_quadrotors, plant.quad_mass_kg),
     )
     check_start(system.initial_position_m, system.trajectory)
+    check_force_planner(system, cfg)
     return system
+
+
+def check_force_planner(system: System, cfg: DictConfig) -> None:
+    """An allocator that plans the forces over a horizon (``allocation=mpc_forces``) keeps its
+    own team and rows: no team rebuilt after a fault, no terrain clearance rows."""
+    if not declares(system.allocator, Capability.FORCE_PLAN):
+        return
+    for key, absent in (("fault", system.faults is None), ("terrain", system.terrain is None)):
+        if not absent:
+            raise ConfigError(
+                f"{key}={show_value(OmegaConf.select(cfg, f'{key}.name', default=key))}: "
+                f"allocation={type(system.allocator).__name__} plans the forces of the whole "
+                f"team without {key} (use {key}=none, or allocation=nullspace_qp)"
+            )
 
 
 def build_terrain(cfg: DictConfig) -> TerrainSetup | None:

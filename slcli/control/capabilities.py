@@ -19,6 +19,9 @@ class Capability(enum.Enum):
     #: allocator: the eq. 22 rows h(F) <= 0 and their null-space Jacobian, which the closed-loop
     #: analysis freezes at the trim (``slcli analyze``). :class:`ConstrainedAllocator`.
     CONSTRAINT_ROWS = "constraint_rows"
+    #: allocator: plans the cable forces itself from the load state and the reference preview
+    #: (``plan``), in place of the load controller's wrench and its split. :class:`ForcePlanner`.
+    FORCE_PLAN = "force_plan"
 
 
 def declares(plugin: object, capability: Capability) -> bool:

@@ -58,6 +58,9 @@ class ReferencePreview:
     def __len__(self) -> int:
         return self.length
 
+    def __getitem__(self, j: int) -> ReferencePoint:
+        return self.at(j)
+
     def at(self, j: int) -> ReferencePoint:
         if not 0 <= j < self.length:
             raise IndexError(f"preview sample {j} outside 0..{self.length - 1}")
@@ -170,6 +173,32 @@ class ConstrainedAllocator(Allocator, Protocol):
 
     def forces_from(self, f_ln: np.ndarray, c: np.ndarray) -> np.ndarray:
         """F_LN + N c, flat (3n,) [N]."""
+        ...
+
+
+class ForcePlanner(Allocator, Protocol):
+    """:data:`Capability.FORCE_PLAN`: the cable forces straight from the load state and the
+    reference preview (report §3's MPC alternative), replacing load controller + allocation.
+
+    :meth:`reset_model` is called before every run with the plant the design knows (as a load
+    controller's ``reset``), then ``reset(geometry)``; ``wrench_command`` holds the wrench
+    (F world [N], M body [N m]) of the last plan's forces, which the run logs as its command.
+    """
+
+    preview_steps: int
+    wrench_command: np.ndarray
+
+    def reset_model(self, plant: PlantParams) -> None: ...
+
+    def plan(
+        self,
+        state: LoadState,
+        preview: ReferencePreview,
+        dt_s: float,
+        quad_offsets_body: np.ndarray,
+    ) -> AllocationResult:
+        """Cable forces (n, 3) [N] in the load body frame for the present period; ``dt_s`` and
+        ``quad_offsets_body`` as for :meth:`LoadController.wrench` and :meth:`allocate`."""
         ...
 
 

@@ -46,7 +46,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Annotated
+from typing import Annotated, ClassVar
 
 import numpy as np
 import piqp
@@ -55,6 +55,7 @@ import scipy.optimize
 import scipy.sparse
 
 from slcli.control.allocation import SolveStatus, geometry_matrix
+from slcli.control.capabilities import Capability
 from slcli.control.constraints import cone_polygon
 from slcli.control.lqr import (
     DESIGN_MODELS,
@@ -344,14 +345,6 @@ class ModelPreview:
     tracking_error: np.ndarray  # the LQR's error vector at k = 0 (12)
 
 
-@dataclass
-class MpcState:
-    """What an MPC carries from one period to the next (read and set by analyses/restarts)."""
-
-    integral_ms: np.ndarray  # int e_p [m s] (3)
-    plan: np.ndarray | None  # the last plan's decision variables v_k (N, nv), None before one
-
-
 def frame_matrix(rotation: np.ndarray) -> np.ndarray:
     """W(R) (6 x 6, or a stack (K, 6, 6) for rotations (K, 3, 3)): (F world, M body) =
     W(R) (F load frame, M body)."""
@@ -458,21 +451,18 @@ class LoadMpcBase:
         limit = self.integral_limit_ms
         self._integral = np.clip(self._integral + preview.tracking_error[0:3] * dt_s, -limit, limit)
 
-    def get_state(self) -> MpcState:
-        """The integral and the last plan (copies)."""
-        return MpcState(self._integral.copy(), None if self._plan is None else self._plan.copy())
-
-    def set_state(self, state: MpcState) -> None:
-        self._integral = np.array(state.integral_ms, dtype=float)
-        self._plan = None if state.plan is None else np.array(state.plan, dtype=float)
-
     @property
-    def integral_state(self) -> np.ndarray:
-        """The position-error integral int e_p [m s] (the LQR's name for it)."""
-        return self._integral
+    def preview_steps(self) -> int:
+        """N + 1 reference samples: the horizon's states X_ref,0..N."""
+        return self.horizon_steps + 1
 
-    @integral_state.setter
-    def integral_state(self, value: np.ndarray) -> None:
+    def get_state(self) -> np.ndarray:
+        """The position-error integral int e_p [m s] (3,), a copy: the controller's memory.
+        The last plan is not part of it: it only warm-starts the next period (and is the
+        fallback move after a failed QP)."""
+        return self._integral.copy()
+
+    def set_state(self, value: np.ndarray) -> None:
         self._integral = np.array(value, dtype=float)
 
 
@@ -483,7 +473,15 @@ class MpcLoadController(LoadMpcBase):
     ``wrench(state, preview, dt_s)`` returns (F world [3], M body [3]) for the load state and
     the reference preview (samples at t, t + step_s, ...); ``dt_s``, the time since the last
     call, advances the position-error integral. The cable limits are the allocation's.
+
+    Capabilities: ``gain`` is the unconstrained law u_0 = u_ff,0 + K (e_0, -int e_p), which the
+    first move equals exactly wherever no wrench bound is active (Riccati terminal cost); the
+    state is the position-error integral, as the LQI's.
     """
+
+    capabilities: ClassVar[frozenset[Capability]] = frozenset(
+        {Capability.LINEAR_GAIN, Capability.INTEGRAL_STATE}
+    )
 
     wrench_bounds: Annotated[str, OneOf(*WRENCH_BOUNDS)] = "box"
     min_tension_N: Annotated[float, NON_NEGATIVE] = 0.2

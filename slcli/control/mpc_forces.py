@@ -8,9 +8,12 @@ minimises the wrench MPC's cost plus eq. 22's least-norm cost per step, ``nullsp
 |N^T F_k|^2 (N an orthonormal basis of null(G): the part of F_k that moves no wrench), subject to
 the allocation's rows h(F_k) <= 0 at every step (:func:`slcli.control.constraints.constraint_rows`:
 separation of the predicted quadrotor positions, no crossing, taut cables, force limit, cone
-polygon). The non-convex rows are linearised at the previous solution shifted by one step (a
-real-time iteration: ``iterations_per_period`` QPs per period, more on the first), with a trust
-region, exactly as the allocation's SQP does per period.
+polygon). The non-convex rows are linearised at the previous solution shifted by one step, with
+a trust region, exactly as the allocation's SQP does per period: up to ``iterations_per_period``
+QPs per period (more on the first), fewer once a step is below ``step_tolerance_N``. One QP
+(a real-time iteration) leaves the first step's linearisation error, which on the separation
+rows builds up from period to period; ``exact_first_step`` removes it by one eq. 22 solve of
+the first move's wrench (:meth:`MpcForceController._first_move`).
 
 Infeasibility: each step k has one elastic slack s_k >= 0 shared by its linearised rows,
 h + J (F_k - F_bar_k) <= s_k, priced ``elastic_penalty`` per unit, so the QP is always feasible
@@ -24,16 +27,18 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Annotated
+from typing import Annotated, ClassVar
 
 import numpy as np
 
 from slcli.control.allocation import (
     AllocationGeometry,
     AllocationResult,
+    ExtraRows,
     NullspaceQpAllocator,
     SolveStatus,
 )
+from slcli.control.capabilities import Capability
 from slcli.control.constraints import (
     ConstraintLimits,
     cone_polygon,
@@ -69,13 +74,20 @@ def structural_row_mask(geometry: AllocationGeometry, faces: int) -> np.ndarray:
 
 @dataclass
 class MpcForceController(LoadMpcBase):
-    """Cable-force MPC (module docstring): a load controller and an allocation in one plugin.
+    """Cable-force MPC (module docstring): a load controller and an allocation in one plugin,
+    configured as ``allocation=mpc_forces`` (an allocator that declares
+    :data:`~slcli.control.capabilities.Capability.FORCE_PLAN`: the loop asks it for the forces
+    with the load state and the reference preview, and the load controller is not used).
 
-    ``forces(state, preview, dt_s, quad_offsets_body)`` returns the first step's cable forces
-    (n, 3, load frame) with the allocation's status; ``constraints`` holds the allocation's
-    limits (the same keys as ``allocation=nullspace_qp``) and makes the first linearisation
-    point (its own multi-start solve of eq. 22 for the feed-forward wrench).
+    ``plan(state, preview, dt_s, quad_offsets_body)`` returns the first step's cable forces
+    (n, 3, load frame) with the allocation's status and leaves their wrench in
+    ``wrench_command``; ``constraints`` holds the allocation's limits (the same keys as
+    ``allocation=nullspace_qp``), makes the first linearisation point (its own multi-start
+    solve of eq. 22 for the feed-forward wrench) and splits a wrench given from outside
+    (:meth:`allocate`). :meth:`reset_model` takes the design plant, :meth:`reset` the team.
     """
+
+    capabilities: ClassVar[frozenset[Capability]] = frozenset({Capability.FORCE_PLAN})
 
     constraints: NullspaceQpAllocator = field(default_factory=NullspaceQpAllocator)
     nullspace_weight: Annotated[float, POSITIVE] = 1.0  # eq. 22's |c|^2 per step
@@ -84,13 +96,36 @@ class MpcForceController(LoadMpcBase):
     iterations_per_period: Annotated[int, Range(1)] = 1
     initial_iterations: Annotated[int, Range(1)] = 10
     step_tolerance_N: Annotated[float, POSITIVE] = 1e-6
+    exact_first_step: bool = True  # the first move's split by eq. 22 on the exact rows
 
-    def reset(self, plant: PlantParams) -> None:
-        """Model, geometry (eq. 18-19), limits and the QP's sparsity; forget the state."""
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._qp: HorizonQp | None = None
+        self._geometry: AllocationGeometry | None = None
+        self.wrench_command = np.zeros(6)
+
+    @property
+    def model_offsets(self) -> bool:
+        return self.constraints.model_offsets
+
+    @property
+    def safety_distance_m(self) -> float:
+        return self.constraints.safety_distance_m
+
+    @property
+    def geometry(self) -> AllocationGeometry:
+        assert self._geometry is not None, "reset(geometry) first"
+        return self._geometry
+
+    def reset_model(self, plant: PlantParams) -> None:
+        """The load model of the design plant (eq. 12), its weights and Riccati terminal cost;
+        forget the state."""
         self._reset_model(plant)
-        self.geometry = geo = AllocationGeometry(
-            plant.load_attachment_m, plant.cable_length_m, plant.cable_stiffness_Npm
-        )
+        self._qp = None
+
+    def reset(self, geometry: AllocationGeometry) -> None:
+        """The team (eq. 18-19) and its limits; forget the plan."""
+        self._geometry = geo = geometry
         self.constraints.reset(geo)
         lim = self.constraints
         self.limits = ConstraintLimits(
@@ -98,13 +133,7 @@ class MpcForceController(LoadMpcBase):
             cone_polygon(lim.cone_half_angle_deg, lim.cone_faces),
         )  # fmt: skip
         n_forces = 3 * geo.n
-        input_mask = np.zeros((STATES, n_forces + 1), dtype=bool)
-        input_mask[np.abs(self.model.b).sum(axis=1) > 0, :n_forces] = True
         self._row_mask = structural_row_mask(geo, lim.cone_faces)
-        self._qp = HorizonQp(
-            self.model.a, self._state_hessians, input_mask, self._row_mask,
-            self.max_qp_iterations,
-        )  # fmt: skip
         self._nullspace_cost = 2.0 * self.nullspace_weight * geo.null_basis @ geo.null_basis.T
         self._no_offsets = np.zeros((geo.n, 3))
         rows = self._row_mask.shape[0]
@@ -113,11 +142,37 @@ class MpcForceController(LoadMpcBase):
         self._no_null = np.zeros((n_forces, 0))
         self._no_c = np.zeros(0)
         self._no_null_jacobian = np.zeros((rows, 0))
-        self.wrench_command = np.zeros(6)
+        self._plan = None
+        self._qp = None
+
+    def _horizon_qp(self) -> HorizonQp:
+        """The QP's sparsity for the present model and team (built on first use)."""
+        if self._qp is None:
+            input_mask = np.zeros((STATES, 3 * self.geometry.n + 1), dtype=bool)
+            input_mask[np.abs(self.model.b).sum(axis=1) > 0, :-1] = True
+            self._qp = HorizonQp(
+                self.model.a, self._state_hessians, input_mask, self._row_mask,
+                self.max_qp_iterations,
+            )  # fmt: skip
+        return self._qp
+
+    def warm_start(self, forces_body_N: np.ndarray) -> None:
+        """The next plan starts from these forces (its first linearisation)."""
+        self.constraints.warm_start(forces_body_N)
+        self._plan = None
+
+    def allocate(
+        self,
+        wrench_body: np.ndarray,
+        quad_offsets_body: np.ndarray,
+        extra: ExtraRows | None = None,
+    ) -> AllocationResult:
+        """A wrench given from outside, split by eq. 22 with the same limits."""
+        return self.constraints.allocate(wrench_body, quad_offsets_body, extra)
 
     def restart_solver(self) -> None:
         """Forget PIQP's set-up problem: the next QP starts cold (same result, slower)."""
-        self._qp.reset()
+        self._horizon_qp().reset()
 
     def rows_at(self, forces: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Copies of h(F) and dh/dF (rows x 3n) of eq. 22's constraints at flat forces F."""
@@ -170,7 +225,7 @@ class MpcForceController(LoadMpcBase):
                 bounds[k] = jacobian @ current[k] - values
             lower[:, :n_forces] = current - self.trust_region_N
             upper[:, :n_forces] = current + self.trust_region_N
-            solution, used = self._qp.solve(
+            solution, used = self._horizon_qp().solve(
                 preview.initial_state, preview.offsets, state_linear, hessians, linear, inputs,
                 lower, upper, rows, bounds,
             )  # fmt: skip
@@ -184,7 +239,23 @@ class MpcForceController(LoadMpcBase):
                 break
         return current, slacks, total
 
-    def forces(
+    def _first_move(
+        self, planned: np.ndarray, offsets: np.ndarray
+    ) -> tuple[np.ndarray, SolveStatus]:
+        """The first step's forces (flat) and status. With ``exact_first_step`` eq. 22 splits
+        the planned wrench G F_0 again on the exact rows, warm-started at F_0: for a given
+        wrench, F_0's null-space part enters only step 0's cost |N^T F_0|^2 and step 0's rows,
+        so this is the horizon problem's own first step solved to convergence instead of on
+        one linearisation."""
+        tolerance = self.constraints.feasibility_tolerance
+        if not self.exact_first_step:
+            exact = float(self.rows_at(planned, offsets)[0].max())
+            return planned, SolveStatus.MAX_ITERATIONS if exact > tolerance else SolveStatus.SOLVED
+        self.constraints.warm_start(planned)
+        result = self.constraints.allocate(self.geometry.g @ planned, offsets)
+        return result.forces_body_N.ravel(), result.status
+
+    def plan(
         self,
         state: LoadState,
         preview: Sequence[ReferencePoint],
@@ -219,14 +290,9 @@ class MpcForceController(LoadMpcBase):
         else:
             plan, slacks, iterations = solved
             self._plan = np.column_stack([plan, slacks])
-            forces = plan[0]
-            tolerance = self.constraints.feasibility_tolerance
-            exact = float(self.rows_at(forces, offsets)[0].max())
-            status = SolveStatus.SOLVED
-            if slacks[0] > tolerance:
+            forces, status = self._first_move(plan[0], offsets)
+            if slacks[0] > self.constraints.feasibility_tolerance:
                 status = SolveStatus.RELAXED
-            elif exact > tolerance:
-                status = SolveStatus.MAX_ITERATIONS
         self.status, self.iterations = status, iterations
         self.wrench_command = frame_matrix(state.rotation) @ self.geometry.g @ forces
         self._advance_integral(model_preview, dt_s)

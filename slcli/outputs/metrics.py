@@ -91,6 +91,9 @@ def summarize(
         "qp_failures": int(log.qp_failed.sum()),
         "qp_relaxed": int(np.sum(log.qp_status == SolveStatus.RELAXED)),
         "qp_solve_time_median_us": float(np.median(solve_times)) if solve_times.size else 0.0,
+        "control_time_median_us": (
+            float(np.median(log.control_time_us)) if log.control_time_us.size else 0.0
+        ),
         **terrain_metrics(log),  # issue 7: agl_err_*, clearance_min_*, clearance_binding_periods
         "wind_speed_rms_mps": wind_speed_rms(log),  # issue 16
         **fault_metrics(log),  # issue 17: fault_time_s, post_fault_*, fault_clearance_min_m

@@ -53,10 +53,12 @@ from slcli.sim.period import (
     interrupt_ending,
     kernel_call,
     kernel_ending,
+    plans_forces,
     position_ending,
+    preview_steps,
     rebuild_team,
+    reset_controllers,
     team_ending,
-    team_geometry,
     terrain_ending,
 )
 from slcli.sim.runlog import RunLog, quadrotor_pairs
@@ -114,6 +116,7 @@ class Run:
     wrenches: np.ndarray = field(init=False)
     allocated: np.ndarray = field(init=False)
     alloc_results: list[AllocationResult] = field(default_factory=list)
+    control_time_us: list[float] = field(default_factory=list)  # each control_period's wall time
 
     def __post_init__(self) -> None:
         n = self.system.plant.n_quadrotors
@@ -121,7 +124,7 @@ class Run:
         self.allocated = np.zeros((self.n_periods, n, 3))
 
     def preview(self, period: int) -> ReferencePreview:
-        return ReferencePreview(self.reference, period, self.system.load_controller.preview_steps)
+        return ReferencePreview(self.reference, period, preview_steps(self.system))
 
 
 def set_up(system: System) -> Run:
@@ -138,20 +141,19 @@ def set_up(system: System) -> Run:
     # the quadrotor controllers read the load's desired motion every step (eq. 23), the load
     # controller its reference preview at the start of each period
     step_reference = system.trajectory.sample(step_times)
-    preview_steps = system.load_controller.preview_steps
-    period_times = np.arange(n_periods + preview_steps - 1) * steps_per_period * s.dt_s
+    samples = preview_steps(system)
+    period_times = np.arange(n_periods + samples - 1) * steps_per_period * s.dt_s
     reference = system.trajectory.sample(period_times)
     ground = None if system.terrain is None else system.terrain.surface.height
     wind = system.wind.sample(
         step_times, step_reference.position_m, step_reference.velocity_mps, ground
     )
-    system.load_controller.reset(model)
-    system.allocator.reset(team_geometry(system))
+    reset_controllers(system)
 
     x = np.zeros(state_size(n))
     x[POS : POS + 3] = system.initial_position_m
     x[QUAT : QUAT + 4] = system.initial_quaternion_wxyz
-    preview = ReferencePreview(reference, 0, preview_steps)
+    preview = ReferencePreview(reference, 0, samples)
     for _ in range(3):  # the cable offsets depend on the trimmed attitudes: allocate, trim, again
         _, wrench, result, forces_world = control_period(system, x, preview, 0.0)
         x, attitude_integral = hover_trim(
@@ -225,9 +227,11 @@ def begin_period(run: Run, period: int, should_stop: Callable[[], bool]) -> Endi
         run.team = np.flatnonzero(runtime.team)
         rebuild_team(system, x, run.team, forces_world)
     if period > 0:
+        start = time.perf_counter()
         state, run.wrench, run.result, candidate = control_period(
             system, x, run.preview(period), s.allocation_period_s, run.team
         )
+        run.control_time_us.append((time.perf_counter() - start) * 1e6)
         if not run.result.failed:
             forces_world = candidate
         reference_m = run.reference.position_m[period]
@@ -307,6 +311,7 @@ def close_log(run: Run, ending: Ending) -> RunLog:
         None if still_air else tables.wind[np.minimum(sample_steps, run.n_steps - 1)],
     )  # fmt: skip
     runlog.faults, runlog.reconfigured_time_s = run.runtime.events, run.runtime.reconfigured_time_s
+    runlog.control_time_us = np.array(run.control_time_us)
     return runlog
 
 
@@ -326,7 +331,7 @@ def simulate(
         ending.status,
         ending.message,
         log,
-        linear_gain(system.load_controller),
+        None if plans_forces(system) else linear_gain(system.load_controller),
         float(ending.end_step * s.dt_s),
         time.perf_counter() - wall_start,
     )

@@ -16,11 +16,13 @@ from __future__ import annotations
 import enum
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
 from slcli.control.allocation import AllocationGeometry, AllocationResult, SolveStatus
-from slcli.control.interfaces import LoadState, ReferencePreview
+from slcli.control.capabilities import Capability, declares
+from slcli.control.interfaces import ForcePlanner, LoadState, ReferencePreview
 from slcli.model.frames import load_frame
 from slcli.model.state import OMEGA, POS, QUAT, VEL
 from slcli.scenario.faults import FaultEvent
@@ -52,9 +54,34 @@ def control_period(
     ``team``: indices of the cables the allocation may use (all when None)."""
     frame = load_frame(x, system.controller_plant.quad_attachment_m)
     state = load_state(x, frame[0])
+    if plans_forces(system):  # the planner's forces; team rebuilds are refused up front
+        planner = cast(ForcePlanner, system.allocator)
+        result = planner.plan(state, preview, dt_s, frame[1])
+        return state, planner.wrench_command.copy(), result, result.forces_body_N @ frame[0].T
     wrench = system.load_controller.wrench(state, preview, dt_s)
     result, forces_world = allocate_world(system, x, wrench, frame, team)
     return state, wrench, result, forces_world
+
+
+def plans_forces(system: System) -> bool:
+    """Whether the allocator plans the forces itself (:data:`Capability.FORCE_PLAN`), so that
+    the load controller is not used."""
+    return declares(system.allocator, Capability.FORCE_PLAN)
+
+
+def preview_steps(system: System) -> int:
+    """How many reference samples the period's controller reads."""
+    if plans_forces(system):
+        return cast(ForcePlanner, system.allocator).preview_steps
+    return system.load_controller.preview_steps
+
+
+def reset_controllers(system: System) -> None:
+    """Load controller (or force planner) on the design plant, allocation on the whole team."""
+    system.load_controller.reset(system.controller_plant)
+    if plans_forces(system):
+        cast(ForcePlanner, system.allocator).reset_model(system.controller_plant)
+    system.allocator.reset(team_geometry(system))
 
 
 def allocate_world(

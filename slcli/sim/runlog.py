@@ -67,6 +67,9 @@ class RunLog:
     rotor_arm_m: float
     safety_distance_m: float
     scenario: str = ""
+    # wall time of the load controller + allocation (or force planner) of each period after the
+    # first [us]: the control stack's cost per period, allocation QP included
+    control_time_us: FloatArray = field(default_factory=lambda: np.zeros(0))
     extra: dict[str, FloatArray] = field(default_factory=dict)  # plugin-specific series (N, ...)
     # --- terrain (issue 7); the track along the run is slcli.outputs.terrain_track.run_track ---
     terrain: TerrainSetup | None = None  # the run's terrain and margins (None: flat ground z = 0)

@@ -182,7 +182,12 @@ def test_unstable_controller_diverges_with_readable_log(slcli: Any, tmp_path: Pa
 # 3. Reproducibility: the same config gives the same numbers, bit for bit
 # ---------------------------------------------------------------------------------------------
 
-TIMING_KEYS = ("wall_time_s", "realtime_factor", "qp_solve_time_median_us")
+TIMING_KEYS = (
+    "wall_time_s",
+    "realtime_factor",
+    "qp_solve_time_median_us",
+    "control_time_median_us",
+)
 EXACT_TOPICS = ("/load", "/quadrotors", "/control", "/separation", "/scene", "/tf")
 
 

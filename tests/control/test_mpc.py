@@ -15,7 +15,7 @@ import pytest
 
 from slcli.app.hydra_app import compose_config
 from slcli.config.build import assemble
-from slcli.control.allocation import NullspaceQpAllocator, SolveStatus
+from slcli.control.allocation import AllocationGeometry, NullspaceQpAllocator, SolveStatus
 from slcli.control.lqr import LoadState, LqrLoadController
 from slcli.control.mpc import (
     STATES,
@@ -229,13 +229,14 @@ def test_warm_start_changes_time_not_result(plant, bounds) -> None:
 
 
 def test_state_get_set_replays_a_period(plant) -> None:
-    """The integral (and the plan) restored: the same state and preview give the same wrench."""
+    """The integral restored (a flat vector): the same state and preview give the same wrench
+    (the last plan, not part of the state, only warm-starts the solver)."""
     controller = _mpc(plant)
     state, preview = _state((0.2, 0.1, 0.9)), [_reference()]
     for _ in range(5):
         controller.wrench(state, preview, 0.05)
     saved = controller.get_state()
-    assert np.abs(saved.integral_ms).max() > 0.0
+    assert saved.shape == (3,) and np.abs(saved).max() > 0.0
     first = controller.wrench(state, preview, 0.05)
     controller.wrench(state, preview, 0.05)
     controller.set_state(saved)
@@ -256,7 +257,10 @@ def test_bad_cable_limits_are_rejected_naming_the_key(plant) -> None:
 
 def _forces_mpc(plant: PlantParams, **limits: object) -> MpcForceController:
     controller = MpcForceController(constraints=NullspaceQpAllocator(**limits))  # type: ignore[arg-type]
-    controller.reset(plant)
+    controller.reset_model(plant)
+    controller.reset(
+        AllocationGeometry(plant.load_attachment_m, plant.cable_length_m, plant.cable_stiffness_Npm)
+    )
     return controller
 
 
@@ -276,7 +280,7 @@ def test_first_step_forces_realise_the_wrench_mpc_command_and_keep_separation(pl
     every constraint holds."""
     state, preview = _state((0.3, -0.1, HOVER_Z_M), yaw_deg=70.0), [_reference(yaw_deg=70.0)]
     controller = _forces_mpc(plant)
-    result = controller.forces(state, preview, 0.05)
+    result = controller.plan(state, preview, 0.05)
     assert result.status == SolveStatus.SOLVED
     expected = _mpc(plant, wrench_bounds="none").wrench(state, preview, 0.05)
     g = numpy_geometry_matrix(plant.load_attachment_m)
@@ -303,7 +307,7 @@ def test_force_mpc_warm_start_changes_time_not_result(plant) -> None:
         for _ in range(5):
             if cold:
                 controller.restart_solver()
-            forces.append(controller.forces(state, preview, 0.05).forces_body_N)
+            forces.append(controller.plan(state, preview, 0.05).forces_body_N)
             state.position_m[0] -= 0.01
         runs.append(np.array(forces))
     np.testing.assert_allclose(runs[0], runs[1], rtol=0, atol=1e-6)
@@ -315,7 +319,7 @@ def test_infeasible_limits_give_relaxed_forces_not_a_crash(plant) -> None:
     controller = _forces_mpc(plant, max_force_N=1.0)
     state, preview = _state((0.0, 0.0, HOVER_Z_M)), [_reference()]
     for _ in range(3):
-        result = controller.forces(state, preview, 0.05)
+        result = controller.plan(state, preview, 0.05)
         assert result.status == SolveStatus.RELAXED
         assert np.isfinite(result.forces_body_N).all()
         assert np.linalg.norm(result.forces_body_N, axis=1).max() > 1.0 + 1e-3

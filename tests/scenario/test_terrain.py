@@ -414,7 +414,13 @@ def test_clearance_rows_bind_and_hold_the_margin_in_the_allocation() -> None:
 # Runs
 # ---------------------------------------------------------------------------------------------
 
-TIMING_KEYS = ("wall_time_s", "realtime_factor", "qp_solve_time_median_us", "config_hash")
+TIMING_KEYS = (
+    "wall_time_s",
+    "realtime_factor",
+    "qp_solve_time_median_us",
+    "control_time_median_us",
+    "config_hash",
+)
 
 
 def _comparable(summary: dict[str, Any]) -> dict[str, Any]:
