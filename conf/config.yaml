@@ -10,6 +10,7 @@ defaults:
   - wind: none
   - uncertainty: none
   - fault: none
+  - design: null         # a whole control stack by name (conf/design), none: the groups above
   - scenario: nominal
   - sim: default
   - logging: default
