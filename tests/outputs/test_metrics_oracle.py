@@ -35,6 +35,7 @@ def test_error_tension_thrust_and_timing_metrics_by_hand(make_runlog: Any) -> No
     # position error (0.01, 0.01, 0.01) m everywhere but the last sample (0.03, 0.04, 0): |e| is
     # 0.01 sqrt(3) on 200 samples and 0.05 m on the last.
     log.position_error_m[-1] = (0.03, 0.04, 0.0)
+    log.control_time_us = np.array([300.0, 100.0, 250.0, 200.0])  # the control periods' costs
     summary = _summary(log)
     small = 0.01 * math.sqrt(3.0)
     assert summary["pos_err_final_m"] == pytest.approx(0.05, rel=1e-12)
@@ -55,6 +56,7 @@ def test_error_tension_thrust_and_timing_metrics_by_hand(make_runlog: Any) -> No
     assert summary["realtime_factor"] == pytest.approx(4.0, rel=1e-12)
     assert summary["qp_solves"] == 41 and summary["qp_failures"] == 0
     assert summary["qp_relaxed"] == 0 and summary["qp_solve_time_median_us"] == 60.0
+    assert summary["control_time_median_us"] == 225.0
     assert summary["n_quadrotors"] == 3 and summary["scenario"] == "synthetic"
 
 
