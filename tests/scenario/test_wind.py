@@ -8,13 +8,16 @@ import re
 
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid
 
 from slcli.model.rotation import quaternions_to_matrices
 from slcli.scenario.wind import (
     FT_M,
     KNOT_MPS,
+    MIN_LENGTH_SCALE_M,
     DrydenWind,
     NoWind,
+    dryden_series,
     low_altitude_scales,
 )
 
@@ -35,7 +38,7 @@ def integral_time_scale(x: np.ndarray, dt_s: float, max_lag_s: float) -> float:
     spectrum = np.fft.rfft(x, 2 * n)
     acf = np.fft.irfft(spectrum * np.conj(spectrum))[:n] / np.arange(n, 0, -1)
     lags = int(max_lag_s / dt_s)
-    return float(np.trapezoid(acf[: lags + 1] / acf[0], dx=dt_s))
+    return float(trapezoid(acf[: lags + 1] / acf[0], dx=dt_s))
 
 
 @pytest.mark.parametrize("seed", [1, 2])
@@ -53,6 +56,17 @@ def test_dryden_matches_its_spectrum(seed: int) -> None:
         expected = time_scale if k == 0 else 0.5 * time_scale
         measured = integral_time_scale(turbulence[:, k], dt_s, 6.0 * time_scale)
         assert measured == pytest.approx(expected, rel=0.20), k
+
+
+@pytest.mark.parametrize("length_m", [MIN_LENGTH_SCALE_M, 45.0])
+def test_a_dryden_series_has_unit_variance_down_to_the_shortest_length_scale(
+    length_m: float,
+) -> None:
+    """At the bound (1 m) the discretised filters keep the unit variance of their output."""
+    rng = np.random.default_rng(4)
+    for order in (1, 2):
+        series = dryden_series(order, length_m, length_m / 20.0, 200_000, rng)
+        assert series.std() == pytest.approx(1.0, rel=0.05), order
 
 
 def test_turbulence_axes_follow_the_mean_wind() -> None:

@@ -31,6 +31,7 @@ from slcli.outputs.figures.common import (  # noqa: E402
     XYZ_COLORS,
     distinct_colors,
     finish_axis,
+    label_view_axes,
     new_figure,
     save_figure,
 )
@@ -251,12 +252,23 @@ def _figure_forces_separation(log: RunLog) -> Figure:
     return fig
 
 
-def _equal_aspect_3d(ax: Any, points: FloatArray, pad: float = 0.05) -> None:
-    """Limits from the data range and a box aspect proportional to it (true 1:1:1 scale)."""
+#: The shortest side of a 3-D view's box against its longest. At true scale a long flight (140 m
+#: along x, a few metres across) is a strip with its tick labels piled up: shorter sides are
+#: stretched to this, and the title says by how much.
+MIN_BOX_RATIO = 0.4
+#: Snapshot labels closer than this in the view (fractions of its width and height) would
+#: overlap: they become one label.
+SAME_PLACE = (0.1, 0.03)
+
+
+def _scaled_box_3d(ax: Any, points: FloatArray, pad: float = 0.05) -> str:
+    """Limits from the data range and a box aspect proportional to it (true 1:1:1 scale), with
+    sides shorter than :data:`MIN_BOX_RATIO` of the longest stretched to it. Returns the note
+    on stretched axes ("" at true scale)."""
     pts = points.reshape(-1, 3)
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     if pts.size == 0:
-        return
+        return ""
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     min_span = max(0.05 * float(np.max(hi - lo)), 0.2)  # flat paths still get some depth
     span = np.maximum(hi - lo, min_span)
@@ -265,11 +277,29 @@ def _equal_aspect_3d(ax: Any, points: FloatArray, pad: float = 0.05) -> None:
     ax.set_xlim(centre[0] - half[0], centre[0] + half[0])
     ax.set_ylim(centre[1] - half[1], centre[1] + half[1])
     ax.set_zlim(centre[2] - half[2], centre[2] + half[2])
-    ax.set_box_aspect(tuple(2.0 * half))
+    box = np.maximum(2.0 * half, MIN_BOX_RATIO * 2.0 * half.max())
+    ax.set_box_aspect(tuple(box), zoom=0.9)  # room for the axis labels
+    stretch = box / (2.0 * half)
+    note = ", ".join(f"{name} ×{k:.2g}" for name, k in zip("xyz", stretch, strict=True) if k > 1.05)
+    return f"not to scale: {note} against the longest axis" if note else ""
 
 
 def _snapshot_indices(n_samples: int, count: int = _N_SNAPSHOTS) -> NDArray[np.intp]:
     return np.unique(np.linspace(0, max(n_samples - 1, 0), count).round().astype(np.intp))
+
+
+def _snapshot_groups(places: FloatArray) -> list[list[int]]:
+    """Snapshots (rows of ``places``: where the view shows them, as fractions of its width and
+    height) grouped where they are within :data:`SAME_PLACE` of a group's first: one label for
+    a load that waited there, or passed behind itself."""
+    groups: list[list[int]] = []
+    for k, place in enumerate(places):
+        near = [g for g in groups if np.all(np.abs(places[g[0]] - place) < SAME_PLACE)]
+        if near:
+            near[0].append(k)
+        else:
+            groups.append([k])
+    return groups
 
 
 def _figure_trajectory_3d(log: RunLog) -> Figure:
@@ -311,19 +341,41 @@ def _figure_trajectory_3d(log: RunLog) -> Figure:
         ax.add_collection3d(Line3DCollection(segments, colors="0.25", linewidths=0.9))
         for i in range(n):
             ax.scatter(*p_quad[:, i].T, color=quad_colors[i], marker="X", s=45, depthshade=False)
-        for k, j in enumerate(idx):
-            top = corners[k, :, 2].max()
-            ax.text(p_load[j, 0], p_load[j, 1], top, f" t={log.t_s[j]:.3g}s", fontsize=7)
         drawn += [corners, quad_att]
     ax.plot([], [], color="0.25", lw=0.9, label="cables (snapshots)")
     _draw_lost_vehicles_3d(ax, log)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
-    _equal_aspect_3d(ax, np.concatenate([d.reshape(-1, 3) for d in drawn]))
+    note = _scaled_box_3d(ax, np.concatenate([d.reshape(-1, 3) for d in drawn]))
+    label_view_axes(ax)
+    box = np.asarray(ax.get_box_aspect())
+    fig.set_size_inches(9.0, 5.5 + 2.5 * box[2] / box.max())  # a flat view in a lower figure
+    if idx.size and p_load.shape[0]:
+        _label_snapshots(ax, log.t_s[idx], p_load[idx], corners[:, :, 2].max(axis=1))
     ax.legend(loc="upper left", fontsize="small", ncol=2)
-    ax.set_title(_run_title(log, "Trajectory"))
+    ax.set_title(_run_title(log, "Trajectory") + (f"\n{note}" if note else ""))
     return fig
+
+
+#: Behind a label in a 3-D view: readable over the paths and cables it sits on.
+_LABEL_BOX = {"boxstyle": "round,pad=0.1", "fc": "white", "alpha": 0.7, "lw": 0}
+
+
+def _label_snapshots(ax: Any, t_s: FloatArray, place_m: FloatArray, top_m: FloatArray) -> None:
+    """One label "t=..." per place the view shows the load at at the snapshot times, above it
+    and turned away from the nearer side edge (clear of the tick labels at the view's edges)."""
+    from mpl_toolkits.mplot3d import proj3d  # lazy: only with a 3-D view
+
+    limits = (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())
+    cube = np.array(np.meshgrid(*limits)).reshape(3, -1)
+    cube_2d = np.array(proj3d.proj_transform(*cube, ax.get_proj())[:2]).T
+    lo, size = cube_2d.min(axis=0), np.ptp(cube_2d, axis=0)
+    shown = np.array(proj3d.proj_transform(*place_m[:, :2].T, top_m, ax.get_proj())[:2]).T
+    shown = (shown - lo) / size  # where the view shows each snapshot, 0..1 across it
+    for group in _snapshot_groups(shown):
+        x, y, z = place_m[group[0], 0], place_m[group[0], 1], top_m[group[0]]
+        times = ", ".join(f"{t_s[k]:.3g}" for k in group)
+        across = shown[group[0], 0]
+        side = "right" if across > 0.6 else "left" if across < 0.4 else "center"
+        ax.text(x, y, z, f"t={times} s", fontsize=7, ha=side, va="bottom", bbox=_LABEL_BOX)
 
 
 def _draw_lost_vehicles_3d(ax: Any, log: RunLog) -> None:
