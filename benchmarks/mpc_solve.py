@@ -130,7 +130,7 @@ def main(periods: int = 120) -> dict[str, float]:
             out[f"mpc_{bounds}_{'cold' if cold else 'warm'}_median_us"] = statistics.median(
                 times[1:]
             )
-    boxed = MpcLoadController()
+    boxed = MpcLoadController(wrench_bounds="box")
     boxed.reset(plant)
     condensed = CondensedBox(boxed)
     times = fly(boxed, condensed.wrench, reference, periods, cold=False)

@@ -483,7 +483,7 @@ class MpcLoadController(LoadMpcBase):
         {Capability.LINEAR_GAIN, Capability.INTEGRAL_STATE}
     )
 
-    wrench_bounds: Annotated[str, OneOf(*WRENCH_BOUNDS)] = "box"
+    wrench_bounds: Annotated[str, OneOf(*WRENCH_BOUNDS)] = "polytope"
     min_tension_N: Annotated[float, NON_NEGATIVE] = 0.2
     max_force_N: Annotated[float, POSITIVE] = 6.0
     cone_half_angle_deg: Annotated[float, Range(0.0, 90.0, low_open=True, high_open=True)] = 45.0

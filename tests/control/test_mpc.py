@@ -157,7 +157,7 @@ def test_step_zero_carries_the_lqr_error_vector_and_the_hover_feedforward(plant)
 def test_box_lies_inside_the_cable_limits_and_binds_exactly(plant) -> None:
     """Every corner of the derived box is split (eq. 20) into forces within the cable limits; a
     3 m position error saturates the force on the box's face and the face holds exactly."""
-    controller = _mpc(plant)
+    controller = _mpc(plant, wrench_bounds="box")
     g = numpy_geometry_matrix(plant.load_attachment_m)
     split = g.T @ np.linalg.inv(g @ g.T)
     for corner in itertools.product(*zip(controller.lower, controller.upper, strict=True)):
@@ -175,7 +175,7 @@ def test_box_lies_inside_the_cable_limits_and_binds_exactly(plant) -> None:
 def test_box_turns_with_the_load(plant) -> None:
     """The bounds are load-frame bounds: yawed 90 deg, a world x error meets the box's body-y
     face (the F_y extent), not its x face."""
-    controller = _mpc(plant)
+    controller = _mpc(plant, wrench_bounds="box")
     assert abs(controller.upper[1] - controller.upper[0]) > 1e-3  # the two faces differ
     yawed = controller.wrench(
         _state((3.0, 0.0, HOVER_Z_M), yaw_deg=90.0), [_reference(yaw_deg=90.0)], 0.05
