@@ -38,24 +38,23 @@ def cold_start_s() -> float:
 
 def warm_runs(
     overrides: list[str], repeat: int, out_dir: Path
-) -> tuple[Experiment, list[float], list[float], list[float]]:
+) -> tuple[Experiment, list[float], list[float]]:
     """One warm-up run (JIT and caches), then ``repeat`` timed runs without figures or table:
-    (the last run, the wall times, each run's median QP time and median control period [us])."""
+    (the last run, the wall times, each run's median QP time [us])."""
     overrides = [*overrides, "logging.figures=false", "logging.table=false"]
     run_experiment(overrides, out_dir / "warmup")
-    walls, qp_medians, control_medians = [], [], []
+    walls, qp_medians = [], []
     for k in range(repeat):
         experiment = run_experiment(overrides, out_dir / f"run{k}")
         walls.append(experiment.wall_time_s)
         qp_medians.append(experiment.summary["qp_solve_time_median_us"])
-        control_medians.append(experiment.summary["control_time_median_us"])
-    return experiment, walls, qp_medians, control_medians
+    return experiment, walls, qp_medians
 
 
 def bench(overrides: list[str], repeat: int) -> dict[str, Any]:
     cold = cold_start_s()
     with tempfile.TemporaryDirectory() as tmp:
-        experiment, walls, qp_medians, control_medians = warm_runs(overrides, repeat, Path(tmp))
+        experiment, walls, qp_medians = warm_runs(overrides, repeat, Path(tmp))
     summary = experiment.summary
     wall = float(np.median(walls))
     dt = float(experiment.cfg.sim.dt_s)
@@ -67,8 +66,9 @@ def bench(overrides: list[str], repeat: int) -> dict[str, Any]:
         "physics_dt_s": dt,
         "steps_per_s": summary["sim_time_s"] / dt / wall,
         "qp_solve_time_median_us": float(np.median(qp_medians)),
-        # load controller + allocation (or a force planner such as the cable-force MPC)
-        "control_time_median_us": float(np.median(control_medians)),
+        # load controller + allocation (or a force planner such as the cable-force MPC), the
+        # median over the periods of the last run
+        "control_time_median_us": summary["control_time_median_us"],
         "n_quadrotors": summary["n_quadrotors"],
         "cold_start_s": cold,
         "repeat": repeat,
