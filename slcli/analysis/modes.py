@@ -28,7 +28,9 @@ from slcli.analysis.kick_validation import validate_kick
 from slcli.analysis.mode_records import KickValidation, Mode
 from slcli.analysis.period_map import PeriodMap, smooth_plant, steady_reference
 from slcli.control.capabilities import Capability, declares
+from slcli.errors import ConfigError
 from slcli.sim.loop import linear_gain
+from slcli.sim.period import plans_forces
 from slcli.sim.system import System
 
 
@@ -106,6 +108,14 @@ def analyze_system(
     validate: bool = True,
 ) -> Analysis:
     """Trim, linearise, decompose and (``validate``) kick the least-damped mode."""
+    if plans_forces(system):
+        allocator = type(system.allocator)
+        raise ConfigError(
+            f"allocation ({allocator.__module__}.{allocator.__name__}): the analysis freezes "
+            "the eq. 22 allocation at the trim and this design plans the cable forces over a "
+            "horizon instead (use load_controller=mpc with allocation=nullspace_qp for the "
+            "wrench MPC linearised about its trim)"
+        )
     reference = steady_reference(system, time_s)
     linear = PeriodMap(system, reference, smooth_plant(system.plant))
     exact = PeriodMap(system, reference)  # eq. 11 as simulated, for the kick

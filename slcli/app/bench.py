@@ -2,7 +2,9 @@
 
 Logging (MCAP at the configured rate) is included, plotting excluded. Cold start (interpreter,
 imports, config composition and loading the compiled kernels from numba's on-disk cache) is
-measured apart in a fresh subprocess.
+measured apart in a fresh subprocess. Per period: ``qp_solve_time_median_us`` is the
+allocation's QP, ``control_time_median_us`` the whole control period (load controller, e.g. the
+wrench MPC, plus allocation; or the cable-force MPC alone).
 """
 
 from __future__ import annotations
@@ -64,6 +66,9 @@ def bench(overrides: list[str], repeat: int) -> dict[str, Any]:
         "physics_dt_s": dt,
         "steps_per_s": summary["sim_time_s"] / dt / wall,
         "qp_solve_time_median_us": float(np.median(qp_medians)),
+        # load controller + allocation (or a force planner such as the cable-force MPC), the
+        # median over the periods of the last run
+        "control_time_median_us": summary["control_time_median_us"],
         "n_quadrotors": summary["n_quadrotors"],
         "cold_start_s": cold,
         "repeat": repeat,
