@@ -45,8 +45,9 @@ from slcli.control.constraints import (
     constraint_count,
     constraint_rows,
 )
+from slcli.control.horizon_qp import HorizonQp
 from slcli.control.lqr import LoadState
-from slcli.control.mpc import STATES, HorizonQp, LoadMpcBase, ModelPreview, frame_matrix
+from slcli.control.mpc import STATES, LoadMpcBase, ModelPreview, frame_matrix
 from slcli.model.params import PlantParams
 from slcli.rules import POSITIVE, Range
 from slcli.scenario.trajectory import ReferencePoint
