@@ -69,6 +69,7 @@ nav:
       - Reproduction: results/reproduction.md
       - Closed-loop modes: results/modes.md
       - Tuning: results/tuning.md
+      - Model predictive control: mpc.md
       - Studies: results/studies.md
       - Faults: results/faults.md
       - Terrain: results/terrain.md

@@ -218,8 +218,9 @@ def config_page() -> str:
                 continue
             rows = list(config_rows({group: node}, Config, ""))
             parts += [table(CONFIG_HEADER, rows), ""]
-    for group in ("sweep", "experiment"):
-        names = ", ".join(f"`+{group}={o}`" for o in group_options(group))
+    for group in ("design", "sweep", "experiment"):
+        plus = "+" if group in PLUS_GROUPS else ""
+        names = ", ".join(f"`{plus}{group}={o}`" for o in group_options(group))
         parts += ["", f"### `{group}`", "", f"Presets of other keys: {names} (`conf/{group}/`)."]
     return "\n".join(parts) + "\n"
 
@@ -300,6 +301,10 @@ METRICS: dict[str, tuple[str, str]] = {
     "qp_failures": ("allocation periods whose QP was infeasible or failed numerically", NEVER),
     "qp_relaxed": ("allocation periods solved by the elastic (relaxed) QP", NEVER),
     "qp_solve_time_median_us": ("median wall time of one allocation", NEVER),
+    "control_time_median_us": (
+        "median wall time of one control period: load controller and allocation (eq. 12-22)",
+        NEVER,
+    ),
     "agl_err_rms_m": ("RMS of the load's height above ground minus its target", DIVERGED),
     "agl_err_max_m": ("largest \\|height above ground - target\\|", DIVERGED),
     "clearance_min_load_m": ("closest approach of the load's lowest point to the ground", DIVERGED),
