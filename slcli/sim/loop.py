@@ -80,6 +80,8 @@ class Outcome:
     log: RunLog
     lqr_gain: np.ndarray | None  # the load controller's linear gain; None: a design without one
     sim_time_s: float
+    #: the loop and the log, from the kernel's machine code on: a first run's compile (or a
+    #: cache load) is not the simulation's speed, so the real-time factor leaves it out
     wall_time_s: float
 
 
@@ -320,11 +322,11 @@ def simulate(
     should_stop: Callable[[], bool] = lambda: False,
 ) -> Outcome:
     """Run the scenario of ``system`` and return its outcome (never raises on divergence)."""
-    wall_start = time.perf_counter()
     p, s, gains = system.plant, system.settings, system.quad_controller.gains()
     with CompileAhead(p, system.controller_plant, gains, s.limits) as ahead:
         run = set_up(system)  # the compile child (a cold cache) runs meanwhile
         physics = bind_kernel(run, ahead, should_stop)
+    wall_start = time.perf_counter()
     ending = run_periods(run, physics, should_stop)
     log = close_log(run, ending)
     return Outcome(
