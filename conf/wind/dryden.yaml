@@ -9,3 +9,4 @@ sigma_mps: null            # [u, v, w] [m/s]; replaces the low-altitude formulas
 length_scale_m: null       # [u, v, w] [m]; replaces the low-altitude formulas
 seed: 0                    # the realisation
 points_per_length: 20.0    # field grid points per shortest length scale
+onset_s: 0.0               # mean and turbulence rise linearly from still air over the first onset_s [s]

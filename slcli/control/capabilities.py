@@ -19,6 +19,11 @@ class Capability(enum.Enum):
     #: allocator: the eq. 22 rows h(F) <= 0 and their null-space Jacobian, which the closed-loop
     #: analysis freezes at the trim (``slcli analyze``). :class:`ConstrainedAllocator`.
     CONSTRAINT_ROWS = "constraint_rows"
+    #: load controller: it estimates the external forces on the load and each quadrotor from
+    #: the state: the loop calls ``observe(x, dt_s)`` at the start of every
+    #: period after the first and holds ``held_forces(F_world)`` in the kernel (eq. 23 then
+    #: compensates each quadrotor's estimate). :class:`DisturbanceEstimator`.
+    DISTURBANCE_ESTIMATE = "disturbance_estimate"
 
 
 def declares(plugin: object, capability: Capability) -> bool:

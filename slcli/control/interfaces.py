@@ -112,6 +112,19 @@ class LinearGain(LoadController, Protocol):
     gain: np.ndarray  # (6, 12), or (6, 15) with the LQI states
 
 
+class DisturbanceEstimator(LoadController, Protocol):
+    """:data:`Capability.DISTURBANCE_ESTIMATE`: a load controller that estimates the external
+    forces on the bodies once per period and corrects the quadrotors' held forces."""
+
+    def observe(self, x: np.ndarray, dt_s: float) -> None:
+        """A sample at the full state ``x`` (slcli.model.state), ``dt_s`` [s] after the last."""
+        ...
+
+    def held_forces(self, forces_world_N: np.ndarray) -> np.ndarray:
+        """The (n, 3) [N] force each quadrotor's eq. 23 receives for the allocated forces."""
+        ...
+
+
 class Allocator(Protocol):
     """Allocator family (report §3.2): cable forces for a load wrench, in the load body frame.
 

@@ -93,14 +93,35 @@ def _mean_vector(mean_mps: Sequence[float]) -> np.ndarray:
     return np.asarray(mean_mps, dtype=float)
 
 
+def with_onset(wind_mps: np.ndarray, t_s: np.ndarray, onset_s: float) -> np.ndarray:
+    """``wind_mps`` (N, 3) scaled by min(t / onset_s, 1): a wind that rises linearly from still
+    air over the first ``onset_s`` [s] (0: the whole wind from t = 0). The team starts from a
+    still-air trim, so without an onset it meets the wind as one step gust."""
+    if onset_s > 0:
+        wind_mps = wind_mps * np.clip(np.asarray(t_s, dtype=float) / onset_s, 0.0, 1.0)[:, None]
+    return wind_mps
+
+
 @dataclass(frozen=True)
 class ConstantWind(_SteadyWind):
-    """A steady wind, ``mean_mps`` in the world frame (m/s; [5, 0, 0] blows towards +x)."""
+    """A steady wind, ``mean_mps`` in the world frame (m/s; [5, 0, 0] blows towards +x), rising
+    from still air over the first ``onset_s`` [s] (:func:`with_onset`)."""
 
     mean_mps: Vector3 = (0.0, 0.0, 0.0)
+    onset_s: Annotated[float, NON_NEGATIVE] = 0.0
 
     def steady_mps(self) -> np.ndarray:
         return _mean_vector(self.mean_mps)
+
+    def sample(
+        self,
+        t_s: np.ndarray,
+        position_m: np.ndarray,
+        velocity_mps: np.ndarray,
+        ground_height: GroundHeight | None,
+    ) -> np.ndarray:
+        steady = super().sample(t_s, position_m, velocity_mps, ground_height)
+        return with_onset(steady, t_s, self.onset_s)
 
 
 @dataclass(frozen=True)
@@ -212,7 +233,8 @@ class DrydenWind:
     ``height_m`` above ground (null: the mean height of the load's reference above the ground);
     ``sigma_mps`` and ``length_scale_m`` (u, v, w) replace them when given. ``seed`` picks the
     realisation; ``points_per_length`` sets the field's grid (points per shortest length scale;
-    the field is interpolated linearly between them).
+    the field is interpolated linearly between them). The whole wind, mean and turbulence,
+    rises from still air over the first ``onset_s`` [s] (:func:`with_onset`).
     """
 
     mean_mps: Vector3 = (0.0, 0.0, 0.0)
@@ -223,6 +245,7 @@ class DrydenWind:
     length_scale_m: Annotated[Sequence[float], Length(3), POSITIVE] | None = None
     seed: Annotated[int, NON_NEGATIVE] = 0
     points_per_length: Annotated[float, Range(2.0)] = 20.0
+    onset_s: Annotated[float, NON_NEGATIVE] = 0.0
 
     def __post_init__(self) -> None:
         if self.intensity is None and self.wind_at_6m_mps is None and self.sigma_mps is None:
@@ -270,7 +293,7 @@ class DrydenWind:
             rng = np.random.default_rng(streams[k])
             series = dryden_series(order, scales.length_scale_m[k], step, n_points, rng)
             components[:, k] = scales.sigma_mps[k] * np.interp(path, grid, series)
-        return mean + components @ turbulence_axes(mean).T
+        return with_onset(mean + components @ turbulence_axes(mean).T, t, self.onset_s)
 
     def reseeded(self, seed: int) -> DrydenWind:
         return replace(self, seed=seed)

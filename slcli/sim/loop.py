@@ -23,6 +23,7 @@ from tqdm import tqdm
 from slcli.control.allocation import AllocationResult
 from slcli.control.capabilities import Capability, declares
 from slcli.control.interfaces import (
+    DisturbanceEstimator,
     LinearGain,
     LoadController,
     ReferencePreview,
@@ -111,6 +112,8 @@ class Run:
     result: AllocationResult
     team: np.ndarray | None = None  # the cable indices the allocation uses; None: all
     failing_since_s: float | None = None
+    #: the load controller when it declares Capability.DISTURBANCE_ESTIMATE, else None
+    estimator: DisturbanceEstimator | None = None
     wrenches: np.ndarray = field(init=False)
     allocated: np.ndarray = field(init=False)
     alloc_results: list[AllocationResult] = field(default_factory=list)
@@ -188,9 +191,15 @@ def set_up(system: System) -> Run:
         scratch=Scratch(np.zeros((6, x.size)), np.zeros((n, 4))),
         faults=runtime.flags,
     )
-    return Run(
-        system, steps_per_period, n_steps, n_periods, reference, tables, runtime, wrench, result
+    estimator = (
+        cast(DisturbanceEstimator, system.load_controller)
+        if declares(system.load_controller, Capability.DISTURBANCE_ESTIMATE)
+        else None
     )
+    return Run(
+        system, steps_per_period, n_steps, n_periods, reference, tables, runtime, wrench, result,
+        estimator=estimator,
+    )  # fmt: skip
 
 
 def bind_kernel(run: Run, ahead: CompileAhead, should_stop: Callable[[], bool]) -> Any:
@@ -216,6 +225,9 @@ def begin_period(run: Run, period: int, should_stop: Callable[[], bool]) -> Endi
     and its records; the first ending found, if any."""
     system, runtime, s = run.system, run.runtime, run.system.settings
     x, forces_world = run.tables.x, run.tables.allocated_force
+    if run.estimator is not None and period > 0:  # the kernel holds F_i - d_i, not F_i
+        forces_world = run.allocated[period - 1]
+        run.estimator.observe(x, s.allocation_period_s)
     first = period * run.steps_per_period
     t_s = first * s.dt_s
     detected = runtime.detect(t_s, x)
@@ -238,6 +250,8 @@ def begin_period(run: Run, period: int, should_stop: Callable[[], bool]) -> Endi
     run.alloc_results.append(run.result)
     run.wrenches[period] = run.wrench
     run.allocated[period] = forces_world
+    if run.estimator is not None:
+        forces_world = run.estimator.held_forces(forces_world)
     run.tables = run.tables._replace(allocated_force=forces_world)
     if ending := allocation_ending(run.failing_since_s, t_s, s.infeasible_after_s, first):
         return ending

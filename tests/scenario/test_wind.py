@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from slcli.model.rotation import quaternions_to_matrices
 from slcli.scenario.wind import (
     FT_M,
     KNOT_MPS,
+    ConstantWind,
     DrydenWind,
     NoWind,
     low_altitude_scales,
@@ -115,6 +117,22 @@ def test_bad_wind_values_name_the_key(compose, overrides: list[str], message: st
 
     with pytest.raises(ConfigError, match=re.escape(message)):
         assemble(compose(*overrides))
+
+
+def test_onset_raises_the_whole_wind_linearly_from_still_air() -> None:
+    """onset_s = 4: zero at t = 0, half at 2 s, the whole wind from 4 s; the same for the
+    turbulence; onset_s = 0 (the default) is the wind from t = 0."""
+    t = np.array([0.0, 1.0, 2.0, 4.0, 9.0])
+    still = np.zeros((t.size, 3))
+    scale = np.array([0.0, 0.25, 0.5, 1.0, 1.0])[:, None]
+    mean = np.array([2.0, -1.0, 0.5])
+    steady = ConstantWind(mean_mps=tuple(mean), onset_s=4.0).sample(t, still, still, None)
+    np.testing.assert_allclose(steady, scale * mean, rtol=1e-12)
+    assert np.array_equal(ConstantWind(mean_mps=tuple(mean)).sample(t, still, still, None)[0], mean)
+    gusty = DrydenWind(mean_mps=(3.0, 0.0, 0.0), intensity="light", height_m=10.0, seed=3)
+    full = gusty.sample(t, still, still, None)
+    rising = replace(gusty, onset_s=4.0).sample(t, still, still, None)
+    np.testing.assert_allclose(rising, scale * full, rtol=1e-12)
 
 
 def test_still_air_samples_zero() -> None:
