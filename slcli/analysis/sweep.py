@@ -80,8 +80,10 @@ def write_sweep_outputs(sweep_dir: Path, plots: list[dict[str, Any]]) -> pd.Data
     write_text_atomic(sweep_dir / "sweep_summary.md", markdown_table(table))
     if plots and not table.empty:
         from slcli.analysis.sweep_plots import (  # lazy: matplotlib
+            panel_table,
             plot_sweep_heatmap,
             plot_sweep_line,
+            plot_sweep_panels,
         )
 
         for spec in plots:
@@ -90,7 +92,17 @@ def write_sweep_outputs(sweep_dir: Path, plots: list[dict[str, Any]]) -> pd.Data
                 continue
             out = sweep_dir / f"{spec.get('name', metric)}.png"
             title = spec.get("title", "")
-            if spec.get("y") and spec["y"] in table:
+            if spec.get("panels") and spec["panels"] in table:
+                interval = (spec["low"], spec["high"]) if "low" in spec and "high" in spec else None
+                options = {
+                    "panels": spec["panels"],
+                    "group": spec.get("group"),
+                    "interval": interval,
+                }
+                plot_sweep_panels(table, x, metric, out, title=title, **options)
+                text = panel_table(table, x, metric, **options)
+                write_text_atomic(out.with_suffix(".md"), f"# {title or metric}\n\n{text}")
+            elif spec.get("y") and spec["y"] in table:
                 plot_sweep_heatmap(table, x, spec["y"], metric, out, title=title)
             else:
                 plot_sweep_line(table, x, metric, out, title=title, group=spec.get("group"))

@@ -243,3 +243,82 @@ def plot_sweep_heatmap(
     width_chars = int(fig.get_figwidth() * CHARS_PER_INCH)
     ax.set_title(textwrap.fill((title or f"{metric} over {x} × {y}") + note, width_chars))
     return save_figure(fig, Path(out_path), 110)
+
+
+def plot_sweep_panels(
+    df: pd.DataFrame,
+    x: str,
+    metric: str,
+    out_path: Path,
+    *,
+    panels: str,
+    group: str | None = None,
+    interval: tuple[str, str] | None = None,
+    title: str = "",
+) -> Path:
+    """Metric vs one swept value, one panel per ``panels`` value and one line per ``group``
+    value, with the ``interval`` columns (low, high) as error bars (a study's Wilson interval)."""
+    panel_values = _sorted_unique(df[panels])
+    fig = new_figure(4.0, 4.5 * max(len(panel_values), 1))
+    axes = np.atleast_1d(fig.subplots(1, max(len(panel_values), 1), sharey=True))
+    groups = _sorted_unique(df[group]) if group is not None and group in df else [None]
+    colors = distinct_colors(len(groups))
+    for ax, panel in zip(axes, panel_values, strict=False):
+        for color, g in zip(colors, groups, strict=True):
+            sel = df[panels] == panel
+            if g is not None:
+                sel &= df[group] == g
+            rows = df[sel].sort_values(x)
+            xs = pd.to_numeric(rows[x], errors="coerce").to_numpy(dtype=float)
+            ys = pd.to_numeric(rows[metric], errors="coerce").to_numpy(dtype=float)
+            errors = None
+            if interval is not None and all(c in rows for c in interval):
+                low, high = (
+                    pd.to_numeric(rows[c], errors="coerce").to_numpy(float) for c in interval
+                )
+                errors = np.vstack([ys - low, high - ys])
+            ax.errorbar(
+                xs, ys, yerr=errors, fmt="o-", ms=4, lw=1.3, capsize=3, color=color,
+                label=metric if g is None else f"{g}",
+            )  # fmt: skip
+        ax.set_title(f"{panels} = {_fmt_tick(panel)}", fontsize=9)
+        ax.set_xlabel(x)
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel(metric)
+    axes[0].legend(fontsize=8, title=group)
+    width_chars = int(fig.get_figwidth() * CHARS_PER_INCH)
+    fig.suptitle(textwrap.fill(title or f"{metric} over {x}", width_chars))
+    return save_figure(fig, Path(out_path), 110)
+
+
+def panel_table(
+    df: pd.DataFrame,
+    x: str,
+    metric: str,
+    *,
+    panels: str,
+    group: str | None = None,
+    interval: tuple[str, str] | None = None,
+) -> str:
+    """The data of :func:`plot_sweep_panels` as one Markdown table: a row per ``x`` value, a
+    column per (panel, group), cells "metric [low, high]"."""
+    keys = [panels] + ([group] if group is not None and group in df else [])
+    columns = sorted({tuple(row) for row in df[keys].itertuples(index=False)}, key=str)
+    header = "| " + x + " | " + " | ".join(" / ".join(map(_fmt_tick, c)) for c in columns) + " |"
+    lines = [header, "|" + "---:|" * (len(columns) + 1)]
+    for xv in _sorted_unique(df[x]):
+        cells = []
+        for c in columns:
+            sel = df[x] == xv
+            for key, value in zip(keys, c, strict=True):
+                sel &= df[key] == value
+            if not sel.any():
+                cells.append("")
+                continue
+            row = df[sel].iloc[0]
+            text = f"{float(row[metric]):.3f}"
+            if interval is not None and all(k in row for k in interval):
+                text += f" [{float(row[interval[0]]):.3f}, {float(row[interval[1]]):.3f}]"
+            cells.append(text)
+        lines.append(f"| {_fmt_tick(xv)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

@@ -44,7 +44,8 @@ class SweepSummaryCallback(Callback):
             write_tuning_outputs(sweep_dir, table)
         ok = int((table["status"] == "ok").sum()) if "status" in table else 0
         print(f"sweep: {len(table)} jobs, {ok} ok; table in {sweep_dir / 'sweep_summary.csv'}")
-        if config.get("study") is not None:  # issue 16: study shards -> one study table
+        # study shards -> one study table; a sweep of whole studies (shards = 1) keeps one each
+        if config.get("study") is not None and int(config.study.get("shards", 1)) > 1:
             from slcli.app.study import merge_study_shards  # lazy: start-up time
 
             merge_study_shards(config, sweep_dir)

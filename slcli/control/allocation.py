@@ -189,6 +189,10 @@ class ConstrainedAllocatorBase:
     """Shared settings and state of the eq. 22 allocators."""
 
     safety_distance_m: Annotated[float, NON_NEGATIVE] = 1.45
+    #: the separation rows keep d_s + this margin [m] between the predicted positions, so that
+    #: the quadrotors' lag behind them (a wind's transients) stays clear of d_s, which the run's
+    #: metrics still measure against
+    separation_margin_m: Annotated[float, NON_NEGATIVE] = 0.0
     min_tension_N: Annotated[float, NON_NEGATIVE] = 0.2
     max_force_N: Annotated[float, POSITIVE] = 6.0
     cone_half_angle_deg: Annotated[float, Range(0.0, 90.0, low_open=True, high_open=True)] = 45.0
@@ -207,7 +211,7 @@ class ConstrainedAllocatorBase:
 
     def _limits(self) -> ConstraintLimits:
         return ConstraintLimits(
-            self.safety_distance_m,
+            self.safety_distance_m + self.separation_margin_m,
             self.min_tension_N,
             self.max_force_N,
             cone_polygon(self.cone_half_angle_deg, self.cone_faces),
