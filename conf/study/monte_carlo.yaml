@@ -1,13 +1,19 @@
 # @package _global_
 # Monte-Carlo study (issue 16): N samples of the chosen scenario with the plant drawn around its
-# nominal values (uncertainty: typical, 5-10 %) in moderate Dryden turbulence; controllers keep
-# their nominal design. One Hydra job; the samples run over all cores.
+# nominal values (uncertainty: typical, 5-10 %) in light Dryden turbulence without a mean wind,
+# rising over the first 10 s (the report's design failed 5 of 8 such samples, docs/wind.md
+# §6; with moderate turbulence or a steady 3 m/s wind it fails all, which measures nothing);
+# controllers keep their nominal design. One Hydra job; the samples run over all cores.
 #   slcli run +study=monte_carlo study.samples=1000 study.seed=1 [scenario=...] [overrides]
 #   slcli run +study=monte_carlo study.only=17          # sample 17 alone, with its full log
 #   slcli run -m +study=monte_carlo study.shards=4 study.shard=0,1,2,3 hydra/launcher=submitit_slurm
 defaults:
   - override /wind: dryden
   - override /uncertainty: typical
+wind:
+  mean_mps: [0.0, 0.0, 0.0]
+  intensity: light
+  onset_s: 10.0
 study:
   samples: 100
   seed: 0

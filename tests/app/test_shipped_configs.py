@@ -141,6 +141,11 @@ def test_every_shipped_option_builds_and_flies(compose: Any, group: str, option:
 
 
 SWEEPS = sorted(p.stem for p in (conf_dir() / "sweep").glob("*.yaml"))
+#: What a study job writes to its summary.json (slcli.app.study), for a sweep of studies.
+STUDY_SUMMARY_KEYS = {
+    "study_samples", "study_failures", "failure_probability", "failure_probability_low",
+    "failure_probability_high",
+}  # fmt: skip
 
 
 def _ends(key: str, values: Any) -> list[Any]:
@@ -187,10 +192,14 @@ def test_shipped_sweep_composes_and_validates_at_its_corners(
             max_thrust_N=1.0, settling_tolerance_m=0.01, lqr_gain=np.zeros((6, 12)), cfg_hash="",
         )
     )  # fmt: skip
+    if any("study" in str(entry) for entry in spec.get("defaults", [])):  # a sweep of studies
+        summary_keys |= STUDY_SUMMARY_KEYS
+    swept = {key.lstrip("+") for key in grid}  # +experiment=...: the table's "experiment"
     for plot in spec.get("sweep_plots", []):
-        assert plot["metric"] in summary_keys, plot
-        for axis in ("x", "y", "group"):
-            assert axis not in plot or plot[axis] in grid, plot
+        for key in ("metric", "low", "high"):
+            assert key not in plot or plot[key] in summary_keys, plot
+        for axis in ("x", "y", "group", "panels"):
+            assert axis not in plot or plot[axis] in swept, plot
 
 
 def test_one_shipped_sweep_runs_with_its_table_and_plot(

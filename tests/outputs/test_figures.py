@@ -13,7 +13,12 @@ import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from slcli.analysis.sweep_plots import plot_sweep_heatmap, plot_sweep_line
+from slcli.analysis.sweep_plots import (
+    panel_table,
+    plot_sweep_heatmap,
+    plot_sweep_line,
+    plot_sweep_panels,
+)
 from slcli.model.frames import BOX_EDGES, box_corners
 from slcli.model.rotation import quaternions_to_matrices
 from slcli.outputs.figures import run as run_figures
@@ -124,6 +129,28 @@ def test_sweep_line(tmp_path: Path, sweep_df: pd.DataFrame) -> None:
         sweep_df, "mass_kg", "rms_m", tmp_path / "grouped.png", title="RMS", group="n_quads"
     )
     _assert_valid_png(out)
+    _no_part_files(tmp_path)
+
+
+def test_sweep_panels_and_their_table(tmp_path: Path) -> None:
+    """A panel per turbulence, a line per design with its interval; the table has a row per
+    speed and a "p [low, high]" cell per (panel, design), empty where a job is missing."""
+    df = pd.DataFrame(
+        {
+            "speed": [0, 3, 0, 3, 0],
+            "design": ["a", "a", "b", "b", "a"],
+            "w20": [0.0, 0.0, 0.0, 0.0, 7.7],
+            "p": [0.1, 0.5, 0.0, 1.0, 0.25],
+            "low": [0.02, 0.3, 0.0, 0.7, 0.1],
+            "high": [0.4, 0.7, 0.3, 1.0, 0.5],
+        }
+    )
+    options = {"panels": "w20", "group": "design", "interval": ("low", "high")}
+    _assert_valid_png(plot_sweep_panels(df, "speed", "p", tmp_path / "panels.png", **options))
+    lines = panel_table(df, "speed", "p", **options).splitlines()
+    assert lines[0] == "| speed | 0 / a | 0 / b | 7.7 / a |"
+    assert lines[2] == "| 0 | 0.100 [0.020, 0.400] | 0.000 [0.000, 0.300] | 0.250 [0.100, 0.500] |"
+    assert lines[3] == "| 3 | 0.500 [0.300, 0.700] | 1.000 [0.700, 1.000] |  |"
     _no_part_files(tmp_path)
 
 
