@@ -302,6 +302,13 @@ class PeriodMap:
                 f"the analysis linearises the loop through the controller's state and this "
                 f"design has no {' or '.join(missing)} (slcli.control.interfaces.LoadController)"
             )
+        if declares(controller, Capability.DISTURBANCE_ESTIMATE):
+            raise ConfigError(
+                f"load_controller ({type(controller).__module__}.{type(controller).__name__}): "
+                "the analysis's period map has no disturbance observer step (it holds the "
+                "allocated forces, not the estimate's held forces); allowed: a design without "
+                "Capability.DISTURBANCE_ESTIMATE"
+            )
         self.controller: LoadController = controller
         self.model: PlantParams = system.controller_plant  # the controllers' design
         controller.reset(self.model)

@@ -98,3 +98,13 @@ def test_the_analysis_names_the_state_a_design_lacks(compose: Callable[..., Any]
     assert simulate(system).status == "ok"  # the run does not need the state
     with pytest.raises(ConfigError, match="has no get_state or set_state"):
         PeriodMap(system, steady_reference(system, 5.0))
+
+
+def test_the_analysis_refuses_a_design_with_a_disturbance_estimate(
+    compose: Callable[..., Any],
+) -> None:
+    """The period map holds the allocated forces; a design that hands the kernel other held
+    forces (Capability.DISTURBANCE_ESTIMATE) is named in one line instead of linearised wrong."""
+    system = assemble(compose("scenario=hover", "+experiment=wind_robust"))
+    with pytest.raises(ConfigError, match=r"DisturbanceRejectingLqr\): the analysis's period map"):
+        PeriodMap(system, steady_reference(system, 5.0))
