@@ -21,7 +21,8 @@ from slcli.analysis.study import StudySettings, failure_correlations, study_stat
 from slcli.outputs.mcap import read_topic_messages
 from tests.images import assert_drawn_png
 
-#: A short, cheap study: 6 samples of 3 s of the nominal maneuver in light turbulence.
+#: A short, cheap study: 6 samples of 3 s of the nominal maneuver in light turbulence, the
+#: whole wind from t = 0.
 SMALL = [
     "+study=monte_carlo",
     "study.samples=6",
@@ -29,6 +30,7 @@ SMALL = [
     "scenario.duration_s=3",
     "wind.intensity=light",
     "wind.mean_mps=[1,0,0]",
+    "wind.onset_s=0",
     "study.failure_below={separation_min_m:1.43}",
 ]
 
