@@ -15,6 +15,7 @@ wind:
   intensity: light
   onset_s: 10.0
 study:
+  _target_: slcli.analysis.study.StudySettings  # its fields' allowed values: see there
   samples: 100
   seed: 0
   only: null          # rerun sample i alone with its full log (MCAP, figures)

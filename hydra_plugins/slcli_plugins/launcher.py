@@ -1,11 +1,12 @@
-"""The local parallel launcher: Hydra's joblib launcher with each job isolated from the others.
+"""The local launchers: Hydra's joblib and basic launchers, each job isolated from the others.
 
 Hydra's launcher lets one job take the sweep down twice over: a value its config cannot hold
 (``plant.load.mass_kg=0.4,abc``) raises while the job is composed, and a job whose process dies
 (a crash in compiled code, the kernel's OOM killer) breaks the worker pool. Here a job that cannot
 be composed gets its row (summary.json ``invalid`` with the reason) and the sweep goes on; after a
 broken pool, every job without a summary runs again alone in a fresh worker, so the one that dies
-again is marked ``crashed`` and the others still run.
+again is marked ``crashed`` and the others still run. ``hydra/launcher=basic`` runs the jobs one
+after another in this process, each composed and isolated the same way.
 """
 
 from __future__ import annotations
@@ -14,15 +15,18 @@ import contextlib
 import json
 import os
 import signal
+import sys
 import threading
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from hydra._internal.core_plugins.basic_launcher import BasicLauncher
 from hydra.core.singleton import Singleton
 from hydra.core.utils import JobReturn, JobStatus, setup_globals
 from hydra.types import HydraContext, TaskFunction
 from hydra_plugins.hydra_joblib_launcher.joblib_launcher import JoblibLauncher
+from hydra_plugins.hydra_submitit_launcher.submitit_launcher import LocalLauncher, SlurmLauncher
 from omegaconf import DictConfig, OmegaConf
 
 from hydra_plugins.slcli_plugins.jobs import execute_job
@@ -63,11 +67,82 @@ def execute_isolated(
     try:
         return execute_job(idx, overrides, hydra_context, config, task_function, singleton_state)
     except Exception as error:  # composing this job's config failed: its row says why
-        job_dir = Path(str(config.hydra.sweep.dir)) / str(idx)
-        _job_row(job_dir, overrides, "invalid", first_line(error))
-        return JobReturn(
-            overrides=list(overrides), status=JobStatus.COMPLETED, _return_value=EXIT_CONFIG
-        )
+        return invalid_job(config, idx, overrides, error)
+
+
+def invalid_job(
+    config: DictConfig, idx: int, overrides: Sequence[str], error: Exception
+) -> JobReturn:
+    """The row of a job whose config could not be composed (``invalid``, the reason), exit 2."""
+    job_dir = Path(str(config.hydra.sweep.dir)) / str(idx)
+    _job_row(job_dir, overrides, "invalid", first_line(error))
+    return JobReturn(
+        overrides=list(overrides), status=JobStatus.COMPLETED, _return_value=EXIT_CONFIG
+    )
+
+
+class _IsolatedSubmititJob:
+    """A submitit job (``hydra/launcher=submitit_local``, ``submitit_slurm``) that cannot be
+    composed gets its row instead of failing the sweep (it is composed in the job's process)."""
+
+    config: DictConfig | None
+
+    def __call__(
+        self,
+        sweep_overrides: list[str],
+        job_dir_key: str,
+        job_num: int,
+        job_id: str,
+        singleton_state: dict[Any, Any],
+    ) -> JobReturn:
+        try:
+            return super().__call__(  # type: ignore[misc]
+                sweep_overrides, job_dir_key, job_num, job_id, singleton_state
+            )
+        except Exception as error:  # run_job keeps the task's own errors: this is composing
+            assert self.config is not None
+            return invalid_job(self.config, job_num, sweep_overrides, error)
+
+
+class IsolatingLocalLauncher(_IsolatedSubmititJob, LocalLauncher):
+    """``hydra/launcher=submitit_local``, each job isolated."""
+
+
+class IsolatingSlurmLauncher(_IsolatedSubmititJob, SlurmLauncher):
+    """``hydra/launcher=submitit_slurm``, each job isolated."""
+
+
+def register_isolating_submitit() -> None:
+    """``hydra/launcher=submitit_local`` / ``submitit_slurm`` name the isolating launchers: the
+    submitit plugin's own config nodes (its ConfigStore entries), with their target replaced."""
+    from hydra.core.config_store import ConfigStore
+    from hydra_plugins.hydra_submitit_launcher.config import LocalQueueConf, SlurmQueueConf
+
+    store = ConfigStore.instance()
+    for name, node, launcher in (
+        ("submitit_local", LocalQueueConf, IsolatingLocalLauncher),
+        ("submitit_slurm", SlurmQueueConf, IsolatingSlurmLauncher),
+    ):
+        target = f"{launcher.__module__}.{launcher.__qualname__}"
+        store.store(group="hydra/launcher", name=name, node=node(_target_=target),
+                    provider="submitit_launcher")  # fmt: skip
+
+
+class IsolatingBasicLauncher(BasicLauncher):
+    """``hydra/launcher=basic``: the jobs in this process, one after another, each isolated."""
+
+    def launch(
+        self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int
+    ) -> Sequence[JobReturn]:
+        setup_globals()
+        assert self.config is not None and self.task_function is not None
+        assert self.hydra_context is not None
+        Path(str(self.config.hydra.sweep.dir)).mkdir(parents=True, exist_ok=True)
+        common = (self.hydra_context, self.config, self.task_function, Singleton.get_state())
+        return [
+            execute_isolated(initial_job_idx + k, list(overrides), *common)
+            for k, overrides in enumerate(job_overrides)
+        ]
 
 
 class IsolatingJoblibLauncher(JoblibLauncher):
@@ -79,7 +154,6 @@ class IsolatingJoblibLauncher(JoblibLauncher):
         # lazy: Hydra's plugin scan imports this module in every run, joblib only a sweep needs
         from hydra_plugins.hydra_joblib_launcher import _core
         from joblib import Parallel, delayed
-        from joblib.externals.loky import get_reusable_executor
         from joblib.externals.loky.process_executor import TerminatedWorkerError
 
         setup_globals()
@@ -92,37 +166,88 @@ class IsolatingJoblibLauncher(JoblibLauncher):
         jobs = [(initial_job_idx + k, list(o)) for k, o in enumerate(job_overrides)]
         state = Singleton.get_state()
         common = (self.hydra_context, self.config, self.task_function, state)
-        try:
-            runs = Parallel(**settings)(
-                delayed(execute_isolated)(idx, overrides, *common) for idx, overrides in jobs
-            )
-            return list(runs)
-        except TerminatedWorkerError:  # a job's process died: rerun the unfinished ones alone
-            if SWEEP_INTERRUPTED.is_set():
-                raise KeyboardInterrupt from None
-        results = []
-        for idx, overrides in jobs:
-            job_dir = sweep_dir / str(idx)
-            if (job_dir / "summary.json").exists():
-                code = _exit_code(job_dir)
-                results.append(
-                    JobReturn(overrides=overrides, status=JobStatus.COMPLETED, _return_value=code)
-                )
-                continue
+        returns: dict[int, JobReturn] = {}
+        shown = bool(OmegaConf.select(self.config, "sim.progress", default=True))
+        with _SweepProgress(sweep_dir, jobs, shown) as progress:
             try:
-                future = get_reusable_executor(max_workers=1).submit(
-                    execute_isolated, idx, overrides, *common
+                numbered = Parallel(**settings, return_as="generator_unordered")(
+                    delayed(_execute_numbered)(idx, overrides, *common) for idx, overrides in jobs
                 )
-                results.append(future.result())
-            except TerminatedWorkerError as error:
-                reason = f"the job's process died: {str(error).splitlines()[0]}"
-                _job_row(job_dir, overrides, "crashed", reason)
-                results.append(
-                    JobReturn(
-                        overrides=overrides, status=JobStatus.COMPLETED, _return_value=EXIT_INTERNAL
-                    )
-                )
-        return results
+                for idx, run in numbered:
+                    returns[idx] = run
+                    progress.finished(idx)
+            except TerminatedWorkerError:  # a job's process died: rerun the unfinished ones alone
+                if SWEEP_INTERRUPTED.is_set():
+                    raise KeyboardInterrupt from None
+                for idx, overrides in jobs:
+                    if idx not in returns:
+                        returns[idx] = _rerun_alone(sweep_dir / str(idx), idx, overrides, common)
+                        progress.finished(idx)
+        return [returns[idx] for idx, _ in jobs]
+
+
+def _execute_numbered(idx: int, overrides: Sequence[str], *common: Any) -> tuple[int, JobReturn]:
+    """:func:`execute_isolated`, its result paired with the job's number (results come back as
+    jobs finish, in any order)."""
+    return idx, execute_isolated(idx, overrides, *common)
+
+
+def _rerun_alone(
+    job_dir: Path, idx: int, overrides: list[str], common: tuple[Any, ...]
+) -> JobReturn:
+    """After a broken pool: a job that had finished keeps its summary; one that had not runs
+    again alone in a fresh worker and, if that dies too, is marked ``crashed``."""
+    from joblib.externals.loky import get_reusable_executor
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
+
+    if (job_dir / "summary.json").exists():
+        code = _exit_code(job_dir)
+        return JobReturn(overrides=overrides, status=JobStatus.COMPLETED, _return_value=code)
+    try:
+        future = get_reusable_executor(max_workers=1).submit(
+            execute_isolated, idx, overrides, *common
+        )
+        result: JobReturn = future.result()
+        return result
+    except TerminatedWorkerError as error:
+        reason = f"the job's process died: {str(error).splitlines()[0]}"
+        _job_row(job_dir, overrides, "crashed", reason)
+        return JobReturn(
+            overrides=overrides, status=JobStatus.COMPLETED, _return_value=EXIT_INTERNAL
+        )
+
+
+class _SweepProgress:
+    """One progress bar for the sweep and one line per finished job (its swept values, status
+    and two metrics, from its summary.json) in place of each job's table."""
+
+    def __init__(self, sweep_dir: Path, jobs: list[tuple[int, list[str]]], enabled: bool) -> None:
+        from tqdm import tqdm  # lazy: Hydra's plugin scan imports this module in every run
+
+        from slcli.analysis.sweep import job_values, swept_keys  # lazy: pandas
+
+        self._sweep_dir = sweep_dir
+        self._values = {idx: job_values(overrides) for idx, overrides in jobs}
+        self._swept = swept_keys(list(self._values.values()))
+        self._write = tqdm.write
+        self._bar = tqdm(total=len(jobs), desc="sweep", unit="job", disable=not enabled)
+
+    def __enter__(self) -> _SweepProgress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._bar.close()
+
+    def finished(self, idx: int) -> None:
+        from slcli.analysis.sweep import job_line
+
+        path = self._sweep_dir / str(idx) / "summary.json"
+        try:
+            summary = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError):
+            summary = None
+        self._write(job_line(idx, self._values[idx], self._swept, summary), file=sys.stdout)
+        self._bar.update()
 
 
 def _exit_code(job_dir: Path) -> int:
