@@ -283,9 +283,9 @@ def plot_sweep_panels(
                 label=metric if g is None else f"{g}",
             )  # fmt: skip
         ax.set_title(f"{panels} = {_fmt_tick(panel)}", fontsize=9)
-        ax.set_xlabel(x)
+        ax.set_xlabel(quantity_label(x))
         ax.grid(True, alpha=0.3)
-    axes[0].set_ylabel(metric)
+    axes[0].set_ylabel(quantity_label(metric))
     axes[0].legend(fontsize=8, title=group)
     width_chars = int(fig.get_figwidth() * CHARS_PER_INCH)
     fig.suptitle(textwrap.fill(title or f"{metric} over {x}", width_chars))

@@ -18,7 +18,7 @@ from slcli.analysis.feasibility import FeasibilityPoint, plot_feasibility
 from slcli.analysis.mode_records import KickValidation, Mode
 from slcli.analysis.modes_plots import plot_kick, plot_pole_map, plot_root_locus
 from slcli.analysis.study_plots import plot_cdfs, plot_failure_vs
-from slcli.analysis.sweep_plots import plot_sweep_heatmap, plot_sweep_line
+from slcli.analysis.sweep_plots import plot_sweep_heatmap, plot_sweep_line, plot_sweep_panels
 from slcli.analysis.tuning import OBJECTIVES, plot_pareto
 from slcli.config.build import assemble
 from slcli.outputs.figures.workers import draw_figures
@@ -82,6 +82,31 @@ def test_sweep_plots_are_readable(sweep_table: pd.DataFrame, tmp_path: Path) -> 
         found,
         {"line.png", "grouped.png", "categories.png", "failed.png", "heat.png", "nan.png"},
     )
+
+
+def test_sweep_panels_are_readable(tmp_path: Path) -> None:
+    """+sweep=wind_envelope's figure: a panel per turbulence, a line per design, intervals."""
+    speeds, designs, w20 = [0, 3, 6, 9, 12], ["report_design", "tuned", "wind_robust"], [0, 7.716]
+    rows = [(v, d, w) for w in w20 for d in designs for v in speeds]
+    p = np.linspace(0.0, 1.0, len(rows))
+    table = pd.DataFrame(
+        {
+            "params.wind_speed_mps": [r[0] for r in rows],
+            "experiment": [r[1] for r in rows],
+            "wind.wind_at_6m_mps": [r[2] for r in rows],
+            "failure_probability": p,
+            "failure_probability_low": np.maximum(p - 0.2, 0.0),
+            "failure_probability_high": np.minimum(p + 0.2, 1.0),
+        }
+    )
+    with checked_savefig() as found:
+        plot_sweep_panels(
+            table, "params.wind_speed_mps", "failure_probability", tmp_path / "panels.png",
+            panels="wind.wind_at_6m_mps", group="experiment",
+            interval=("failure_probability_low", "failure_probability_high"),
+            title="P(failure), 95 % Wilson, vs mean wind speed [m/s]; panels: W_20 [m/s]",
+        )  # fmt: skip
+    assert_readable(found, {"panels.png"})
 
 
 def test_study_plots_are_readable(tmp_path: Path) -> None:
