@@ -24,6 +24,9 @@ class Capability(enum.Enum):
     #: period after the first and holds ``held_forces(F_world)`` in the kernel (eq. 23 then
     #: compensates each quadrotor's estimate). :class:`DisturbanceEstimator`.
     DISTURBANCE_ESTIMATE = "disturbance_estimate"
+    #: allocator: plans the cable forces itself from the load state and the reference preview
+    #: (``plan``), in place of the load controller's wrench and its split. :class:`ForcePlanner`.
+    FORCE_PLAN = "force_plan"
 
 
 def declares(plugin: object, capability: Capability) -> bool:
