@@ -66,7 +66,7 @@ EMPTY_COLUMNS = ("sample", "failed", "failure", "status")
 #: terrain that the run does not have are null, which fails any criterion on them.
 METRICS = (
     "sim_time_s", "pos_err_rms_m", "pos_err_max_m", "pos_err_final_m", "att_err_rms_deg",
-    "att_err_max_deg", "att_err_final_deg", "settling_time_s", "separation_min_m",
+    "att_err_max_deg", "att_err_final_deg", "settled", "settling_time_s", "separation_min_m",
     "separation_violation_max_pct", "cable_tension_min_N", "cable_tension_max_N",
     "cable_slack_time_s", "thrust_max_N", "thrust_ratio_max", "qp_solves", "qp_failures",
     "qp_relaxed", "agl_err_rms_m", "agl_err_max_m", "clearance_min_load_m",
