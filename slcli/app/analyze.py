@@ -22,10 +22,9 @@ SWEEP_DIR = "results/analyze/sweeps/${now:%Y-%m-%d_%H-%M-%S}"
 
 def analyze_config(cfg: DictConfig, out_dir: Path) -> int:
     """Analyse one composed config into ``out_dir``; returns the process exit code."""
-    # lazy: the simulation's imports only inside a job
-    from slcli.analysis.modes import analyze_system
-    from slcli.analysis.modes_files import format_modes, write_analysis
-    from slcli.analysis.period_map import AnalysisError
+    from slcli.analysis.modes import analyze_system  # lazy: the simulation, in a job only
+    from slcli.analysis.modes_files import format_modes, write_analysis  # lazy: as above
+    from slcli.analysis.period_map import AnalysisError  # lazy: as above
 
     settings = cfg.analyze
     time_s = float(cfg.scenario.duration_s if settings.time_s is None else settings.time_s)
