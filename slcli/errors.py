@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import difflib
 import sys
+from collections.abc import Iterable
 from typing import Any
 
 EXIT_OK, EXIT_FAILED_RUN, EXIT_CONFIG, EXIT_INTERNAL, EXIT_OUTPUT = 0, 1, 2, 3, 4
@@ -29,6 +31,16 @@ def show_value(value: Any) -> str:
     if hasattr(value, "tolist") and not isinstance(value, float):  # a numpy array or scalar
         value = value.tolist()
     return repr(value) if isinstance(value, float) else str(value)
+
+
+def did_you_mean(word: str, known: Iterable[str], prefix: str = "") -> str:
+    """``"; did you mean PREFIX+NEAR?"`` naming the known words nearest ``word`` (difflib's
+    ratio >= 0.6, at most three), else ``"; allowed: ALL"``: the tail of an unknown-name error."""
+    names = [str(name) for name in known]
+    near = difflib.get_close_matches(word, names, n=3, cutoff=0.6)
+    if near:
+        return f"; did you mean {' or '.join(prefix + name for name in near)}?"
+    return f"; allowed: {', '.join(names)}"
 
 
 def fail(message: str, code: int = EXIT_CONFIG) -> int:

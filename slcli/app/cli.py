@@ -17,8 +17,9 @@ import traceback
 from types import FrameType
 
 from slcli.errors import EXIT_CONFIG, EXIT_INTERNAL, EXIT_INTERRUPTED, fail
+from slcli.files import conf_dir
 
-USAGE = """usage: slcli <command> [overrides...]
+_USAGE = """usage: slcli <command> [overrides...]
 
 commands:
   run [-m] [key=value ...]   simulate one scenario (or sweep with -m / +sweep=NAME)
@@ -38,10 +39,12 @@ commands:
                              an animation of a finished run from its log.mcap
   export RUN_DIR [format=csv|parquet|npz] [out=DIR]
                              a run's time series, one file per channel
+  completion bash|zsh        a shell completion script (commands, config groups, keys);
+                             in ~/.bashrc: eval "$(slcli completion bash)", ~/.zshrc: zsh
   run --help                 config groups and options (Hydra help)
   --version                  the installed slcli version
 
-scenarios: hover, nominal, offset_attachment, constant_velocity_disturbance, terrain_following
+scenarios: {scenarios}
 examples:
   slcli run scenario=offset_attachment
   slcli run scenario=nominal allocation=least_norm sim.dt_s=0.0005
@@ -54,6 +57,14 @@ examples:
 exit codes: 0 ok, 1 diverged or infeasible, 2 bad configuration, 3 internal error,
             4 outputs could not be written, 130 interrupted
 """
+
+
+def scenario_names() -> list[str]:
+    """The shipped scenarios: the files of the config tree's ``scenario`` group."""
+    return sorted(path.stem for path in (conf_dir() / "scenario").glob("*.yaml"))
+
+
+USAGE = _USAGE.format(scenarios=", ".join(scenario_names()))
 
 
 def _terminate(signum: int, frame: FrameType | None) -> None:
@@ -72,6 +83,7 @@ def _stop_at_once(signum: int, frame: FrameType | None) -> None:
 
 #: Commands that read their own key=value arguments (not through Hydra's command line).
 OWN_ARGUMENTS = ("report", "bench", "feasibility", "render", "export")
+COMMANDS = ("run", "analyze", *OWN_ARGUMENTS, "completion")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -125,15 +137,16 @@ def main(argv: list[str] | None = None) -> int:
             from slcli.app.export import export_command  # lazy: start-up time
 
             return export_command(rest)
+        if command == "completion":
+            from slcli.app.completion import completion_command  # lazy: start-up time
+
+            return completion_command(rest)
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
     except Exception as error:  # an internal error: say so plainly, keep the trace for a report
         traceback.print_exc()
         return fail(f"internal error: {error}", EXIT_INTERNAL)
-    return fail(
-        f"unknown command {command!r}; allowed: run, analyze, report, bench, feasibility, render,"
-        " export"
-    )
+    return fail(f"unknown command {command!r}; allowed: {', '.join(COMMANDS)}")
 
 
 def entry() -> None:

@@ -7,13 +7,18 @@ created one line and exit 4 (Hydra would print a trimmed traceback and exit 1).
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import io
 import os
+import re
 import signal
 import sys
 import traceback
+import warnings
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import hydra
 from hydra._internal.callbacks import Callbacks
@@ -23,11 +28,11 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.utils import run_job
-from hydra.errors import HydraException
+from hydra.errors import HydraException, MissingConfigException
 from hydra.types import HydraContext, RunMode
 from hydra.version import setbase
 from omegaconf import DictConfig, OmegaConf, open_dict
-from omegaconf.errors import OmegaConfBaseException
+from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
 
 from slcli.config.compose import compose_config, user_config_dir
 from slcli.config.registration import register_configs
@@ -37,6 +42,7 @@ from slcli.errors import (
     EXIT_OUTPUT,
     ConfigError,
     OutputError,
+    did_you_mean,
     fail,
     first_line,
 )
@@ -99,22 +105,40 @@ def composition_error(error: Exception) -> str:
     if mark is not None and getattr(mark, "name", None):
         what = ": ".join(str(t) for t in (getattr(error, "context", None), error.problem) if t)  # type: ignore[attr-defined]
         return f"{mark.name}, line {mark.line + 1}: {what or first_line(error)}"
-    keyed = _keyed_cause(error)
+    missing = _cause(error, lambda e: isinstance(e, MissingConfigException) and e.options)
+    if isinstance(missing, MissingConfigException) and missing.missing_cfg_file:  # a group's
+        group, _, name = missing.missing_cfg_file.rpartition("/")  # option that does not exist
+        nearest = did_you_mean(name, list(missing.options or ()), f"{group}=")
+        return f"{group}={name}: no such config in group {group}{nearest}"
+    keyed = _cause(error, lambda e: isinstance(e, OmegaConfBaseException) and e.full_key)
     if keyed is not None:  # a value of a config file that its schema rejects: name the key
         reason = " ".join(str(keyed.msg).strip().splitlines()[0].split())  # type: ignore[attr-defined]
-        return f"{keyed.full_key}: {reason}"  # type: ignore[attr-defined]
+        return f"{keyed.full_key}: {reason}{_nearest_keys(keyed)}"  # type: ignore[attr-defined]
     return first_line(error)
 
 
-def _keyed_cause(error: BaseException) -> BaseException | None:
-    """The OmegaConf error behind ``error`` that names the key it is about, if any (Hydra's
-    "ValidationError raised while composing config" names none)."""
+def _cause(error: BaseException, wanted: Callable[[Any], Any]) -> BaseException | None:
+    """The first error in ``error``'s chain of causes that is ``wanted`` (Hydra's "Error
+    merging override" or "ValidationError raised while composing config" wraps the one that
+    names the key or the missing config)."""
     seen: BaseException | None = error
     while seen is not None:
-        if isinstance(seen, OmegaConfBaseException) and getattr(seen, "full_key", None):
+        if wanted(seen):
             return seen
         seen = seen.__cause__ or seen.__context__
     return None
+
+
+def _nearest_keys(error: BaseException) -> str:
+    """``"; did you mean scenario.duration_s?"`` (or the allowed keys) for a key that is not
+    in its node, else nothing."""
+    node, key = getattr(error, "parent_node", None), getattr(error, "key", None)
+    if not isinstance(error, ConfigKeyError | ConfigAttributeError) or not isinstance(key, str):
+        return ""
+    if not isinstance(node, DictConfig) or key in node:
+        return ""
+    prefix = str(getattr(error, "full_key", "")).removesuffix(key)
+    return did_you_mean(key, [str(k) for k in node], prefix)
 
 
 def config_problem(cfg: DictConfig) -> str | None:
@@ -240,15 +264,53 @@ TASK_NAME = "hydra_app"
 VERSION_BASE = "1.3"
 
 
+#: ``slcli run --help`` in slcli's words (Hydra's help names the task, ``hydra_app``).
+HELP_OVERRIDES = (
+    "hydra.help.app_name='slcli run'",
+    "hydra.help.header='slcli run [-m] [--config-dir DIR] [key=value ...]: simulate one scenario,"
+    " or a sweep with -m (slcli --help: every command, the exit codes)'",
+    "hydra.help.footer='--cfg job: the composed config, checked as a run checks it;"
+    " --hydra-help: Hydra flags'",
+)
+#: Flags of ``--hydra-help`` that slcli reads in its own way: completion (Hydra's text lists a
+#: fish script slcli has not) and ``--config-dir`` (searched first, see split_config_dir).
+HYDRA_HELP_FLAGS = {
+    re.compile(r"^--shell-completion,-sc : .*?(?=^--)", re.M | re.S): (
+        "--shell-completion,-sc : install=bash|zsh prints the completion script, as"
+        ' slcli completion bash|zsh does:\n    eval "$(slcli completion bash)"\n'
+    ),
+    re.compile(r"^--config-dir,-cd : .*$", re.M): (
+        "--config-dir,-cd : your config tree, searched before slcli's own"
+    ),
+}
+
+
+def _hydra_help(text: str) -> str:
+    for pattern, replacement in HYDRA_HELP_FLAGS.items():
+        text = pattern.sub(replacement, text)
+    return text
+
+
 def _run_hydra_main(args: list[str], task: Callable[[DictConfig], JobResult]) -> None:
     """A sweep (or ``--help``, ``--cfg``, ``--info``) through ``hydra.main``."""
     main = hydra.main(config_path=str(conf_dir()), config_name="config", version_base=VERSION_BASE)
     app = main(task)
     saved, saved_env = sys.argv, os.environ.get("HYDRA_FULL_ERROR")
-    sys.argv = ["slcli-run", *args]
+    if any(a in ("--help", "-h") for a in args):
+        args = [*args, *HELP_OVERRIDES]
+    sys.argv = ["slcli run", *args]  # the program Hydra's --hydra-help names
     os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra's errors come here as exceptions
     try:
-        app()
+        if "--hydra-help" in args:  # (listing hydra/launcher warns of slcli's own basic.yaml)
+            text = io.StringIO()
+            try:
+                with warnings.catch_warnings(), contextlib.redirect_stdout(text):
+                    warnings.simplefilter("ignore", UserWarning)
+                    app()
+            finally:  # (Hydra ends its help with SystemExit)
+                print(_hydra_help(text.getvalue()), end="")
+        else:
+            app()
     finally:
         sys.argv = saved
         if saved_env is None:
@@ -262,10 +324,25 @@ def run_command(args: list[str], work: Callable[[DictConfig, Path], JobResult] =
         args, user_dir = split_config_dir(args)
     except ConfigError as error:
         return fail(str(error), EXIT_CONFIG)
-    hydra_flags = any(a in HELP_FLAGS for a in args)
+    flags = {a.partition("=")[0] for a in args if a.startswith("-")}
+    if flags & {"--shell-completion", "-sc"}:
+        from slcli.app.completion import shell_completion_flag  # lazy: it imports this module
+
+        return shell_completion_flag(args)
+    hydra_flags = bool(flags & set(HELP_FLAGS))
     sweep = is_sweep(args)
+    if flags & {"-m", "--multirun"} and flags & {"--cfg", "-c", "--info"}:  # Hydra: ValueError
+        return fail(
+            "--cfg and --info show one run's config and a sweep has many: give each key one"
+            " value and drop -m, or see a job's config in its .hydra/config.yaml",
+            EXIT_CONFIG,
+        )
     if sweep and not hydra_flags:  # bad keys fail before the first job; values fail per job
         problem = prevalidate(args, user_dir)
+        if problem is not None:
+            return fail(problem, EXIT_CONFIG)
+    if flags & {"--cfg", "-c"}:  # the config shown is one the run accepts
+        problem = prevalidate(_without_flag_values(args), user_dir)
         if problem is not None:
             return fail(problem, EXIT_CONFIG)
     register_configs()
@@ -276,6 +353,15 @@ def run_command(args: list[str], work: Callable[[DictConfig, Path], JobResult] =
     with FigureWorkers() as workers:
         task = hydra_job(functools.partial(_run_work, figure_workers=workers))
         return _launch(args, user_dir, task, sweep, hydra_flags)
+
+
+#: Hydra flags that take the next argument as their value (``--cfg job``, ``-p scenario``).
+VALUED_FLAGS = ("--cfg", "-c", "--package", "-p")
+
+
+def _without_flag_values(args: list[str]) -> list[str]:
+    """``args`` without the values of :data:`VALUED_FLAGS` (``job`` is no override)."""
+    return [a for k, a in enumerate(args) if k == 0 or args[k - 1] not in VALUED_FLAGS]
 
 
 def _launch(

@@ -21,7 +21,7 @@ from hydra.utils import get_object
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from omegaconf.errors import InterpolationResolutionError
 
-from slcli.errors import ConfigError, show_value
+from slcli.errors import ConfigError, did_you_mean, show_value
 from slcli.rules import Keys, Length, OneOf, Range
 
 #: Hydra's own keys of an instantiable node (not parameters of the target).
@@ -102,9 +102,8 @@ def _check_fields(node: Mapping[Any, Any], cls: Any, prefix: str) -> None:
             if open_ended:
                 continue
             owner = getattr(cls, "__name__", str(cls))
-            raise ConfigError(
-                f"{key}={show_value(value)}: unknown key of {owner}; allowed: {', '.join(fields)}"
-            )
+            nearest = did_you_mean(str(name), fields, prefix)
+            raise ConfigError(f"{key}={show_value(value)}: unknown key of {owner}{nearest}")
         _check_value(value, fields[name], key)
 
 
