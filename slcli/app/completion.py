@@ -125,12 +125,14 @@ def candidates(line: str) -> list[str]:
         return [c for c in [*COMMANDS, "--help", "--version"] if c.startswith(word)]
     command, rest = args[0], args[1:]
     if command == "completion":
-        return [s for s in [*SHELLS] if s.startswith(word)] if not rest else []
+        return [s for s in SHELLS if s.startswith(word)] if not rest else []
     if word.startswith("-"):
         flags = _run_flags() if command in ("run", "analyze") else ["--help"]
         if command == "report":
             flags.append("--config-dir")
         return [f for f in flags if f.startswith(word)]
+    if not rest and f"  {command} RUN_DIR" in USAGE:
+        return []  # the shell completes the RUN_DIR's name
     found = []
     for key, values in own_keys(command).items():
         found += [f"{key}={v}" for v in values] if word.startswith(f"{key}=") else [f"{key}="]
@@ -156,7 +158,7 @@ def completion_command(args: list[str]) -> int:
     if args and args[0] == "query" and len(args) in (2, 3):
         line = args[1]
         shell_word = args[2] if len(args) == 3 else None
-        with contextlib.suppress(Exception):  # a line Hydra cannot read: no candidates
+        with contextlib.suppress(Exception, SystemExit):  # a line Hydra cannot read: none
             print("\n".join(shell_reply(line, shell_word)))
         return 0
     shown = " ".join(args) or "nothing"

@@ -264,11 +264,11 @@ TASK_NAME = "hydra_app"
 VERSION_BASE = "1.3"
 
 
-#: ``slcli run --help`` in slcli's words (Hydra's help names the task, ``hydra_app``).
+#: ``slcli run|analyze --help`` in slcli's words (Hydra's help names the task, ``hydra_app``).
 HELP_OVERRIDES = (
-    "hydra.help.app_name='slcli run'",
-    "hydra.help.header='slcli run [-m] [--config-dir DIR] [key=value ...]: simulate one scenario,"
-    " or a sweep with -m (slcli --help: every command, the exit codes)'",
+    "hydra.help.app_name=slcli",
+    "hydra.help.header='slcli run|analyze [-m] [--config-dir DIR] [key=value ...]: simulate (or"
+    " analyze) one scenario, or a sweep with -m (slcli --help: every command, the exit codes)\n'",
     "hydra.help.footer='--cfg job: the composed config, checked as a run checks it;"
     " --hydra-help: Hydra flags'",
 )
@@ -331,7 +331,8 @@ def run_command(args: list[str], work: Callable[[DictConfig, Path], JobResult] =
         return shell_completion_flag(args)
     hydra_flags = bool(flags & set(HELP_FLAGS))
     sweep = is_sweep(args)
-    if flags & {"-m", "--multirun"} and flags & {"--cfg", "-c", "--info"}:  # Hydra: ValueError
+    swept = flags & {"-m", "--multirun"} or any(_is_sweep_value(a) for a in args if a[:1] != "-")
+    if swept and flags & {"--cfg", "-c", "--info"}:  # Hydra: a ValueError, or "Ambiguous value"
         return fail(
             "--cfg and --info show one run's config and a sweep has many: give each key one"
             " value and drop -m, or see a job's config in its .hydra/config.yaml",

@@ -50,7 +50,7 @@ def complete_in_bash(lines: list[str], *, split_at_equals: bool = True) -> list[
         calls.append(
             f"COMP_LINE='{line}'; COMP_POINT=${{#COMP_LINE}}; COMP_WORDS=({quoted});"
             f" COMP_CWORD={len(words) - 1}; _slcli_complete;"
-            ' printf "<%s>" "${COMPREPLY[@]}"; echo'
+            ' (( ${#COMPREPLY[@]} )) && printf "<%s>" "${COMPREPLY[@]}"; echo'
         )
     script = 'eval "$(slcli completion bash)"\n' + "\n".join(calls)
     env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ['PATH']}"}
@@ -78,6 +78,7 @@ def test_bash_completes_commands_groups_options_and_keys() -> None:
         "slcli run +sw",
         "slcli run --hydra-h",
         "slcli export results/x format=",
+        "slcli render ",
     ]
     replies = dict(zip(lines, complete_in_bash(lines), strict=True))
     assert {"run ", "analyze ", "render ", "export ", "completion "} <= set(replies["slcli "])
@@ -90,6 +91,7 @@ def test_bash_completes_commands_groups_options_and_keys() -> None:
     assert replies["slcli run +sw"] == ["+sweep="]
     assert replies["slcli run --hydra-h"] == ["--hydra-help "]
     assert replies["slcli export results/x format="] == ["=csv ", "=npz ", "=parquet "]
+    assert replies["slcli render "] == []  # none: bash completes the RUN_DIR's file name
 
 
 def test_whole_words_as_zsh_hands_them_and_the_zsh_script() -> None:
@@ -127,7 +129,7 @@ def test_help_speaks_slcli_and_lists_every_scenario(tmp_path: Path) -> None:
     assert listed.group(1).split(", ") == SCENARIOS
     assert "completion bash|zsh" in top.stdout
     run_help = slcli_in(tmp_path, "run", "--help")
-    assert run_help.returncode == 0 and run_help.stdout.startswith("slcli run [-m] ")
+    assert run_help.returncode == 0 and run_help.stdout.startswith("slcli run|analyze [-m] ")
     assert "hydra_app" not in run_help.stdout and "powered by Hydra" not in run_help.stdout
     assert "scenario: " + ", ".join(SCENARIOS) in run_help.stdout  # Hydra's group list
     hydra_help = slcli_in(tmp_path, "run", "--hydra-help")
@@ -181,7 +183,8 @@ def test_cfg_job_is_checked_as_the_run_is(tmp_path: Path) -> None:
     assert shown.returncode == 0 and "name: hover" in shown.stdout, shown.stderr
 
 
-def test_multirun_with_cfg_is_a_clear_exit_2(tmp_path: Path) -> None:
-    message = one_error_line(slcli_in(tmp_path, "run", "-m", "a=1,2", "--cfg", "job"))
+@pytest.mark.parametrize("swept", [("-m", "a=1,2"), ("scenario.duration_s=1,2",)])
+def test_a_sweep_with_cfg_is_a_clear_exit_2(tmp_path: Path, swept: tuple[str, ...]) -> None:
+    message = one_error_line(slcli_in(tmp_path, "run", *swept, "--cfg", "job"))
     assert message.startswith("--cfg and --info show one run's config and a sweep has many")
     assert not (tmp_path / "results").exists()
