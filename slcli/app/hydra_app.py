@@ -151,7 +151,7 @@ def config_problem(cfg: DictConfig) -> str | None:
 
     try:
         assemble(cfg)
-        if cfg.get("study") is not None:  # issue 16
+        if cfg.get("study") is not None:  # building the study checks its own settings
             build_study(cfg)
     except ConfigError as error:
         return str(error)
@@ -199,7 +199,7 @@ def _run_work(
         return tune_trial(cfg, out_dir)
     from slcli.app.run import run_held  # lazy: the simulation's imports only inside a job
 
-    if cfg.get("study") is not None:  # issue 16: a Monte-Carlo study in this one job
+    if cfg.get("study") is not None:  # a Monte-Carlo study runs inside this one job
         from slcli.app.study import run_study  # lazy: pandas, for studies only
 
         return run_study(cfg, out_dir)
