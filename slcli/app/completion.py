@@ -11,20 +11,14 @@ from __future__ import annotations
 
 import contextlib
 import re
-
-from hydra._internal.core_plugins.bash_completion import BashCompletion
-from hydra._internal.hydra import Hydra
-from hydra._internal.utils import create_automatic_config_search_path, get_args_parser
-from hydra.core.config_loader import ConfigLoader
-from hydra.core.global_hydra import GlobalHydra
-from hydra.core.object_type import ObjectType
+from typing import TYPE_CHECKING
 
 from slcli.app.cli import COMMANDS, USAGE
-from slcli.app.hydra_app import TASK_NAME, split_config_dir
-from slcli.config.compose import user_config_dir
-from slcli.config.registration import register_configs
 from slcli.errors import ConfigError, fail
 from slcli.files import conf_dir
+
+if TYPE_CHECKING:
+    from hydra.core.config_loader import ConfigLoader
 
 SHELLS = ("bash", "zsh")
 
@@ -79,6 +73,8 @@ def own_keys(command: str) -> dict[str, list[str]]:
 
 def _run_flags() -> list[str]:
     """The long flags of ``slcli run`` and ``analyze``: Hydra's own, and ``--config-dir``."""
+    from hydra._internal.utils import get_args_parser  # lazy: a command completes without Hydra
+
     flags = [
         flag
         for action in get_args_parser()._actions
@@ -90,6 +86,15 @@ def _run_flags() -> list[str]:
 
 def _config_candidates(overrides: list[str], word: str) -> list[str]:
     """Hydra's completion of ``word`` after ``overrides``: groups, options and keys."""
+    from hydra._internal.core_plugins.bash_completion import BashCompletion  # lazy: as above
+    from hydra._internal.hydra import Hydra
+    from hydra._internal.utils import create_automatic_config_search_path
+    from hydra.core.global_hydra import GlobalHydra
+
+    from slcli.app.hydra_app import TASK_NAME, split_config_dir
+    from slcli.config.compose import user_config_dir
+    from slcli.config.registration import register_configs
+
     try:
         overrides, user_dir = split_config_dir(overrides)
     except ConfigError:  # a --config-dir still being typed
@@ -109,6 +114,8 @@ def _config_candidates(overrides: list[str], word: str) -> list[str]:
 def _group_suffix(loader: ConfigLoader, candidate: str) -> str:
     """``terrain=`` for a group Hydra names bare (it has configs and a sub-folder, here
     ``terrain/maps``), ``hydra/`` for one that holds groups only."""
+    from hydra.core.object_type import ObjectType  # lazy: as above
+
     if any(mark in candidate for mark in "=./"):
         return candidate
     group = candidate.lstrip("+~")
