@@ -266,7 +266,6 @@ VERSION_BASE = "1.3"
 
 #: ``slcli run|analyze --help`` in slcli's words (Hydra's help names the task, ``hydra_app``).
 HELP_OVERRIDES = (
-    "hydra.help.app_name=slcli",
     "hydra.help.header='slcli run|analyze [-m] [--config-dir DIR] [key=value ...]: simulate (or"
     " analyze) one scenario, or a sweep with -m (slcli --help: every command, the exit codes)\n'",
     "hydra.help.footer='--cfg job: the composed config, checked as a run checks it;"
