@@ -15,7 +15,6 @@ import re
 import signal
 import sys
 import traceback
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -300,11 +299,10 @@ def _run_hydra_main(args: list[str], task: Callable[[DictConfig], JobResult]) ->
     sys.argv = ["slcli run", *args]  # the program Hydra's --hydra-help names
     os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra's errors come here as exceptions
     try:
-        if "--hydra-help" in args:  # (listing hydra/launcher warns of slcli's own basic.yaml)
+        if "--hydra-help" in args:
             text = io.StringIO()
             try:
-                with warnings.catch_warnings(), contextlib.redirect_stdout(text):
-                    warnings.simplefilter("ignore", UserWarning)
+                with contextlib.redirect_stdout(text):
                     app()
             finally:  # (Hydra ends its help with SystemExit)
                 print(_hydra_help(text.getvalue()), end="")
