@@ -63,7 +63,12 @@ def complete_in_bash(lines: list[str], *, split_at_equals: bool = True) -> list[
     return [re.findall(r"<([^>]*)>", reply) for reply in replies]
 
 
-SCENARIOS = sorted(path.stem for path in (conf_dir() / "scenario").glob("*.yaml"))
+def options(group: str) -> list[str]:
+    """The options of a config group: its files in the shipped config tree."""
+    return sorted(path.stem for path in (conf_dir() / group).glob("*.yaml"))
+
+
+SCENARIOS = options("scenario")
 
 
 def test_bash_completes_commands_groups_options_and_keys() -> None:
@@ -86,7 +91,7 @@ def test_bash_completes_commands_groups_options_and_keys() -> None:
     assert replies["slcli run scenario="] == [f"={name} " for name in SCENARIOS]
     assert replies["slcli run scenario.dur"] == ["scenario.duration_s="]  # a key: no space
     assert replies["slcli run pla"] == ["plant.", "plant="]
-    assert replies["slcli run -m plant="] == ["=four_corners ", "=report "]
+    assert replies["slcli run -m plant="] == [f"={name} " for name in options("plant")]
     assert replies["slcli run scenario=hover plant.quadrotor.ma"] == ["plant.quadrotor.mass_kg="]
     assert replies["slcli run +sw"] == ["+sweep="]
     assert replies["slcli run --hydra-h"] == ["--hydra-help "]
@@ -95,12 +100,12 @@ def test_bash_completes_commands_groups_options_and_keys() -> None:
 
 
 def test_whole_words_as_zsh_hands_them_and_the_zsh_script() -> None:
-    """zsh is not installed here: the zsh script is checked as text, and the query it makes
-    (whole words, ``=`` included) is run through the same bash function with zsh's words."""
+    """The suite does not need zsh: the zsh script is checked as text, and the query it makes
+    (whole words, ``=`` included) is run through the bash function with zsh's words."""
     lines = ["slcli run scenario=nom", "slcli analyze load_controller="]
     replies = complete_in_bash(lines, split_at_equals=False)
-    assert replies == [["scenario=nominal "], ["load_controller=lqi ", "load_controller=lqr ",
-                                               "load_controller=lqr_tuned "]]  # fmt: skip
+    controllers = [f"load_controller={name} " for name in options("load_controller")]
+    assert replies == [["scenario=nominal "], controllers]
     script = slcli_in(Path.cwd(), "completion", "zsh")
     assert script.returncode == 0 and script.stdout.startswith("#compdef slcli\n")
     assert 'slcli completion query \\\n        "${(j: :)words[1,CURRENT]}"' in script.stdout
