@@ -268,7 +268,8 @@ METRICS: dict[str, tuple[str, str]] = {
     "n_quadrotors": ("team size", NEVER),
     "sim_time_s": ("simulated time (less than `scenario.duration_s` if the run stopped)", NEVER),
     "wall_time_s": (
-        "wall time of the simulation: set-up, a first run's compile, the loop, the log",
+        "wall time of the loop and the log, from the bound kernel on (a first run's compile "
+        "is not counted)",
         NEVER,
     ),
     "realtime_factor": ("`sim_time_s / wall_time_s`", NEVER),
@@ -336,7 +337,8 @@ METRICS: dict[str, tuple[str, str]] = {
     ),  # fmt: skip
     "lqr_gain": (
         "the 6 x 12 LQR gain the load controller used (nested lists)",
-        "the load controller is not an LQR",
+        "the load controller is not an LQR, or the allocation plans the forces itself "
+        "(`allocation=mpc_forces`)",
     ),  # fmt: skip
     "config_hash": ("hash of the resolved config's physics (equal configs, equal hashes)", NEVER),
 }
