@@ -110,6 +110,22 @@ def exclusive_dir(folder: Path) -> Iterator[None]:
         yield
 
 
+#: The directory this process holds until it ends or :func:`release_held_dir` (a sweep's dir).
+#: Here, not in the Hydra plugin that takes it: Hydra's plugin scan may execute the plugin's
+#: module again, and a lock held by a module global it rebinds is closed with the old value.
+_HELD_DIR = contextlib.ExitStack()
+
+
+def hold_dir(folder: Path) -> None:
+    """Hold ``folder`` (:func:`exclusive_dir`) past this call, in place of any held before."""
+    _HELD_DIR.close()
+    _HELD_DIR.enter_context(exclusive_dir(folder))
+
+
+def release_held_dir() -> None:
+    _HELD_DIR.close()
+
+
 def write_text_atomic(final_path: Path | str, text: str) -> None:
     with atomic_path(final_path) as tmp:
         tmp.write_text(text, encoding="utf-8")

@@ -16,7 +16,6 @@ checked (``n_trials``, ``n_jobs`` >= 1) and its ``optimization_results.yaml`` co
 
 from __future__ import annotations
 
-import contextlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -27,25 +26,20 @@ from hydra_plugins.hydra_optuna_sweeper.optuna_sweeper import OptunaSweeper
 from omegaconf import DictConfig
 
 from slcli.errors import ConfigError, OutputError
-from slcli.files import DirectoryInUse, exclusive_dir
-
-#: The lock of the sweep dir this process sweeps into.
-_SWEEP_LOCK = contextlib.ExitStack()
+from slcli.files import DirectoryInUse, hold_dir, release_held_dir
 
 
 def hold_sweep_dir(config: DictConfig) -> None:
     """Take the lock of ``hydra.sweep.dir``; ConfigError when another sweep holds it."""
-    sweep_dir = Path(str(config.hydra.sweep.dir))
-    _SWEEP_LOCK.close()
     try:
-        _SWEEP_LOCK.enter_context(exclusive_dir(sweep_dir))
+        hold_dir(Path(str(config.hydra.sweep.dir)))
     except DirectoryInUse as error:
         raise ConfigError(f"{error}; give this sweep its own hydra.sweep.dir") from None
 
 
 def release_sweep_dir() -> None:
     """Release the sweep dir's lock (the end of the process releases it too)."""
-    _SWEEP_LOCK.close()
+    release_held_dir()
 
 
 class PerJobBasicSweeper(BasicSweeper):
