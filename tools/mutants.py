@@ -336,16 +336,16 @@ MUTANTS: tuple[Mutant, ...] = (
     # --- the run's status ------------------------------------------------------------------
     Mutant(
         "never_infeasible",
-        "slcli/sim/loop.py",
-        "if failing_since is not None and t_s - failing_since >= s.infeasible_after_s:",
-        "if False:",
+        "slcli/sim/period.py",
+        "if since_s is None or t_s - since_s < limit_s:",
+        "if True:",
         (STATUS, TERRAIN, CTRL),
         "infeasible",
         "a run that can never become infeasible",
     ),
     Mutant(
         "relaxed_not_failing",
-        "slcli/sim/loop.py",
+        "slcli/sim/period.py",
         "if not (result.failed or result.status == SolveStatus.RELAXED):",
         "if not result.failed:",
         (STATUS, TERRAIN),
@@ -354,9 +354,9 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     Mutant(
         "position_divergence_off",
-        "slcli/sim/loop.py",
-        "if error > s.max_position_error_m:",
-        "if error > 1e9 * s.max_position_error_m:",
+        "slcli/sim/period.py",
+        "if error <= limit_m:",
+        "if error <= 1e9 * limit_m:",
         (STATUS, REL),
         "position_error or diverge",
         "the position-error divergence check switched off",
@@ -473,8 +473,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "hash_ignores_dt",
         "slcli/config/hashing.py",
-        '"resume", "sim.progress", "logging.figures", "logging.table", "analyze", "tune",',
-        '"resume", "sim.progress", "logging.figures", "logging.table", "analyze", "tune", '
+        '"resume", "sim.progress", "logging.figures", "logging.table", "logging.video", "analyze",',
+        '"resume", "sim.progress", "logging.figures", "logging.table", "logging.video", "analyze", '
         '"sim.dt_s",',
         (OUTS, REL),
         "hash or resume",
