@@ -69,7 +69,7 @@ SETTLED_BY_S = 45.0  # §5.1: "decay to zero after about 40 s"
 
 def _settles(column: dict[str, Run], evidence: Evidence) -> Measured:
     t = settle_time_s(column[NOMINAL][0])
-    return Measured(f"from t = {t:.1f} s", t <= SETTLED_BY_S)
+    return Measured(f"from t = {t:.1f} s" if math.isfinite(t) else "never", t <= SETTLED_BY_S)
 
 
 def _acceleration_decays(column: dict[str, Run], evidence: Evidence) -> Measured:
