@@ -20,6 +20,7 @@ from __future__ import annotations
 import struct
 import zlib
 from collections.abc import Callable, Mapping, Sequence
+from importlib.metadata import version
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -48,7 +49,6 @@ from mcap_protobuf.decoder import DecoderFactory
 from numpy.lib.stride_tricks import as_strided
 from numpy.typing import NDArray
 
-from slcli import __version__
 from slcli.files import atomic_path
 from slcli.outputs.mcap.channels import Channel, log_times_ns, sample_channels
 from slcli.outputs.mcap.scene import scene_channels
@@ -319,7 +319,10 @@ def write_mcap(
     records = _ChunkBuilder(channels, prefix)
 
     stream.write(MCAP0_MAGIC)
-    stream.write(_records(Header(profile="", library=f"slcli {__version__}; {LIBRARY_IDENTIFIER}")))
+    # the version from the package metadata, as `slcli --version` prints it (the package root
+    # imports the outputs, so they do not import it)
+    library = f"slcli {version('slcli')}; {LIBRARY_IDENTIFIER}"
+    stream.write(_records(Header(profile="", library=library)))
     metadata_indexes = []
     for name, data in metadata.items():
         metadata_record = _records(Metadata(name=name, metadata=data))
