@@ -89,10 +89,11 @@ def limitations_of(controller: object, n_states: int) -> list[str]:
             "(summary.json lqr_gain is null)"
         )
     if not declares(controller, Capability.INTEGRAL_STATE):
+        names = f"its {n_states} state entries are named load_controller.state_<k>"
         lines.append(
             "no integral_state capability: the trim is searched from the controller's state "
-            "after reset, not solved for the integral that commands the trim wrench; its "
-            f"{n_states} state entries are named load_controller.state_<k>"
+            "after reset, not solved for the integral that commands the trim wrench; "
+            + (names if n_states else "it has no state")
         )
     return lines
 

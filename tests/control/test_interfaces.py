@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from slcli.analysis.modes import limitations_of
 from slcli.analysis.period_map import PeriodMap, steady_reference
 from slcli.config.build import assemble
 from slcli.control.interfaces import LoadState, ReferencePreview
@@ -98,3 +99,14 @@ def test_the_analysis_names_the_state_a_design_lacks(compose: Callable[..., Any]
     assert simulate(system).status == "ok"  # the run does not need the state
     with pytest.raises(ConfigError, match="has no get_state or set_state"):
         PeriodMap(system, steady_reference(system, 5.0))
+
+
+def test_the_analysis_names_the_capabilities_a_design_lacks(compose: Callable[..., Any]) -> None:
+    lqr = assemble(compose("scenario=hover")).load_controller
+    assert limitations_of(lqr, 3) == []  # a linear gain and the eq. 16 integral
+    gain, integral = limitations_of(TemplateLoadController(), 0)
+    assert gain.startswith("no linear_gain capability") and "lqr_gain is null" in gain
+    assert integral.startswith("no integral_state capability") and integral.endswith("no state")
+    assert limitations_of(TemplateLoadController(), 2)[1].endswith(
+        "its 2 state entries are named load_controller.state_<k>"
+    )
