@@ -20,7 +20,6 @@ from __future__ import annotations
 import struct
 import zlib
 from collections.abc import Callable, Mapping, Sequence
-from importlib.metadata import version
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -53,6 +52,7 @@ from slcli.files import atomic_path
 from slcli.outputs.mcap.channels import Channel, log_times_ns, sample_channels
 from slcli.outputs.mcap.scene import scene_channels
 from slcli.sim.runlog import RunLog
+from slcli.version import __version__
 
 #: Chunk compression (ZSTD, LZ4 or NONE) and zstd level, chosen by measurement on the nominal
 #: 60 s, 100 Hz, 3-quadrotor run (26 406 messages, 14.7 MB of records in 14 chunks; time to
@@ -319,10 +319,7 @@ def write_mcap(
     records = _ChunkBuilder(channels, prefix)
 
     stream.write(MCAP0_MAGIC)
-    # the version from the package metadata, as `slcli --version` prints it (the package root
-    # imports the outputs, so they do not import it)
-    library = f"slcli {version('slcli')}; {LIBRARY_IDENTIFIER}"
-    stream.write(_records(Header(profile="", library=library)))
+    stream.write(_records(Header(profile="", library=f"slcli {__version__}; {LIBRARY_IDENTIFIER}")))
     metadata_indexes = []
     for name, data in metadata.items():
         metadata_record = _records(Metadata(name=name, metadata=data))
