@@ -110,3 +110,13 @@ def test_the_analysis_names_the_capabilities_a_design_lacks(compose: Callable[..
     assert limitations_of(TemplateLoadController(), 2)[1].endswith(
         "its 2 state entries are named load_controller.state_<k>"
     )
+
+
+def test_the_analysis_refuses_a_design_with_a_disturbance_estimate(
+    compose: Callable[..., Any],
+) -> None:
+    """The period map holds the allocated forces; a design that hands the kernel other held
+    forces (Capability.DISTURBANCE_ESTIMATE) is named in one line instead of linearised wrong."""
+    system = assemble(compose("scenario=hover", "+experiment=wind_robust"))
+    with pytest.raises(ConfigError, match=r"DisturbanceRejectingLqr\): the analysis's period map"):
+        PeriodMap(system, steady_reference(system, 5.0))
