@@ -4,7 +4,7 @@
 Config groups (``scenario=``), their options (``scenario=hover``) and keys
 (``scenario.duration_s=``) come from Hydra's own completion (its ``CompletionPlugin``) over the
 composed config tree, so a user's ``--config-dir`` tree and the groups chosen earlier on the line
-count; commands and the own keys of the commands come from :data:`slcli.app.cli.USAGE`.
+count; commands and the own keys of the commands come from :data:`slcli.app.usage.USAGE`.
 """
 
 from __future__ import annotations
@@ -13,45 +13,14 @@ import contextlib
 import re
 from typing import TYPE_CHECKING
 
-from slcli.app.cli import COMMANDS, USAGE
+from slcli.app.completion_scripts import SCRIPTS, SHELLS
+from slcli.app.usage import COMMANDS, USAGE
 from slcli.errors import ConfigError, fail
 from slcli.files import conf_dir
 
 if TYPE_CHECKING:
     from hydra.core.config_loader import ConfigLoader
 
-SHELLS = ("bash", "zsh")
-
-# The word bash hands the function ends at the last COMP_WORDBREAKS character (``=`` and ``:``
-# among them); the query gets it to trim the candidates to it, and the line up to the cursor to
-# see the whole word. The user's COMP_WORDBREAKS stay as they are.
-_BASH = r"""_slcli_complete() {
-    local IFS=$'\n'
-    COMPREPLY=($(slcli completion query \
-        "${COMP_LINE:0:COMP_POINT}" "${COMP_WORDS[COMP_CWORD]}" 2>/dev/null))
-}
-complete -o nospace -o default -F _slcli_complete slcli
-"""
-
-# A candidate still being typed (a group ``scenario=``, a node ``scenario.``) gets no space after
-# it; the query marks the finished ones with a trailing space. No candidate: file names (RUN_DIR,
-# out=FILE).
-_ZSH = r"""#compdef slcli
-_slcli() {
-    local -a candidates finished open
-    candidates=(${(f)"$(slcli completion query \
-        "${(j: :)words[1,CURRENT]}" "${words[CURRENT]}" 2>/dev/null)"})
-    finished=(${${(M)candidates:#* }% })
-    open=(${candidates:#* })
-    (( ${#finished} )) && compadd -Q -- $finished
-    (( ${#open} )) && compadd -Q -S '' -- $open
-    (( ${#candidates} )) || { compset -P '*='; _files }
-}
-compdef _slcli slcli
-"""
-
-SCRIPTS = {"bash": _BASH, "zsh": _ZSH}
-UNINSTALL = {"bash": "complete -r slcli\n", "zsh": "compdef -d slcli\n"}
 
 #: Commands whose further arguments are config overrides (Hydra's completion applies).
 COMPOSING = ("run", "analyze", "report", "bench", "feasibility")
@@ -87,13 +56,13 @@ def _run_flags() -> list[str]:
 def _config_candidates(overrides: list[str], word: str) -> list[str]:
     """Hydra's completion of ``word`` after ``overrides``: groups, options and keys."""
     from hydra._internal.core_plugins.bash_completion import BashCompletion  # lazy: as above
-    from hydra._internal.hydra import Hydra
-    from hydra._internal.utils import create_automatic_config_search_path
-    from hydra.core.global_hydra import GlobalHydra
+    from hydra._internal.hydra import Hydra  # lazy: as above
+    from hydra._internal.utils import create_automatic_config_search_path  # lazy: as above
+    from hydra.core.global_hydra import GlobalHydra  # lazy: as above
 
-    from slcli.app.hydra_app import TASK_NAME, split_config_dir
-    from slcli.config.compose import user_config_dir
-    from slcli.config.registration import register_configs
+    from slcli.app.hydra_app import TASK_NAME, split_config_dir  # lazy: as above
+    from slcli.config.compose import user_config_dir  # lazy: as above
+    from slcli.config.registration import register_configs  # lazy: as above
 
     try:
         overrides, user_dir = split_config_dir(overrides)
@@ -171,19 +140,4 @@ def completion_command(args: list[str]) -> int:
     shown = " ".join(args) or "nothing"
     return fail(
         f'completion {shown}: allowed: {" | ".join(SHELLS)} (eval "$(slcli completion bash)")'
-    )
-
-
-def shell_completion_flag(args: list[str]) -> int:
-    """``slcli run --shell-completion install=bash|zsh`` (Hydra's spelling, which its
-    ``--hydra-help`` shows): the script of ``slcli completion``; ``uninstall=`` removes it."""
-    for arg in args:
-        action, _, shell = arg.partition("=")
-        if action in ("install", "uninstall") and shell in SCRIPTS:
-            print((SCRIPTS if action == "install" else UNINSTALL)[shell], end="")
-            return 0
-    given = " ".join(a for a in args if not a.startswith("-")) or "nothing"
-    return fail(
-        f"--shell-completion {given}: allowed: install=bash, install=zsh, uninstall=bash,"
-        ' uninstall=zsh (or eval "$(slcli completion bash)")'
     )

@@ -323,7 +323,7 @@ def run_command(args: list[str], work: Callable[[DictConfig, Path], JobResult] =
         return fail(str(error), EXIT_CONFIG)
     flags = {a.partition("=")[0] for a in args if a.startswith("-")}
     if flags & {"--shell-completion", "-sc"}:
-        from slcli.app.completion import shell_completion_flag  # lazy: it imports this module
+        from slcli.app.completion_scripts import shell_completion_flag  # lazy: start-up time
 
         return shell_completion_flag(args)
     hydra_flags = bool(flags & set(HELP_FLAGS))
