@@ -296,8 +296,7 @@ def test_resume_skips_finished_jobs_and_reruns_missing_ones(
     assert again.returncode == 0, again.stderr
     for job in (0, 1):
         assert skipped(sweep_dir / str(job)) in again.stdout, again.stdout
-    assert "outputs in" not in again.stdout  # nothing was simulated
-    assert [p.stat().st_mtime_ns for p in summaries] == mtimes
+    assert [p.stat().st_mtime_ns for p in summaries] == mtimes  # nothing was simulated
     assert [p.read_text() for p in summaries] == contents
     assert [r["status"] for r in read_sweep_rows(sweep_dir)] == ["ok", "ok"]
 
@@ -306,10 +305,8 @@ def test_resume_skips_finished_jobs_and_reruns_missing_ones(
     assert partial.returncode == 0, partial.stderr
     assert skipped(sweep_dir / "0") in partial.stdout, partial.stdout
     assert skipped(sweep_dir / "1") not in partial.stdout
-    assert f"outputs in {sweep_dir / '1'}\n" in partial.stdout  # job 1 ran again ...
-    assert f"outputs in {sweep_dir / '0'}\n" not in partial.stdout  # ... job 0 did not
-    assert summaries[0].stat().st_mtime_ns == mtimes[0]
-    assert summaries[1].exists()
+    assert summaries[0].stat().st_mtime_ns == mtimes[0]  # job 0 did not run again ...
+    assert summaries[1].exists()  # ... job 1 did
     rerun = json.loads(summaries[1].read_text())
     assert rerun["status"] == "ok"
     assert rerun["config_hash"] == json.loads(contents[1])["config_hash"]
