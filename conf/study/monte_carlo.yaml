@@ -8,12 +8,8 @@
 #   slcli run +study=monte_carlo study.only=17          # sample 17 alone, with its full log
 #   slcli run -m +study=monte_carlo study.shards=4 study.shard=0,1,2,3 hydra/launcher=submitit_slurm
 defaults:
-  - override /wind: dryden
+  - override /wind: light_turbulence   # wind=none, wind=dryden ... replace it whole
   - override /uncertainty: typical
-wind:
-  mean_mps: [0.0, 0.0, 0.0]
-  intensity: light
-  onset_s: 10.0
 study:
   _target_: slcli.analysis.study.StudySettings  # its fields' allowed values: see there
   samples: 100

@@ -87,4 +87,6 @@ def test_feasibility_command_writes_the_map_csv_and_png(slcli: Any, tmp_path: Pa
 def test_feasibility_command_rejects_a_bad_step(slcli: Any, tmp_path: Path) -> None:
     result = slcli("feasibility", f"out={tmp_path}", "step_deg=-1")
     assert result.returncode == 2
-    assert result.stderr.strip() == "slcli: error: step_deg=-1: must be a finite number > 0"
+    assert (
+        result.stderr.strip() == "slcli: error: step_deg=-1: must be a finite number > 0 and <= 90"
+    )

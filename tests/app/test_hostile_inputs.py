@@ -484,16 +484,17 @@ def test_optunas_results_file_is_whole_or_absent(
     truncated file on a full disk: here its save fails part-way, as it does then."""
     import errno
 
-    from hydra_plugins.hydra_optuna_sweeper.optuna_sweeper import OptunaSweeper
-
     from hydra_plugins.slcli_plugins.sweeper import RESULTS_FILE, CheckedOptunaSweeper
     from slcli.errors import OutputError
 
-    def save_on_a_full_disk(self: OptunaSweeper, arguments: list[str]) -> None:
+    def save_on_a_full_disk(self: object, arguments: list[str]) -> None:
         (tmp_path / RESULTS_FILE).write_text("name: optuna\nsolutions:\n")
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(OptunaSweeper, "sweep", save_on_a_full_disk)
+    # the class it derives from: Hydra's plugin scan may have executed the Optuna sweeper's
+    # module again since, so the name imported now can be another class object
+    (optuna_sweeper,) = CheckedOptunaSweeper.__bases__
+    monkeypatch.setattr(optuna_sweeper, "sweep", save_on_a_full_disk)
     sweeper = object.__new__(CheckedOptunaSweeper)
     sweeper.sweep_dir = tmp_path
     with pytest.raises(OutputError, match="No space left on device"):
