@@ -148,9 +148,10 @@ class BackgroundRun:
     queues the signal and then resumes the process, which handles the signal first.
     """
 
-    def __init__(self, *args: str) -> None:
+    def __init__(self, *args: str, code: str | None = None) -> None:
+        entry = ["-m", "slcli"] if code is None else ["-c", code]
         self.popen = subprocess.Popen(
-            [sys.executable, "-m", "slcli", *args],
+            [sys.executable, *entry, *args],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
         self.chunks: list[str] = []
@@ -163,6 +164,10 @@ class BackgroundRun:
     @property
     def stderr(self) -> str:
         return "".join(self.chunks)
+
+    def stopped(self) -> bool:
+        """Whether the process is stopped (by a SIGSTOP it sent itself)."""
+        return Path(f"/proc/{self.popen.pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "T"
 
     def pause_when(self, condition: Callable[[], bool], what: str) -> None:
         """Poll ``condition`` every 5 ms; once true, stop the process (SIGSTOP) where it is."""
@@ -293,12 +298,13 @@ def hover_sweep(tmp_path: Path) -> Callable[..., HoverSweep]:
 
 @pytest.fixture
 def background() -> Iterator[Callable[..., BackgroundRun]]:
-    """``background(*args)``: ``slcli ARGS`` started in the background (a
-    :class:`BackgroundRun`); whatever is still running at the end of the test is killed."""
+    """``background(*args, code=None)``: ``slcli ARGS`` (or ``python -c CODE ARGS``) started in
+    the background (a :class:`BackgroundRun`); whatever is still running at the end of the test
+    is killed."""
     started: list[BackgroundRun] = []
 
-    def start(*args: str) -> BackgroundRun:
-        started.append(BackgroundRun(*args))
+    def start(*args: str, code: str | None = None) -> BackgroundRun:
+        started.append(BackgroundRun(*args, code=code))
         return started[-1]
 
     yield start

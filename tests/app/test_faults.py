@@ -2,7 +2,8 @@
 a state that becomes NaN, a user's config tree, a poisoned or crashing sweep job, two runs into
 one dir. Real subprocesses, real signals, a real full disk (tmpfs) when root; the signal tests
 wait for a marker of the phase (the progress bar, a ``.part`` file, a job's summary) and pause
-the process there (SIGSTOP) until it is signalled, never a sleep.
+the process there (SIGSTOP) until it is signalled, never a sleep; a phase too short to catch from
+outside (writing the log) is held by the run itself, which stops there.
 """
 
 from __future__ import annotations
@@ -81,14 +82,30 @@ def test_signal_at_start_up_exits_130_without_traceback(background: Any, tmp_pat
     assert not (out / "summary.json").exists()
 
 
+#: ``python -c`` of ``slcli``, whose log writer stops its own process (SIGSTOP) with the log's
+#: ``.part`` file open: the signal then lands while the log is written, however fast the write.
+STOP_IN_LOG_WRITE = """
+import os, signal
+import slcli.outputs.mcap.container as container
+write_mcap = container.write_mcap
+def write_stopped(*args, **kwargs):
+    os.kill(os.getpid(), signal.SIGSTOP)
+    write_mcap(*args, **kwargs)
+container.write_mcap = write_stopped
+from slcli.app.cli import entry
+entry()
+"""
+
+
 def test_signal_while_writing_drops_the_file_being_written(background: Any, tmp_path: Path) -> None:
-    """A long log (120 s at 1 kHz): the signal lands while log.mcap is written (.part present)."""
+    """The run stops itself as its log.mcap is written (.part open) and is signalled there."""
     out = tmp_path / "run"
     process = background(
-        "run", "scenario=hover", "allocation=least_norm", "scenario.duration_s=120",
-        "logging.rate_hz=1000", "sim.progress=false", *QUIET, f"hydra.run.dir={out}",
+        "run", "scenario=hover", "scenario.duration_s=2", *QUIET, f"hydra.run.dir={out}",
+        code=STOP_IN_LOG_WRITE,
     )  # fmt: skip
-    process.pause_when(lambda: bool(list(out.glob(".log.mcap.*.part"))), "log.mcap.part")
+    process.pause_when(process.stopped, "stopped in the log's write")
+    assert list(out.glob(".log.mcap.*.part"))
     process.signal_and_wait(signal.SIGINT)
     _assert_clean_exit(process, out)
     # a signal held back until the write ended would leave the finished log under its name
