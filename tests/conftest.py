@@ -140,6 +140,20 @@ def run_slcli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[s
     )
 
 
+#: ``python -c`` of ``slcli`` whose function ``{1}`` of module ``{0}`` first stops the process
+#: (SIGSTOP): a phase too short, or too early, to catch from outside is held there.
+STOP_IN = """
+import os, signal, {0} as module
+function = module.{1}
+def stopped(*args, **kwargs):
+    os.kill(os.getpid(), signal.SIGSTOP)
+    return function(*args, **kwargs)
+module.{1} = stopped
+from slcli.app.cli import entry
+entry()
+"""
+
+
 class BackgroundRun:
     """``slcli ARGS`` started in the background, its stderr collected as it comes.
 
@@ -148,8 +162,8 @@ class BackgroundRun:
     queues the signal and then resumes the process, which handles the signal first.
     """
 
-    def __init__(self, *args: str, code: str | None = None) -> None:
-        entry = ["-m", "slcli"] if code is None else ["-c", code]
+    def __init__(self, *args: str, stop_in: str | None = None) -> None:
+        entry = ["-m", "slcli"] if stop_in is None else ["-c", STOP_IN.format(*stop_in.split(":"))]
         self.popen = subprocess.Popen(
             [sys.executable, *entry, *args],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
@@ -166,7 +180,7 @@ class BackgroundRun:
         return "".join(self.chunks)
 
     def stopped(self) -> bool:
-        """Whether the process is stopped (by a SIGSTOP it sent itself)."""
+        """Whether the process is stopped (its ``stop_in`` reached)."""
         return Path(f"/proc/{self.popen.pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "T"
 
     def pause_when(self, condition: Callable[[], bool], what: str) -> None:
@@ -298,13 +312,13 @@ def hover_sweep(tmp_path: Path) -> Callable[..., HoverSweep]:
 
 @pytest.fixture
 def background() -> Iterator[Callable[..., BackgroundRun]]:
-    """``background(*args, code=None)``: ``slcli ARGS`` (or ``python -c CODE ARGS``) started in
-    the background (a :class:`BackgroundRun`); whatever is still running at the end of the test
-    is killed."""
+    """``background(*args, stop_in=None)``: ``slcli ARGS`` started in the background (a
+    :class:`BackgroundRun`), stopping itself on entering ``stop_in`` ("module:function") if
+    given; whatever is still running at the end of the test is killed."""
     started: list[BackgroundRun] = []
 
-    def start(*args: str, code: str | None = None) -> BackgroundRun:
-        started.append(BackgroundRun(*args, code=code))
+    def start(*args: str, stop_in: str | None = None) -> BackgroundRun:
+        started.append(BackgroundRun(*args, stop_in=stop_in))
         return started[-1]
 
     yield start

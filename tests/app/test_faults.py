@@ -17,7 +17,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -72,29 +71,17 @@ def test_signal_in_the_loop_writes_the_part_that_ran(
 
 
 def test_signal_at_start_up_exits_130_without_traceback(background: Any, tmp_path: Path) -> None:
-    """Imports and composition take far more than 0.3 s: the signal lands before the loop."""
+    """The run stops itself as ``run`` starts (before the config is composed) and is signalled
+    there: the signal lands before the loop."""
     out = tmp_path / "run"
-    process = background("run", *ENDLESS, f"hydra.run.dir={out}")
-    time.sleep(0.3)  # start-up has not finished: Python alone takes longer to import numpy
+    process = background(
+        "run", *ENDLESS, f"hydra.run.dir={out}", stop_in="slcli.app.hydra_app:run_command"
+    )
+    process.pause_when(process.stopped, "the start of run")
     process.signal_and_wait(signal.SIGTERM)
     _assert_clean_exit(process, out)
     assert len(process.stderr.strip().splitlines()) <= 1, process.stderr
     assert not (out / "summary.json").exists()
-
-
-#: ``python -c`` of ``slcli``, whose log writer stops its own process (SIGSTOP) with the log's
-#: ``.part`` file open: the signal then lands while the log is written, however fast the write.
-STOP_IN_LOG_WRITE = """
-import os, signal
-import slcli.outputs.mcap.container as container
-write_mcap = container.write_mcap
-def write_stopped(*args, **kwargs):
-    os.kill(os.getpid(), signal.SIGSTOP)
-    write_mcap(*args, **kwargs)
-container.write_mcap = write_stopped
-from slcli.app.cli import entry
-entry()
-"""
 
 
 def test_signal_while_writing_drops_the_file_being_written(background: Any, tmp_path: Path) -> None:
@@ -102,9 +89,9 @@ def test_signal_while_writing_drops_the_file_being_written(background: Any, tmp_
     out = tmp_path / "run"
     process = background(
         "run", "scenario=hover", "scenario.duration_s=2", *QUIET, f"hydra.run.dir={out}",
-        code=STOP_IN_LOG_WRITE,
+        stop_in="slcli.outputs.mcap.container:write_mcap",
     )  # fmt: skip
-    process.pause_when(process.stopped, "stopped in the log's write")
+    process.pause_when(process.stopped, "the log's write")
     assert list(out.glob(".log.mcap.*.part"))
     process.signal_and_wait(signal.SIGINT)
     _assert_clean_exit(process, out)
