@@ -14,6 +14,13 @@ between the bodies by the drag model, as the drag of one wind w_hat = d / (A_l +
   allocated F_i, which also keeps the allocation's predicted positions (eq. 22, along F_i) where
   the quadrotors are.
 
+A second observer row estimates the external moment on the load (body frame) from its angular
+momentum against the moment of the allocated forces, sum rho_i x R^T F_i (eq. 18-19), with the
+gyroscopic term: what a c.g. off its design point, the quadrotors' different gusts in turbulence
+and the cables' lag put on the load. The load wrench rejects it, M - tau_hat, which gives the
+attitude loop of eq. 12-16 the integral action it lacks (a proportional attitude loop holds a
+moment of 0.08 N m, a 2-cm c.g. offset, only at 10 degrees of error).
+
 Whatever the split, the cables then put W - d on the load (the quadrotors pass their share
 on), so any external force on the team is rejected in sum; the split only decides which
 cable carries it. The team's momentum leaves the cable forces out: they are internal, and a
@@ -38,8 +45,8 @@ from slcli.control.interfaces import Capability, LoadState, ReferencePreview
 from slcli.control.lqr import LqrLoadController
 from slcli.model.params import PlantParams
 from slcli.model.rotation import quaternions_to_matrices
-from slcli.model.state import LOAD_SIZE, QUAD_SIZE, QUAT, ROTORS, VEL
-from slcli.rules import POSITIVE
+from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, VEL
+from slcli.rules import NON_NEGATIVE, POSITIVE
 
 LOAD_FORCE, FIRST_QUAD = 0, 1  # rows of :attr:`DisturbanceRejectingLqr.estimate`
 
@@ -51,11 +58,18 @@ class DisturbanceRejectingLqr(LqrLoadController):
     model and rejected in the load wrench (``reject_load``) and in the quadrotors' force
     commands (``reject_quadrotors``).
 
+    The load's external moment is estimated likewise (time constant
+    ``moment_observer_time_constant_s``) and rejected in the wrench's moment rows
+    (``reject_load_moment``). Each quadrotor's held force also gets
+    :func:`cable_direction_correction` (gains ``cable_direction_gain_Npm``,
+    ``cable_direction_damping_Nspm``; both 0: off).
+
     Declares :data:`Capability.DISTURBANCE_ESTIMATE`: the loop calls :meth:`observe` with the
     state at the start of every allocation period after the first and holds
     :meth:`held_forces` in the kernel. Its state (:meth:`get_state`) is the position-error
-    integral, then the observer's estimate and last momentum (3 each; NaN momentum before the
-    first sample).
+    integral, the force observer's estimate and last momentum, the moment observer's estimate
+    and last body rate, and the known moment of the held forces (3 each; NaN before the first
+    sample).
     """
 
     capabilities: ClassVar[frozenset[Capability]] = frozenset(
@@ -63,20 +77,35 @@ class DisturbanceRejectingLqr(LqrLoadController):
     )
 
     observer_time_constant_s: Annotated[float, POSITIVE] = 0.2
+    moment_observer_time_constant_s: Annotated[float, POSITIVE] = 0.5
     reject_load: bool = True
+    reject_load_moment: bool = True
     reject_quadrotors: bool = True
+    cable_direction_gain_Npm: Annotated[float, NON_NEGATIVE] = 1.0
+    cable_direction_damping_Nspm: Annotated[float, NON_NEGATIVE] = 1.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self._plant: PlantParams | None = None
         self._observer: DisturbanceObserver | None = None
         self._pending: DisturbanceObserverState | None = None  # set before the first sample
+        self._moment_observer: DisturbanceObserver | None = None
+        self._moment_pending: DisturbanceObserverState | None = None
+        self._rotation = np.full((3, 3), np.nan)  # body -> world at the last observe
+        self._body_rate = np.full(3, np.nan)  # [rad/s] at the last observe
+        self._known_moment = np.full(3, np.nan)  # [N m] body, of the forces held since then
+        self._state: np.ndarray | None = None  # the state at the last observe
 
     def reset(self, plant: PlantParams) -> None:
         super().reset(plant)
         self._plant = plant
         self._observer = None  # built at the first observe, when the period is known
         self._pending = None
+        self._moment_observer = None
+        self._moment_pending = None
+        self._rotation = np.full((3, 3), np.nan)
+        self._body_rate = np.full(3, np.nan)
+        self._known_moment = np.full(3, np.nan)
 
     def observer(self, dt_s: float) -> DisturbanceObserver:
         """The observer for sample period ``dt_s`` (made at the first call after reset)."""
@@ -86,6 +115,25 @@ class DisturbanceRejectingLqr(LqrLoadController):
             if self._pending is not None:
                 self._observer.state, self._pending = self._pending, None
         return self._observer
+
+    def moment_observer(self, dt_s: float) -> DisturbanceObserver:
+        """The load-moment observer for sample period ``dt_s`` (made at the first call)."""
+        if self._moment_observer is None:
+            inertia = np.asarray(self.plant.load_inertia_kgm2, dtype=float)[None]
+            tau_s = self.moment_observer_time_constant_s
+            self._moment_observer = DisturbanceObserver(inertia, tau_s, dt_s)
+            if self._moment_pending is not None:
+                self._moment_observer.state, self._moment_pending = self._moment_pending, None
+        return self._moment_observer
+
+    @property
+    def load_moment_Nm(self) -> np.ndarray:
+        """tau_hat (3,) [N m], load body frame: the external moment on the load."""
+        if self._moment_observer is not None:
+            return self._moment_observer.estimate[0]
+        if self._moment_pending is not None:
+            return self._moment_pending.estimate[0].copy()
+        return np.zeros(3)
 
     @property
     def plant(self) -> PlantParams:
@@ -116,43 +164,118 @@ class DisturbanceRejectingLqr(LqrLoadController):
         """One observer sample at state ``x``, ``dt_s`` after the previous one."""
         momentum, known = team_momentum_and_force(self.plant, x)
         self.observer(dt_s).update(momentum[None], known[None])
+        body_rate = x[OMEGA : OMEGA + 3]
+        moments = self.moment_observer(dt_s)
+        if np.all(np.isfinite(self._known_moment)):
+            moments.update(body_rate[None], self._known_moment[None])
+        else:  # no held forces since the last sample: start the estimate's differences here
+            moments.state = DisturbanceObserverState(moments.estimate, body_rate[None].copy())
+        self._rotation = quaternions_to_matrices(x[None, QUAT : QUAT + 4])[0]
+        self._body_rate = body_rate.copy()
+        self._state = np.array(x)
 
     def held_forces(self, forces_world_N: np.ndarray) -> np.ndarray:
-        """The force each quadrotor's eq. 23 receives: F_i - A w_hat (a fresh (n, 3) array)."""
-        if not self.reject_quadrotors:
-            return np.array(forces_world_N)  # the kernel overwrites a held quadrotor's row
-        return np.ascontiguousarray(forces_world_N - self.estimate[FIRST_QUAD:])
+        """The force each quadrotor's eq. 23 receives: F_i - A w_hat (a fresh (n, 3) array).
+        Records the moment these forces put on the load until the next :meth:`observe`."""
+        self._known_moment = load_moment_of_forces(
+            self.plant, self._rotation, self._body_rate, forces_world_N
+        )
+        held = np.array(forces_world_N, dtype=float)  # the kernel overwrites a held quadrotor's row
+        if self.reject_quadrotors:
+            held -= self.estimate[FIRST_QUAD:]
+        if self._state is not None and (
+            self.cable_direction_gain_Npm > 0 or self.cable_direction_damping_Nspm > 0
+        ):
+            held += cable_direction_correction(
+                self.plant, self._state, forces_world_N,
+                self.cable_direction_gain_Npm, self.cable_direction_damping_Nspm,
+            )  # fmt: skip
+        return np.ascontiguousarray(held)
 
     def wrench(self, state: LoadState, preview: ReferencePreview, dt_s: float) -> np.ndarray:
         wrench = super().wrench(state, preview, dt_s)
         if self.reject_load:
             wrench[:3] -= self.estimate[LOAD_FORCE]
+        if self.reject_load_moment:
+            wrench[3:] -= self.load_moment_Nm
         return wrench
 
     def get_state(self) -> np.ndarray:
-        """int e_p (3,), then the observer's estimate (3,) and last momentum (3,)."""
-        kept = self._observer.state if self._observer is not None else self._pending
-        if kept is None:
-            observer = np.concatenate([np.zeros(3), np.full(3, np.nan)])
-        else:
-            observer = np.concatenate([kept.estimate.ravel(), kept.last_velocity.ravel()])
-        return np.concatenate([super().get_state(), observer])
+        """int e_p (3,); the force observer's estimate and last momentum (3 each); the moment
+        observer's estimate and last body rate (3 each); the held forces' known moment (3,)."""
+        rows = [super().get_state()]
+        for observer, pending in (
+            (self._observer, self._pending),
+            (self._moment_observer, self._moment_pending),
+        ):
+            kept = observer.state if observer is not None else pending
+            if kept is None:
+                rows += [np.zeros(3), np.full(3, np.nan)]
+            else:
+                rows += [kept.estimate.ravel(), kept.last_velocity.ravel()]
+        return np.concatenate([*rows, self._known_moment])
 
     def set_state(self, value: np.ndarray) -> None:
         value = np.asarray(value, dtype=float)
         super().set_state(value[:3])
         if value.size == 3:
             return
-        kept = DisturbanceObserverState(value[3:6].reshape(1, 3), value[6:9].reshape(1, 3))
+        force = DisturbanceObserverState(value[3:6].reshape(1, 3), value[6:9].reshape(1, 3))
+        moment = DisturbanceObserverState(value[9:12].reshape(1, 3), value[12:15].reshape(1, 3))
         if self._observer is None:
-            self._pending = kept
+            self._pending = force
         else:
-            self._observer.state = kept
+            self._observer.state = force
+        if self._moment_observer is None:
+            self._moment_pending = moment
+        else:
+            self._moment_observer.state = moment
+        self._known_moment = value[15:18].copy()
 
 
 def team_drag_Nspm(p: PlantParams) -> np.ndarray:
     """A_l + n A (3,): the drag of the whole team in one wind."""
     return np.asarray(p.load_drag_Nspm) + p.n_quadrotors * np.asarray(p.quad_drag_Nspm)
+
+
+def load_moment_of_forces(
+    p: PlantParams, rotation: np.ndarray, body_rate_radps: np.ndarray, forces_world_N: np.ndarray
+) -> np.ndarray:
+    """The model's moment on the load (body frame) while ``forces_world_N`` are held, at the
+    load's attitude ``rotation`` and body rate: sum rho_i x R^T F_i (eq. 18-19) - omega x J omega
+    (eq. 9). NaN before the first attitude is known."""
+    forces_body = np.asarray(forces_world_N, dtype=float) @ rotation
+    moment = np.cross(p.load_attachment_m, forces_body).sum(axis=0)
+    inertia = np.asarray(p.load_inertia_kgm2, dtype=float)
+    return moment - np.cross(body_rate_radps, inertia * body_rate_radps)
+
+
+def cable_direction_correction(
+    p: PlantParams, x: np.ndarray, forces_world_N: np.ndarray, gain_Npm: float, damping_Nspm: float
+) -> np.ndarray:
+    """(n, 3) [N] world: a spring-damper pulling each quadrotor towards its predicted position
+    P_i (eq. 22: the attachment point plus the stretched cable along F_i) across the cable,
+    K (P_i - p_i)_perp + D (v_attach,i - v_i)_perp, perpendicular to F_i so that it leaves the
+    tension alone. A force-controlled quadrotor is held across its cable only by the pendulum's
+    T / l (0.4 N/m at 1.3 N over 3 m): a 0.1 N gust it does not feed forward moves it 0.25 m."""
+    n = p.n_quadrotors
+    rotation = quaternions_to_matrices(x[None, QUAT : QUAT + 4])[0]
+    body_rate = x[OMEGA : OMEGA + 3]
+    bases = LOAD_SIZE + QUAD_SIZE * np.arange(n)
+    quad_rotations = quaternions_to_matrices(np.stack([x[b + QUAT : b + QUAT + 4] for b in bases]))
+    correction = np.zeros((n, 3))
+    for i, b in enumerate(bases):
+        force = np.asarray(forces_world_N[i], dtype=float)
+        magnitude = max(float(np.linalg.norm(force)), 1e-9)
+        unit = force / magnitude
+        arm = rotation @ p.load_attachment_m[i]
+        reach = p.cable_length_m[i] + magnitude / p.cable_stiffness_Npm
+        predicted = x[POS : POS + 3] + arm + reach * unit - quad_rotations[i] @ p.quad_attachment_m[i]
+        attach_velocity = x[VEL : VEL + 3] + rotation @ np.cross(body_rate, p.load_attachment_m[i])
+        error = gain_Npm * (predicted - x[b + POS : b + POS + 3])
+        error += damping_Nspm * (attach_velocity - x[b + VEL : b + VEL + 3])
+        correction[i] = error - unit * (unit @ error)
+    return correction
 
 
 def team_momentum_and_force(p: PlantParams, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

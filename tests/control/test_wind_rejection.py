@@ -11,8 +11,15 @@ import numpy as np
 import pytest
 
 from slcli.config.build import assemble
-from slcli.control.wind_rejection import FIRST_QUAD, LOAD_FORCE, DisturbanceRejectingLqr
+from slcli.control.wind_rejection import (
+    FIRST_QUAD,
+    LOAD_FORCE,
+    DisturbanceRejectingLqr,
+    cable_direction_correction,
+)
 from slcli.model.rotation import quaternions_to_matrices
+from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, VEL, state_size
+from slcli.sim.runlog import RunLog
 from slcli.sim.loop import Outcome, simulate
 from slcli.sim.system import System
 
@@ -107,3 +114,101 @@ def test_without_the_estimate_the_team_misses_the_equilibrium(compose, overrides
     attitude_deg = math.degrees(float(_settled(outcome, log.attitude_error_rad)))
     position_m = np.abs(_settled(outcome, log.position_error_m)).max()
     assert cable_error > 0.1 or attitude_deg > 1.0 or position_m > 0.05
+
+
+#: a constant moment on the load (world frame; the load stays level, so also its body frame)
+MOMENT_NM = np.array([0.06, -0.04, 0.0])
+HOVER_WITH_MOMENT = (
+    "scenario=hover", "scenario.duration_s=20", "+experiment=wind_robust",
+    "scenario.disturbance._target_=slcli.scenario.disturbance.FilteredStep",
+    "+scenario.disturbance.start_time_s=2.0", "+scenario.disturbance.force_N=[0,0,0]",
+    f"+scenario.disturbance.moment_Nm=[{MOMENT_NM[0]},{MOMENT_NM[1]},{MOMENT_NM[2]}]",
+)  # fmt: skip
+
+
+@pytest.mark.parametrize("sign", [1.0, 0.0, -1.0], ids=["rejected", "off", "sign flipped"])
+def test_a_moment_on_the_load_is_estimated_and_rejected(compose, monkeypatch, sign) -> None:
+    """A constant moment M on the load (what a c.g. 2 cm off its design point does): the
+    moment observer reads M and the wrench's moment rows reject it, so the load hovers level.
+    Without it the proportional attitude loop of eq. 12-16 holds M only at the error M / K
+    (K the LQR's attitude gain); with the estimate's sign flipped, at 2 M / K."""
+    estimated = DisturbanceRejectingLqr.load_moment_Nm.fget
+    assert estimated is not None
+    if sign < 0.0:
+        monkeypatch.setattr(
+            DisturbanceRejectingLqr, "load_moment_Nm", property(lambda self: -estimated(self))
+        )
+    switch = () if sign else ("load_controller.reject_load_moment=false",)
+    system = assemble(compose(*HOVER_WITH_MOMENT, *switch))
+    outcome = simulate(system)
+    assert outcome.status == "ok"
+    attitude_deg = math.degrees(float(_settled(outcome, outcome.log.attitude_error_rad)))
+    controller = system.load_controller
+    assert isinstance(controller, DisturbanceRejectingLqr)
+    if sign >= 0.0:  # the load near level: its body frame is the world's
+        np.testing.assert_allclose(estimated(controller), MOMENT_NM, atol=2e-3)
+    if sign > 0.0:
+        assert attitude_deg < 0.2
+        return
+    gain = np.diag(outcome.lqr_gain[3:6, 3:6])
+    held_deg = math.degrees(float(np.linalg.norm(MOMENT_NM / gain[:3]))) * (1.0 - sign)
+    assert attitude_deg == pytest.approx(held_deg, rel=0.15)
+
+
+def _state_at(log: RunLog, k: int) -> np.ndarray:
+    """The rigid-body entries of the state at log row k (rotor speeds zero)."""
+    n = log.quad_position_m.shape[1]
+    x = np.zeros(state_size(n))
+    rows = (log.load_position_m, log.load_velocity_mps, log.load_quaternion_wxyz,
+            log.load_angular_velocity_radps)  # fmt: skip
+    for start, series in zip((POS, VEL, QUAT, OMEGA), rows, strict=True):
+        x[start : start + series.shape[1]] = series[k]
+    for i in range(n):
+        b = LOAD_SIZE + QUAD_SIZE * i
+        rows = (log.quad_position_m[k, i], log.quad_velocity_mps[k, i],
+                log.quad_quaternion_wxyz[k, i], log.quad_angular_velocity_radps[k, i])  # fmt: skip
+        for start, value in zip((POS, VEL, QUAT, OMEGA), rows, strict=True):
+            x[b + start : b + start + value.size] = value
+    return x
+
+
+def test_the_cable_direction_spring_pulls_across_the_cable_only(compose) -> None:
+    """cable_direction_correction at a settled hover is ~0 (each quadrotor at its predicted
+    position, eq. 22); moving quadrotor 0 by d, or giving it the velocity u, changes its
+    correction by -K d_perp and -D u_perp exactly (perp: across its allocated force F_0),
+    moves no other row, and a move along F_0 (the cable's own stretch) changes nothing."""
+    system, outcome = _hover(compose)
+    log, p = outcome.log, system.plant
+    x, forces = _state_at(log, -1), log.allocated_force_N[-1]
+    gain, damping = 1.5, 0.7
+    settled = cable_direction_correction(p, x, forces, gain, damping)
+    assert np.abs(settled).max() < 5e-3
+    unit = forces[0] / np.linalg.norm(forces[0])
+    across = np.cross(unit, [0.0, 0.0, 1.0])
+    across /= np.linalg.norm(across)
+    b = LOAD_SIZE
+    for entry, coefficient in ((POS, gain), (VEL, damping)):
+        for move, expected in ((0.3 * across, -coefficient * 0.3 * across), (0.3 * unit, 0.0)):
+            moved = x.copy()
+            moved[b + entry : b + entry + 3] += move
+            change = cable_direction_correction(p, moved, forces, gain, damping) - settled
+            np.testing.assert_allclose(change[0], expected, atol=1e-12)
+            np.testing.assert_allclose(change[1:], 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("on", [True, False], ids=["spring", "no spring"])
+def test_the_cable_direction_spring_keeps_the_separation_in_a_headwind(compose, on) -> None:
+    """The §5.1 maneuver in a 6 m/s wind towards -x (10-s onset): with the spring across the
+    cables the quadrotors stay at their predicted positions and keep d_s = 1.45 m apart
+    (closest 1.56 m); without it they lag them in the maneuver and come closer than d_s."""
+    gains = () if on else (
+        "load_controller.cable_direction_gain_Npm=0", "load_controller.cable_direction_damping_Nspm=0",
+    )  # fmt: skip
+    system = assemble(
+        compose("scenario=nominal", "+experiment=wind_robust", "wind=constant",
+                "wind.mean_mps=[-6,0,0]", "wind.onset_s=10", *gains)
+    )  # fmt: skip
+    outcome = simulate(system)
+    assert outcome.status == "ok"
+    closest_m = float(outcome.log.separation_m.min())
+    assert (closest_m >= outcome.log.safety_distance_m) == on
