@@ -270,7 +270,8 @@ def cable_direction_correction(
         unit = force / magnitude
         arm = rotation @ p.load_attachment_m[i]
         reach = p.cable_length_m[i] + magnitude / p.cable_stiffness_Npm
-        predicted = x[POS : POS + 3] + arm + reach * unit - quad_rotations[i] @ p.quad_attachment_m[i]
+        offset = quad_rotations[i] @ p.quad_attachment_m[i]
+        predicted = x[POS : POS + 3] + arm + reach * unit - offset
         attach_velocity = x[VEL : VEL + 3] + rotation @ np.cross(body_rate, p.load_attachment_m[i])
         error = gain_Npm * (predicted - x[b + POS : b + POS + 3])
         error += damping_Nspm * (attach_velocity - x[b + VEL : b + VEL + 3])

@@ -19,8 +19,8 @@ from slcli.control.wind_rejection import (
 )
 from slcli.model.rotation import quaternions_to_matrices
 from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, VEL, state_size
-from slcli.sim.runlog import RunLog
 from slcli.sim.loop import Outcome, simulate
+from slcli.sim.runlog import RunLog
 from slcli.sim.system import System
 
 WIND_MPS = np.array([3.0, -1.5, 0.0])
@@ -201,9 +201,8 @@ def test_the_cable_direction_spring_keeps_the_separation_in_a_headwind(compose, 
     """The §5.1 maneuver in a 6 m/s wind towards -x (10-s onset): with the spring across the
     cables the quadrotors stay at their predicted positions and keep d_s = 1.45 m apart
     (closest 1.56 m); without it they lag them in the maneuver and come closer than d_s."""
-    gains = () if on else (
-        "load_controller.cable_direction_gain_Npm=0", "load_controller.cable_direction_damping_Nspm=0",
-    )  # fmt: skip
+    spring = "load_controller.cable_direction_"
+    gains = () if on else (f"{spring}gain_Npm=0", f"{spring}damping_Nspm=0")
     system = assemble(
         compose("scenario=nominal", "+experiment=wind_robust", "wind=constant",
                 "wind.mean_mps=[-6,0,0]", "wind.onset_s=10", *gains)
