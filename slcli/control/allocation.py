@@ -429,9 +429,15 @@ class NullspaceQpAllocator(ConstrainedAllocatorBase):
     # from it): saves the QP that would only confirm convergence.
     accept_feasible_step: bool = True
     accept_step_N: Annotated[float, NON_NEGATIVE] = 0.01
+    #: move suppression: each period minimises |c|^2 + w |c - c_prev|^2, c_prev the last
+    #: period's null-space term, so the internal forces (hence the quadrotors' positions) move
+    #: towards their optimum with a time constant of about w allocation periods instead of
+    #: jumping between local optima; 0: |c|^2 alone (eq. 22)
+    move_weight: Annotated[float, NON_NEGATIVE] = 0.0
 
     def reset(self, geometry: AllocationGeometry) -> None:
         self._setup_common(geometry)
+        self._c_previous = self._c.copy()
         nc, rows = self._c.size, self._values.size
         bound = np.full(nc, self.trust_region_N)
         self._strict = DenseQp(2.0 * np.eye(nc), -bound, bound, self.max_qp_iterations)
@@ -456,10 +462,14 @@ class NullspaceQpAllocator(ConstrainedAllocatorBase):
         if not math.isfinite(self._evaluate(f_ln, c, offsets)):
             return None, 0, False
         g_qp, h_u = self._nullspace_jacobian, -self._values
-        step, iterations = self._strict.solve(2.0 * c, g_qp, h_u)
+        gradient = 2.0 * c
+        if self.move_weight:  # of |c|^2 + w |c - c_prev|^2, scaled to the QP's Hessian 2 I
+            gradient = gradient + 2.0 * self.move_weight * (c - self._c_previous)
+            gradient /= 1.0 + self.move_weight
+        step, iterations = self._strict.solve(gradient, g_qp, h_u)
         if step is not None or not self.elastic:
             return step, iterations, False
-        q = np.concatenate([2.0 * c, self._elastic_cost])
+        q = np.concatenate([gradient, self._elastic_cost])
         relaxed, more = self._elastic.solve(q, np.hstack([g_qp, self._elastic_slack]), h_u)
         return None if relaxed is None else relaxed[: c.size], iterations + more, True
 
@@ -512,6 +522,7 @@ class NullspaceQpAllocator(ConstrainedAllocatorBase):
     def _solve(self, f_ln: np.ndarray, offsets: np.ndarray) -> tuple[SolveStatus, np.ndarray, int]:
         if self._started:
             candidate = self._c.copy()
+            self._c_previous = candidate.copy()
             status, iterations = self._sqp(f_ln, candidate, offsets, self.iterations_per_period)
             return status, candidate, iterations
         return self._first_solve(f_ln, offsets)

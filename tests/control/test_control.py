@@ -733,3 +733,29 @@ def test_nominal_maneuver_respects_force_and_thrust_limits(
     assert np.linalg.norm(log.allocated_force_N, axis=2).max() < max_force
     assert log.thrust_N.max() < system.max_thrust_N
     assert log.rotor_speed_radps.max() <= system.plant.rotor_speed_max_radps
+
+
+@pytest.mark.parametrize("move_weight", [0.0, 4.0, 19.0])
+def test_move_suppression_filters_the_internal_forces_to_their_optimum(
+    geometry: AllocationGeometry, move_weight: float
+) -> None:
+    """With no row binding (separation 0, cone 89°, taut 0) the optimum of eq. 22 is the
+    least-norm split, c = 0. Started off it at c_0, each period minimises |c|^2 + w |c - c_prev|^2,
+    whose minimiser is c_prev w / (1 + w): the null-space term decays as (w / (1 + w))^k, and
+    the wrench stays exact."""
+    allocator = NullspaceQpAllocator(
+        safety_distance_m=0.0, cone_half_angle_deg=89.0, min_tension_N=0.0, max_force_N=100.0,
+        move_weight=move_weight, accept_feasible_step=False,
+    )  # fmt: skip
+    allocator.reset(geometry)
+    start = np.array([0.1, -0.05, 0.08])
+    f_ln = geometry.least_norm(HOVER_WRENCH)
+    allocator.warm_start((f_ln + geometry.null_basis @ start).reshape(-1, 3))
+    ratio = move_weight / (1.0 + move_weight)
+    for period in range(1, 4):
+        result = allocator.allocate(HOVER_WRENCH, NO_OFFSETS)
+        assert result.status == SolveStatus.SOLVED
+        np.testing.assert_allclose(allocator.solution, start * ratio**period, atol=1e-6)
+        np.testing.assert_allclose(
+            geometry.g @ result.forces_body_N.ravel(), HOVER_WRENCH, atol=1e-12
+        )

@@ -19,6 +19,7 @@ from slcli.control.wind_rejection import (
 )
 from slcli.model.rotation import quaternions_to_matrices
 from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, VEL, state_size
+from slcli.outputs.metrics import separation_violation_pct
 from slcli.sim.loop import Outcome, simulate
 from slcli.sim.runlog import RunLog
 from slcli.sim.system import System
@@ -211,3 +212,19 @@ def test_the_cable_direction_spring_keeps_the_separation_in_a_headwind(compose, 
     assert outcome.status == "ok"
     closest_m = float(outcome.log.separation_m.min())
     assert (closest_m >= outcome.log.safety_distance_m) == on
+
+
+def test_in_still_air_the_wind_robust_design_keeps_up_with_lqr_tuned_on_the_push(compose) -> None:
+    """§5.3 (a 2 N push on the load at 35 s, no wind): +experiment=wind_robust keeps its
+    separation violation and attitude RMS within 1.2 x those of lqr_tuned (measured: 3.8 %
+    against 11.1 %, 2.7° against 3.9°)."""
+    measured = {}
+    for design in ("load_controller=lqr_tuned", "+experiment=wind_robust"):
+        outcome = simulate(assemble(compose("scenario=constant_velocity_disturbance", design)))
+        assert outcome.status == "ok"
+        log = outcome.log
+        violation = separation_violation_pct(log.separation_m, log.safety_distance_m).max()
+        attitude_rms = math.degrees(float(np.sqrt(np.mean(log.attitude_error_rad**2))))
+        measured[design] = np.array([violation, attitude_rms])
+    tuned, robust = measured.values()
+    assert np.all(robust <= 1.2 * tuned), (tuned, robust)
