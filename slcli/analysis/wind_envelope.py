@@ -53,7 +53,8 @@ class EnvelopePoint:
 
 
 def wind_vector(speed_mps: float, direction_deg: float) -> np.ndarray:
-    """A horizontal wind of ``speed_mps`` blowing towards ``direction_deg`` (load frame, yaw 0)."""
+    """A horizontal wind of ``speed_mps`` blowing towards ``direction_deg`` (world frame, from
+    its x axis: the load's at yaw 0)."""
     angle = math.radians(direction_deg)
     return speed_mps * np.array([math.cos(angle), math.sin(angle), 0.0])
 
@@ -120,8 +121,11 @@ class Equilibrium:
 class WindEnvelope:
     """Bisection on the wind speed of the static equilibrium problem, direction by direction.
 
-    ``load_attitude``: ``level`` holds the load level (the attitude its controller keeps in
-    hover); ``free`` adds its roll and pitch as unknowns, tilted at most ``max_load_tilt_deg``.
+    ``load_attitude``: ``level`` holds the load at ``load_euler_deg`` (roll, pitch, yaw, ZYX as
+    eq. 3; level at yaw 0 by default, the attitude its controller keeps in hover; a maneuver's
+    target attitude otherwise); ``free`` adds its roll and pitch as unknowns, tilted at most
+    ``max_load_tilt_deg``, at the yaw of ``load_euler_deg``. Wind directions are in the world
+    frame.
     """
 
     plant: PlantParams
@@ -133,6 +137,7 @@ class WindEnvelope:
     starts: int = 24  # fewer starts miss the feasible family: envelope(90) != envelope(-90)
     load_attitude: str = "level"
     max_load_tilt_deg: float = 30.0
+    load_euler_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -146,6 +151,18 @@ class WindEnvelope:
         self._offsets = np.zeros_like(p.load_attachment_m)
         self._groups = np.array(row_groups(p.n_quadrotors, self.allocator.cone_faces))
         self._free = self.load_attitude == "free"
+        roll, pitch, yaw = np.radians(np.asarray(self.load_euler_deg, dtype=float))
+        self._yaw = float(yaw)
+        self._held = euler_to_matrix(float(roll), float(pitch), float(yaw))
+
+    def _rotation(self, roll: float, pitch: float) -> np.ndarray:
+        """Load body -> world at the unknowns' roll and pitch (free) or the held attitude."""
+        return euler_to_matrix(roll, pitch, self._yaw) if self._free else self._held
+
+    def _least_norm(self, wind: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+        """F_LN (eq. 20) of the wind's wrench in the load frame at ``rotation``."""
+        world = wind_wrench(self.plant, wind)
+        return self._geometry.least_norm(np.concatenate([rotation.T @ world[:3], world[3:]]))
 
     def _split(self, y: np.ndarray) -> tuple[np.ndarray, float, float]:
         """(null-space term c, roll, pitch) of the unknowns y."""
@@ -158,9 +175,8 @@ class WindEnvelope:
     ) -> tuple[np.ndarray, np.ndarray, Equilibrium]:
         """Every row h(y), dh/dc, and the equilibrium at the unknowns y."""
         c, roll, pitch = self._split(y)
-        rotation = euler_to_matrix(roll, pitch, 0.0)
-        world = wind_wrench(self.plant, wind)
-        f_ln = self._geometry.least_norm(np.concatenate([rotation.T @ world[:3], world[3:]]))
+        rotation = self._rotation(roll, pitch)
+        f_ln = self._least_norm(wind, rotation)
         values, jacobian = self.allocator.constraint_values(f_ln, c, self._offsets)
         forces = self.allocator.forces_from(f_ln, c).reshape(-1, 3) @ rotation.T
         thrust_rows = quadrotor_rows(self.plant, wind, self.max_tilt_deg, self.max_thrust_N)
@@ -196,9 +212,8 @@ class WindEnvelope:
 
     def _unknowns(self, wind: np.ndarray, warm: Equilibrium) -> np.ndarray:
         """The unknowns y of an equilibrium (its forces on the present wind's f_LN)."""
-        rotation = euler_to_matrix(warm.roll_rad, warm.pitch_rad, 0.0)
-        world = wind_wrench(self.plant, wind)
-        f_ln = self._geometry.least_norm(np.concatenate([rotation.T @ world[:3], world[3:]]))
+        rotation = self._rotation(warm.roll_rad, warm.pitch_rad)
+        f_ln = self._least_norm(wind, rotation)
         c = self._geometry.null_basis.T @ ((warm.forces_world_N @ rotation).ravel() - f_ln)
         return np.concatenate([c, [warm.roll_rad, warm.pitch_rad]]) if self._free else c
 
@@ -207,7 +222,7 @@ class WindEnvelope:
     ) -> tuple[float, Equilibrium]:
         """(least max row, the equilibrium reaching it) at one wind speed and direction."""
         wind = wind_vector(speed_mps, direction_deg)
-        level = self._geometry.least_norm(wind_wrench(self.plant, wind))
+        level = self._least_norm(wind, self._rotation(0.0, 0.0))
         guesses = self.allocator.initial_guesses(level)
         rng = np.random.default_rng(self.seed)
         scale = max(float(np.linalg.norm(level)), 1e-3)
@@ -238,7 +253,7 @@ class WindEnvelope:
         low, high = 0.0, self.max_speed_mps
         worst, top = self.violation(high, direction_deg, best)
         if worst <= tol:
-            return EnvelopePoint(direction_deg, high, "-", True, *_degrees(top))
+            return EnvelopePoint(direction_deg, high, "-", True, *self._attitude_deg(top))
         binding = self.binding_row(high, direction_deg, top)
         while high - low > self.tolerance_mps:
             middle = 0.5 * (low + high)
@@ -247,14 +262,16 @@ class WindEnvelope:
                 low, best = middle, candidate
             else:
                 high, binding = middle, self.binding_row(middle, direction_deg, candidate)
-        return EnvelopePoint(direction_deg, low, binding, False, *_degrees(best))
+        return EnvelopePoint(direction_deg, low, binding, False, *self._attitude_deg(best))
+
+    def _attitude_deg(self, point: Equilibrium) -> tuple[float, float]:
+        """(roll, pitch) [deg] of the load at ``point``: the unknowns', or the held ones."""
+        if self._free:
+            return math.degrees(point.roll_rad), math.degrees(point.pitch_rad)
+        return float(self.load_euler_deg[0]), float(self.load_euler_deg[1])
 
     def sweep(self, directions_deg: np.ndarray) -> list[EnvelopePoint]:
         return [self.limit(float(d)) for d in directions_deg]
-
-
-def _degrees(point: Equilibrium) -> tuple[float, float]:
-    return math.degrees(point.roll_rad), math.degrees(point.pitch_rad)
 
 
 def write_envelope_tables(points: list[EnvelopePoint], stem: Path, title: str) -> list[Path]:

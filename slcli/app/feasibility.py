@@ -8,11 +8,13 @@ writes ``static_feasibility.csv`` and ``attitude_feasibility.png`` into DIR (def
 
     slcli feasibility mode=wind [out=DIR] [direction_step_deg=15] [max_tilt_deg=45]
                       [max_speed_mps=40] [plants=report,four_corners]
-                      [load_attitude=level|free] [max_load_tilt_deg=30] [key=value ...]
+                      [load_attitude=level|free] [max_load_tilt_deg=30]
+                      [load_euler_deg=ROLL,PITCH,YAW] [key=value ...]
 
 writes the static wind envelope (:mod:`slcli.analysis.wind_envelope`) of each team:
 ``wind_envelope_<plant>.csv`` / ``.md`` and one polar figure ``wind_envelope.png`` (with
-``load_attitude=free``: ``wind_envelope_<plant>_free.*``, ``wind_envelope_free.png``).
+``load_attitude=free``: ``wind_envelope_<plant>_free.*``, ``wind_envelope_free.png``; with a
+held attitude ``load_euler_deg`` other than level, ``_euler_R_P_Y`` before the suffix).
 """
 
 from __future__ import annotations
@@ -51,7 +53,7 @@ def feasibility_command(args: list[str]) -> int:
     mode, plants = "attitude", ["report", "four_corners"]
     wind = {"direction_step_deg": 15.0, "max_tilt_deg": 45.0, "max_speed_mps": 40.0,
             "max_load_tilt_deg": 30.0}  # fmt: skip
-    load_attitude = "level"
+    load_attitude, euler_deg = "level", (0.0, 0.0, 0.0)
     overrides = []
     try:
         for arg, key, value in key_values(args, "feasibility takes key=value arguments"):
@@ -63,6 +65,8 @@ def feasibility_command(args: list[str]) -> int:
                 if value not in LOAD_ATTITUDES:
                     raise ConfigError(f"load_attitude={value}: one of {', '.join(LOAD_ATTITUDES)}")
                 load_attitude = value
+            elif key == "load_euler_deg":
+                euler_deg = euler_angles(key, value)
             elif key == "plants":
                 plants = value.split(",")
             elif key in WIND_KEYS:
@@ -80,7 +84,7 @@ def feasibility_command(args: list[str]) -> int:
             else:
                 overrides.append(arg)
         if mode == "wind":
-            return wind_envelope_command(out, plants, wind, load_attitude, overrides)
+            return wind_envelope_command(out, plants, wind, (load_attitude, euler_deg), overrides)
         if step < largest / MAX_STEPS:
             raise ConfigError(
                 f"step_deg={step_text}: must be >= max_deg / {MAX_STEPS} = {largest / MAX_STEPS:g} "
@@ -114,15 +118,30 @@ def feasibility_command(args: list[str]) -> int:
     return 0
 
 
+def euler_angles(key: str, value: str) -> tuple[float, float, float]:
+    """``ROLL,PITCH,YAW`` [deg] as three finite numbers, roll and pitch within +-90."""
+    try:
+        angles = tuple(float(part) for part in value.split(","))
+    except ValueError:
+        angles = ()
+    if len(angles) != 3 or not all(np.isfinite(angles)) or max(map(abs, angles[:2])) >= 90.0:
+        raise ConfigError(
+            f"{key}={value}: three numbers ROLL,PITCH,YAW in degrees, |roll|, |pitch| < 90"
+        )
+    return (angles[0], angles[1], angles[2])
+
+
 def wind_envelope_command(
     out_dir: str,
     plants: list[str],
     wind: dict[str, float],
-    load_attitude: str,
+    attitude: tuple[str, tuple[float, float, float]],
     overrides: list[str],
 ) -> int:
-    """The static wind envelope of each team in ``plants``: tables and one polar figure; ``out``
-    is created once every team is assembled (a bad override leaves nothing behind)."""
+    """The static wind envelope of each team in ``plants`` with the load's ``attitude`` (level
+    or free, and the held Euler angles [deg]): tables and one polar figure; ``out`` is created
+    once every team is assembled (a bad override leaves nothing behind)."""
+    load_attitude, euler_deg = attitude
     systems = {
         plant: assemble(compose_config([*overrides, f"plant={plant}", "sim.progress=false"]))
         for plant in plants
@@ -135,16 +154,21 @@ def wind_envelope_command(
     directions = np.arange(-180.0, 180.0 - 1e-9, wind["direction_step_deg"])
     envelopes = {}
     suffix = "" if load_attitude == "level" else f"_{load_attitude}"
+    held = any(euler_deg)
+    if held:
+        suffix = "_euler_{:g}_{:g}_{:g}".format(*euler_deg) + suffix
     for plant, system in systems.items():
         assert isinstance(system.allocator, ConstrainedAllocatorBase)
         envelope = WindEnvelope(
             system.plant, system.allocator, system.max_thrust_N, wind["max_tilt_deg"],
             wind["max_speed_mps"], load_attitude=load_attitude,
-            max_load_tilt_deg=wind["max_load_tilt_deg"],
+            max_load_tilt_deg=wind["max_load_tilt_deg"], load_euler_deg=euler_deg,
         )  # fmt: skip
         points = envelope.sweep(directions)
         envelopes[f"plant={plant}"] = points
         title = f"Static wind envelope, plant={plant}, load attitude {load_attitude}"
+        if held:
+            title += " at roll, pitch, yaw {:g}, {:g}, {:g} deg".format(*euler_deg)
         write_envelope_tables(points, out / f"wind_envelope_{plant}{suffix}", title)
         limits = np.array([p.limit_mps for p in points])
         print(f"plant={plant}: limit min {limits.min():.2f} median {np.median(limits):.2f} "

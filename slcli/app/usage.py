@@ -20,6 +20,7 @@ commands:
   feasibility [out=DIR] [step_deg=2.5] [sweep=DIR] [key=value ...]
                              static attitude-feasibility map (beside a sweep's map)
   feasibility mode=wind [out=DIR] [direction_step_deg=15] [load_attitude=level|free]
+              [load_euler_deg=R,P,Y]
                              static wind envelope of plant=report and four_corners
   render RUN_DIR [out=FILE.mp4|.gif] [speed=1] [fps=20]
                              an animation of a finished run from its log.mcap

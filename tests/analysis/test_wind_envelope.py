@@ -122,3 +122,34 @@ def test_a_load_free_to_tilt_holds_past_the_level_limit(report: System) -> None:
     assert abs(point.roll_rad) < np.radians(0.5)
     need = wind_wrench(report.plant, wind_vector(speed, 0.0))[:3]
     np.testing.assert_allclose(point.forces_world_N.sum(axis=0), need, atol=1e-6)
+
+
+def test_a_yawed_load_turns_its_envelope_with_it(report: System) -> None:
+    """Yaw is a symmetry of the static problem (gravity is along the yaw axis): the load held
+    at yaw psi has, towards world direction theta, the level limit towards theta - psi."""
+    level, yawed = _envelope(report), _envelope(report, load_euler_deg=(0.0, 0.0, 70.0))
+    for direction in (0.0, 110.0):
+        turned = yawed.limit(direction + 70.0).limit_mps
+        assert turned == pytest.approx(
+            level.limit(direction).limit_mps, abs=2 * level.tolerance_mps
+        )
+
+
+def test_a_tilted_load_leaning_into_the_wind_holds_more(report: System) -> None:
+    """The cone turns with the load: pitched by -10 deg its z axis leans towards -x, the way the
+    cables must lean against a wind towards +x (F_CG = m_l g e_z - A_l w), so the limit towards
+    +x is higher than level and the one towards -x lower."""
+    level, pitched = _envelope(report), _envelope(report, load_euler_deg=(0.0, -10.0, 0.0))
+    assert pitched.limit(0.0).limit_mps > level.limit(0.0).limit_mps + 0.5
+    assert pitched.limit(180.0).limit_mps < level.limit(180.0).limit_mps - 0.5
+
+
+def test_command_rejects_bad_euler_angles(tmp_path: Path) -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "slcli", "feasibility", "mode=wind", "load_euler_deg=10,95,0",
+         f"out={tmp_path / 'x'}"],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert result.returncode == 2
+    assert "load_euler_deg=10,95,0" in result.stderr and "|pitch| < 90" in result.stderr
+    assert not (tmp_path / "x").exists()
