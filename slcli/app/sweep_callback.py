@@ -38,10 +38,11 @@ class SweepSummaryCallback(Callback):
             from slcli.analysis.modes_plots import plot_root_locus  # lazy: matplotlib
 
             plot_root_locus(sweep_dir, table, sweep_dir / "root_locus.png")
-        if config.get("tune") is not None:  # +sweep=tune_lqr: the Pareto front
+        if config.get("tune") is not None:  # +sweep=tune_lqr, tune_robust: the Pareto front
             from slcli.app.tune import write_tuning_outputs  # lazy: matplotlib, tuning sweeps only
 
-            write_tuning_outputs(sweep_dir, table, list(config.hydra.overrides.task))
+            overrides = list(config.hydra.overrides.task)
+            write_tuning_outputs(sweep_dir, table, overrides, str(config.tune.get("study")))
         ok = int((table["status"] == "ok").sum()) if "status" in table else 0
         print(f"sweep: {len(table)} jobs, {ok} ok; table in {sweep_dir / 'sweep_summary.csv'}")
         # study shards -> one study table; a sweep of whole studies (shards = 1) keeps one each

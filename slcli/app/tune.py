@@ -1,5 +1,7 @@
-"""The LQR tuning study (``slcli run +sweep=tune_lqr``): one Optuna trial, and the
-study's Pareto figure with the report's design on it.
+"""The tuning studies: one Optuna trial and the study's Pareto figure. ``+sweep=tune_lqr``
+tunes the LQR weights on three nominal runs, the report's design on its figure;
+``+sweep=tune_robust`` tunes a design over Monte-Carlo samples of the plant and the air
+(:mod:`slcli.analysis.robust_tuning`), the design it starts from on its figure.
 
 Hydra's Optuna sweeper (hydra-optuna-sweeper, multi-objective) proposes the Q/R weights; each
 trial is a job whose return value is the list of objectives of
@@ -17,6 +19,16 @@ import pandas as pd
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
+from slcli.analysis.robust_tuning import (
+    ROBUST_OBJECTIVES,
+    RobustTrialSettings,
+    plot_robust_front,
+    robust_front,
+    robust_metrics,
+    robust_objectives,
+    sample_result,
+)
+from slcli.analysis.study import sample_system
 from slcli.analysis.tuning import (
     OBJECTIVES,
     PENALTY,
@@ -26,7 +38,7 @@ from slcli.analysis.tuning import (
     plot_pareto,
     trial_metrics,
 )
-from slcli.config.build import assemble
+from slcli.config.build import assemble, build_study, build_tuning
 from slcli.config.compose import compose_config
 from slcli.files import write_json_atomic, write_text_atomic
 from slcli.sim.loop import simulate
@@ -64,21 +76,52 @@ def evaluate(
     return metrics, objectives(metrics)
 
 
+def _node(cfg: DictConfig, key: str) -> dict[str, Any]:
+    node = OmegaConf.to_container(cfg[key], resolve=True)
+    assert isinstance(node, dict)
+    return {str(k): v for k, v in node.items()}
+
+
+def evaluate_robust(
+    nodes: dict[str, dict[str, Any]], settings: RobustTrialSettings, overrides: list[str]
+) -> tuple[dict[str, Any], list[float]]:
+    """The robust trial of a design (its ``load_controller`` and ``allocation`` nodes): the §5.1
+    maneuver for ``settings.samples`` draws of the typical uncertainty in each air."""
+    results = {}
+    for k, air in enumerate(settings.airs):
+        cfg = compose_config(
+            [*overrides, "scenario=nominal", "+study=monte_carlo_nominal", *air, *QUIET]
+        )
+        for key, node in nodes.items():
+            cfg[key] = OmegaConf.create(node)
+        base = assemble(cfg)
+        _, uncertainty = build_study(cfg)
+        rows = []
+        for index in range(settings.samples):
+            system, _ = sample_system(base, uncertainty, settings.seed, index)
+            rows.append(sample_result(simulate(system), settings.separation_min_m))
+        results[f"air{k}"] = rows
+    metrics = robust_metrics(results, settings.tail)
+    return metrics, robust_objectives(metrics)
+
+
 def tune_trial(cfg: DictConfig, out_dir: Path) -> list[float]:
     """One trial: its summary.json (metrics, objectives) and the objectives for Optuna."""
-    node = OmegaConf.to_container(cfg.load_controller, resolve=True)
-    assert isinstance(node, dict)
     overrides = passed_on(list(HydraConfig.get().overrides.task))
-    metrics, values = evaluate({str(k): v for k, v in node.items()}, overrides)
-    penalised = values == list(PENALTY)
+    names: tuple[str, ...]
+    if cfg.tune.get("study") == "tune_robust":
+        nodes = {key: _node(cfg, key) for key in ("load_controller", "allocation")}
+        metrics, values = evaluate_robust(nodes, build_tuning(cfg), overrides)
+        names, reason = ROBUST_OBJECTIVES, ""
+    else:
+        metrics, values = evaluate(_node(cfg, "load_controller"), overrides)
+        names, reason = OBJECTIVES, ""
+        if values == list(PENALTY):
+            reason = "a run did not finish ok or the hover kick did not decay"
     summary = {
-        "status": "penalised" if penalised else "ok",
-        "status_reason": "a run did not finish ok or the hover kick did not decay"
-        if penalised
-        else "",
-        **metrics,
-        **{f"objective_{k}": v for k, v in zip(OBJECTIVES, values, strict=True)},
-    }
+        "status": "penalised" if reason else "ok", "status_reason": reason, **metrics,
+        **{f"objective_{k}": v for k, v in zip(names, values, strict=True)},
+    }  # fmt: skip
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out_dir / "summary.json", summary)
     return values
@@ -86,14 +129,18 @@ def tune_trial(cfg: DictConfig, out_dir: Path) -> list[float]:
 
 def report_design_metrics(overrides: list[str]) -> dict[str, Any]:
     """The same trial for the report's design (``load_controller=lqr``, Table 4)."""
-    node = OmegaConf.to_container(compose_config(list(QUIET)).load_controller, resolve=True)
-    assert isinstance(node, dict)
-    return evaluate({str(k): v for k, v in node.items()}, overrides)[0]
+    return evaluate(_node(compose_config(list(QUIET)), "load_controller"), overrides)[0]
 
 
-def write_tuning_outputs(sweep_dir: Path, table: pd.DataFrame, overrides: list[str]) -> None:
-    """report_design.json, pareto.png and the targets each trial meets (tuning_targets.csv);
-    the report's design flies with the sweep's ``overrides`` (:func:`passed_on`) too."""
+def write_tuning_outputs(
+    sweep_dir: Path, table: pd.DataFrame, overrides: list[str], study: str
+) -> None:
+    """The study's outputs: for ``tune_robust`` :func:`write_robust_outputs`; else
+    report_design.json, pareto.png and the targets each trial meets (tuning_targets.csv). The
+    reference design flies with the sweep's ``overrides`` (:func:`passed_on`) too."""
+    if study == "tune_robust":
+        write_robust_outputs(sweep_dir, table, overrides)
+        return
     reference = report_design_metrics(passed_on(overrides))
     write_json_atomic(sweep_dir / "report_design.json", reference)
     if table.empty or OBJECTIVES[0] not in table:
@@ -107,3 +154,17 @@ def write_tuning_outputs(sweep_dir: Path, table: pd.DataFrame, overrides: list[s
         targets = meets_targets(values, reference["cv_post_violation_pct"])
         rows.append({"job": row["job"], **targets, "all": all(targets.values())})
     write_text_atomic(sweep_dir / "tuning_targets.csv", pd.DataFrame(rows).to_csv(index=False))
+
+
+def write_robust_outputs(sweep_dir: Path, table: pd.DataFrame, overrides: list[str]) -> None:
+    """start_design.json (the preset's design on the trials' samples), robust_front.csv (the
+    Pareto-optimal trials, best failure fraction first) and robust_pareto.png."""
+    cfg = compose_config(["+sweep=tune_robust", *passed_on(overrides), *QUIET])
+    nodes = {key: _node(cfg, key) for key in ("load_controller", "allocation")}
+    reference = evaluate_robust(nodes, build_tuning(cfg), passed_on(overrides))[0]
+    write_json_atomic(sweep_dir / "start_design.json", reference)
+    if table.empty or ROBUST_OBJECTIVES[0] not in table:
+        return
+    front = robust_front(table)
+    write_text_atomic(sweep_dir / "robust_front.csv", front.to_csv(index=False))
+    plot_robust_front(table, front, reference, sweep_dir / "robust_pareto.png")

@@ -303,6 +303,11 @@ def check_start(initial_position_m: np.ndarray, trajectory: Trajectory) -> None:
         )
 
 
+def build_tuning(cfg: DictConfig) -> Any:
+    """The ``tune`` settings of a robust tuning trial (the plugin its ``_target_`` names)."""
+    return _plugin(cfg, "tune")
+
+
 def build_study(cfg: DictConfig) -> tuple[Any, ParameterUncertainty]:
     """The ``study`` settings (the plugin its ``_target_`` names) and the ``uncertainty`` plugin
     of a Monte-Carlo study; raises ConfigError naming the key."""
