@@ -110,10 +110,14 @@ class Run:
     n_steps: int
     n_periods: int
     reference: Reference  # one row per period, plus the load controller's preview past the end
-    tables: KernelInputs  # the kernel's inputs; per-step rows for the whole run
+    preview_steps: int  # the reference samples the period's controller reads
+    plans: bool  # the allocator plans the forces (plans_forces), fixed for the run
+    #: the kernel's inputs; per-step rows for the whole run (``allocated_force``: the trim's)
+    tables: KernelInputs
     runtime: FaultRuntime
     wrench: np.ndarray  # of the present period (the trim's before the first)
     result: AllocationResult
+    held_N: np.ndarray  # (n, 3) world forces the kernel holds over the present period
     team: np.ndarray | None = None  # the cable indices the allocation uses; None: all
     failing_since_s: float | None = None
     #: the load controller when it declares Capability.DISTURBANCE_ESTIMATE, else None
@@ -121,15 +125,19 @@ class Run:
     wrenches: np.ndarray = field(init=False)
     allocated: np.ndarray = field(init=False)
     alloc_results: list[AllocationResult] = field(default_factory=list)
-    control_time_us: list[float] = field(default_factory=list)  # each control_period's wall time
+    #: each control_period's wall time, the first ``n_controlled`` entries (the first period
+    #: holds the trim's allocation and has none)
+    control_time_us: np.ndarray = field(init=False)
+    n_controlled: int = 0
 
     def __post_init__(self) -> None:
         n = self.system.plant.n_quadrotors
         self.wrenches = np.zeros((self.n_periods, 6))
         self.allocated = np.zeros((self.n_periods, n, 3))
+        self.control_time_us = np.zeros(self.n_periods)
 
     def preview(self, period: int) -> ReferencePreview:
-        return ReferencePreview(self.reference, period, preview_steps(self.system))
+        return ReferencePreview(self.reference, period, self.preview_steps)
 
 
 def set_up(system: System) -> Run:
@@ -146,7 +154,7 @@ def set_up(system: System) -> Run:
     # the quadrotor controllers read the load's desired motion every step (eq. 23), the load
     # controller its reference preview at the start of each period
     step_reference = system.trajectory.sample(step_times)
-    samples = preview_steps(system)
+    samples, plans = preview_steps(system), plans_forces(system)
     period_times = np.arange(n_periods + samples - 1) * steps_per_period * s.dt_s
     reference = system.trajectory.sample(period_times)
     ground = None if system.terrain is None else system.terrain.surface.height
@@ -160,7 +168,7 @@ def set_up(system: System) -> Run:
     x[QUAT : QUAT + 4] = system.initial_quaternion_wxyz
     preview = ReferencePreview(reference, 0, samples)
     for _ in range(3):  # the cable offsets depend on the trimmed attitudes: allocate, trim, again
-        _, wrench, result, forces_world = control_period(system, x, preview, 0.0)
+        _, wrench, result, forces_world = control_period(system, x, preview, 0.0, plans=plans)
         x, attitude_integral = hover_trim(
             p, gains, system.initial_position_m, system.initial_quaternion_wxyz, forces_world,
             system.allocator.model_offsets, system.quad_controller.trim_integral,
@@ -201,8 +209,8 @@ def set_up(system: System) -> Run:
         else None
     )
     return Run(
-        system, steps_per_period, n_steps, n_periods, reference, tables, runtime, wrench, result,
-        estimator=estimator,
+        system, steps_per_period, n_steps, n_periods, reference, samples, plans, tables, runtime,
+        wrench, result, forces_world, estimator=estimator,
     )  # fmt: skip
 
 
@@ -228,7 +236,7 @@ def begin_period(run: Run, period: int, should_stop: Callable[[], bool]) -> Endi
     """The control side of period ``period``: faults detected, the control period (eq. 12-22)
     and its records; the first ending found, if any."""
     system, runtime, s = run.system, run.runtime, run.system.settings
-    x, forces_world = run.tables.x, run.tables.allocated_force
+    x, forces_world = run.tables.x, run.held_N
     if run.estimator is not None and period > 0:  # the kernel holds F_i - d_i, not F_i
         forces_world = run.allocated[period - 1]
         run.estimator.observe(x, s.allocation_period_s)
@@ -243,9 +251,10 @@ def begin_period(run: Run, period: int, should_stop: Callable[[], bool]) -> Endi
     if period > 0:
         start = time.perf_counter()
         state, run.wrench, run.result, candidate = control_period(
-            system, x, run.preview(period), s.allocation_period_s, run.team
+            system, x, run.preview(period), s.allocation_period_s, run.team, plans=run.plans
         )
-        run.control_time_us.append((time.perf_counter() - start) * 1e6)
+        run.control_time_us[run.n_controlled] = (time.perf_counter() - start) * 1e6
+        run.n_controlled += 1
         if not run.result.failed:
             forces_world = candidate
         reference_m = run.reference.position_m[period]
@@ -258,7 +267,7 @@ def begin_period(run: Run, period: int, should_stop: Callable[[], bool]) -> Endi
     run.allocated[period] = forces_world
     if run.estimator is not None:
         forces_world = run.estimator.held_forces(forces_world)
-    run.tables = run.tables._replace(allocated_force=forces_world)
+    run.held_N = forces_world
     if ending := allocation_ending(run.failing_since_s, t_s, s.infeasible_after_s, first):
         return ending
     return interrupt_ending(should_stop, t_s, first)
@@ -273,8 +282,7 @@ def physics_period(run: Run, physics: Any, period: int) -> Ending | None:
     for start, stop in runtime.segments(first, last):
         runtime.begin(start, tables.x)
         log_row = int(np.searchsorted(tables.log_steps, start))
-        held = tables.allocated_force
-        code, done, body = physics(*kernel_call(tables, start, stop, log_row, held))
+        code, done, body = physics(*kernel_call(tables, start, stop, log_row, run.held_N))
         if code != OK:
             break
     runtime.update_landing(tables.x)
@@ -327,7 +335,7 @@ def close_log(run: Run, ending: Ending) -> RunLog:
         None if still_air else tables.wind[np.minimum(sample_steps, run.n_steps - 1)],
     )  # fmt: skip
     runlog.faults, runlog.reconfigured_time_s = run.runtime.events, run.runtime.reconfigured_time_s
-    runlog.control_time_us = np.array(run.control_time_us)
+    runlog.control_time_us = run.control_time_us[: run.n_controlled].copy()
     return runlog
 
 
@@ -347,7 +355,7 @@ def simulate(
         ending.status,
         ending.message,
         log,
-        None if plans_forces(system) else linear_gain(system.load_controller),
+        None if run.plans else linear_gain(system.load_controller),
         float(ending.end_step * s.dt_s),
         time.perf_counter() - wall_start,
     )

@@ -14,6 +14,7 @@ returns; each names its :class:`EndReason`.
 from __future__ import annotations
 
 import enum
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import cast
@@ -47,14 +48,18 @@ def control_period(
     preview: ReferencePreview,
     dt_s: float,
     team: np.ndarray | None = None,
+    *,
+    plans: bool | None = None,
 ) -> tuple[LoadState, np.ndarray, AllocationResult, np.ndarray]:
     """One allocation period: load state -> wrench F_CG (eq. 12-16) -> allocation in the load
     frame (eq. 17-22) -> cable forces in the world frame. Returns (state, wrench, result, F).
 
-    ``team``: indices of the cables the allocation may use (all when None)."""
+    ``team``: indices of the cables the allocation may use (all when None). ``plans``:
+    :func:`plans_forces` of ``system`` (None: asked here), for a caller that steps many periods
+    of one system and knows it already."""
     frame = load_frame(x, system.controller_plant.quad_attachment_m)
     state = load_state(x, frame[0])
-    if plans_forces(system):  # the planner's forces; team rebuilds are refused up front
+    if plans_forces(system) if plans is None else plans:  # team rebuilds are refused up front
         planner = cast(ForcePlanner, system.allocator)
         result = planner.plan(state, preview, dt_s, frame[1])
         return state, planner.wrench_command.copy(), result, result.forces_body_N @ frame[0].T
@@ -209,7 +214,8 @@ def position_ending(
     reference_m: np.ndarray, position_m: np.ndarray, limit_m: float, t_s: float, step: int
 ) -> Ending | None:
     """The load farther than ``limit_m`` from its reference."""
-    error = float(np.linalg.norm(reference_m - position_m))
+    offset = reference_m - position_m
+    error = math.sqrt(offset @ offset)  # np.linalg.norm's own sum for a vector, without its checks
     if error <= limit_m:
         return None
     message = f"position error {error:.3g} m beyond {limit_m} m at t={t_s:.3f} s"
