@@ -29,6 +29,7 @@ from slcli.analysis.mode_records import KickValidation, Mode
 from slcli.analysis.period_map import PeriodMap, smooth_plant, steady_reference
 from slcli.control.capabilities import Capability, declares
 from slcli.errors import ConfigError
+from slcli.scenario.faults import FaultPlan
 from slcli.sim.loop import linear_gain
 from slcli.sim.period import plans_forces
 from slcli.sim.system import System
@@ -100,6 +101,19 @@ def limitations_of(controller: object, n_states: int) -> list[str]:
     return lines
 
 
+def fault_refusal(faults: FaultPlan) -> str:
+    """Why a run with faults is not analysed: the trim and its modes belong to one team, and a
+    fault changes the team in flight (the allocation is rebuilt for the cables left, eq. 18-19,
+    under another tension bound), so the loop is not one time-invariant map to linearise."""
+    kinds = ", ".join(dict.fromkeys(e.kind for e in faults.events))
+    first = faults.events[0]
+    return (
+        f"analyze fault={kinds} (quadrotor {first.quad} at t={first.time_s:g} s): analyze "
+        "linearises the intact team about its trim and does not model faults; add fault=none "
+        "to analyse the intact team, or use slcli run to fly the fault"
+    )
+
+
 def analyze_system(
     system: System,
     time_s: float,
@@ -117,6 +131,8 @@ def analyze_system(
             "horizon instead (use load_controller=mpc with allocation=nullspace_qp for the "
             "wrench MPC linearised about its trim)"
         )
+    if system.faults is not None:
+        raise ConfigError(fault_refusal(system.faults))
     reference = steady_reference(system, time_s)
     linear = PeriodMap(system, reference, smooth_plant(system.plant))
     exact = PeriodMap(system, reference)  # eq. 11 as simulated, for the kick

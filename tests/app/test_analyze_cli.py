@@ -1,4 +1,5 @@
-"""``slcli analyze`` end to end: files, a bad trim time, a sweep's root locus."""
+"""``slcli analyze`` end to end: files, a bad trim time, a scenario with a fault, a sweep's root
+locus."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from pathlib import Path
 from subprocess import CompletedProcess
 
 import matplotlib.image
+import pytest
 
 MODE_KEYS = {"frequency_hz", "damping_ratio", "eigenvalue", "dominant_states"}
 
@@ -50,6 +52,42 @@ def test_analyze_rejects_a_time_that_is_not_steady(
     assert done.returncode == 2
     lines = [line for line in done.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "analyze.time_s=10" in lines[0]
+
+
+@pytest.mark.parametrize(
+    ("overrides", "named"),
+    [
+        (["scenario=quad_failure"], "fault=quad_loss (quadrotor 1 at t=10 s)"),
+        (["scenario=hover", "fault=motor_degradation"], "fault=motor_degradation (quadrotor 1"),
+    ],
+)
+def test_analyze_refuses_a_scenario_with_a_fault(
+    slcli: Callable[..., CompletedProcess[str]],
+    tmp_path: Path,
+    overrides: list[str],
+    named: str,
+) -> None:
+    """The trim and its modes belong to the intact team: a fault is refused, not dropped."""
+    done = slcli("analyze", *overrides, f"out={tmp_path}")
+    assert done.returncode == 2
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f"slcli: error: analyze {named}"), lines
+    assert "fault=none" in lines[0] and "slcli run" in lines[0]
+    assert not (tmp_path / "modes.json").exists()
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "invalid"
+
+
+def test_analyze_with_the_fault_removed_takes_the_intact_team(
+    slcli: Callable[..., CompletedProcess[str]], tmp_path: Path
+) -> None:
+    """What the refusal suggests works: the four-quadrotor team of quad_failure, all flying."""
+    done = slcli(
+        "analyze", "scenario=quad_failure", "fault=none", "analyze.validate=false",
+        f"out={tmp_path}",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["n_states"] == 12 + 16 * 4 + 3 + 3 * 4
 
 
 def test_analyze_sweep_draws_a_root_locus(
