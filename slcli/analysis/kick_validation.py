@@ -14,6 +14,12 @@ from slcli.analysis.mode_records import KickValidation, Mode
 from slcli.analysis.period_map import PeriodMap
 from slcli.control.allocation import SolveStatus
 
+#: Relative frequency or decay error of the kick fit above which the kick does not confirm the
+#: linearised mode: the fit of a 1 % kick at a stable trim agrees to a few tenths of a per cent
+#: (docs/results/modes.md), so 10 % means the loop left the linear regime (the active set
+#: changed, the solver relaxed rows) or the trim is not the one flown.
+TOLERANCE = 0.10
+
 
 def fit_mode(signal: np.ndarray, period_s: float, oscillating: bool) -> complex:
     """Continuous eigenvalue of the one mode in ``signal``, model-free by least squares:
@@ -79,6 +85,7 @@ def validate_kick(
         np.arange(series.size) * phi.period_s,
         series,
         np.asarray(prediction),
+        TOLERANCE,
     )
 
 

@@ -50,11 +50,23 @@ class KickValidation:
     t_s: np.ndarray
     signal: np.ndarray  # nonlinear response of ``state``
     prediction: np.ndarray  # the linear model's response to the same kick
+    tolerance: float  # the relative error above which the linear model is not confirmed
+
+    @property
+    def mismatch(self) -> str:
+        """The errors above :attr:`tolerance`, e.g. "decay 34.0 % > 10 %" ("": the kick
+        confirms the linear model)."""
+        errors = (("frequency", self.frequency_error), ("decay", self.decay_error))
+        return ", ".join(
+            f"{name} {100 * error:.1f} % > {100 * self.tolerance:g} %"
+            for name, error in errors
+            if not error <= self.tolerance  # a NaN fit is a mismatch too
+        )
 
     def as_dict(self) -> dict[str, Any]:
         keys = (
             "state", "kick_size", "duration_s", "linear_frequency_hz", "nonlinear_frequency_hz",
             "linear_decay_per_s", "nonlinear_decay_per_s", "frequency_error", "decay_error",
-            "relaxed_periods",
+            "relaxed_periods", "tolerance", "mismatch",
         )  # fmt: skip
         return {k: getattr(self, k) for k in keys}

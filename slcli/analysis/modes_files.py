@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from slcli.analysis.mode_records import Mode
+from slcli.analysis.mode_records import KickValidation, Mode
 from slcli.analysis.modes import Analysis
 from slcli.files import write_json_atomic, write_text_atomic
 
@@ -42,8 +42,21 @@ def summary_of(analysis: Analysis) -> dict[str, Any]:
             kick_decay_per_s=v.nonlinear_decay_per_s,
             kick_frequency_error=v.frequency_error,
             kick_decay_error=v.decay_error,
+            kick_tolerance=v.tolerance,
+            kick_mismatch=v.mismatch,
         )
+        if v.mismatch:
+            summary["status_reason"] = kick_mismatch_line(v)
     return summary
+
+
+def kick_mismatch_line(validation: KickValidation) -> str:
+    """One line saying that the kick does not confirm the linearised mode, with the errors."""
+    return (
+        f"kick validation mismatch: {validation.mismatch} "
+        f"(the nonlinear loop kicked along the least-damped mode, {validation.state}, does not "
+        "behave as the linearised mode predicts)"
+    )
 
 
 CSV_COLUMNS = (
@@ -115,4 +128,6 @@ def format_modes(analysis: Analysis, count: int = 8) -> str:
             f"nonlinear {v.nonlinear_frequency_hz:.4f} Hz, decay {v.nonlinear_decay_per_s:.4f}/s "
             f"(errors {100 * v.frequency_error:.2f} %, {100 * v.decay_error:.2f} %)"
         )
+        if v.mismatch:
+            lines.append(f"  {kick_mismatch_line(v)}")
     return "\n".join(lines)

@@ -7,6 +7,7 @@ modes.json, modes.csv, pole_map.png, kick.png and summary.json into its director
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from omegaconf import DictConfig
@@ -23,7 +24,11 @@ SWEEP_DIR = "results/analyze/sweeps/${now:%Y-%m-%d_%H-%M-%S}"
 def analyze_config(cfg: DictConfig, out_dir: Path) -> int:
     """Analyse one composed config into ``out_dir``; returns the process exit code."""
     from slcli.analysis.modes import analyze_system  # lazy: the simulation, in a job only
-    from slcli.analysis.modes_files import format_modes, write_analysis  # lazy: as above
+    from slcli.analysis.modes_files import (  # lazy: as above
+        format_modes,
+        kick_mismatch_line,
+        write_analysis,
+    )
     from slcli.analysis.period_map import AnalysisError  # lazy: as above
 
     settings = cfg.analyze
@@ -52,6 +57,10 @@ def analyze_config(cfg: DictConfig, out_dir: Path) -> int:
     if cfg.logging.table:
         print(format_modes(analysis))
         print(f"  outputs in {out_dir}")
+    if analysis.validation is not None and analysis.validation.mismatch:
+        # the modes are written, but the nonlinear loop does not confirm them: said even
+        # without the table
+        print(f"slcli: warning: {kick_mismatch_line(analysis.validation)}", file=sys.stderr)
     return EXIT_OK
 
 

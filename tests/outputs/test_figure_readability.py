@@ -166,7 +166,7 @@ def test_modes_plots_are_readable(tmp_path: Path) -> None:
         state="load.pos_x_m", kick_size=0.1, duration_s=10.0, linear_frequency_hz=0.4,
         nonlinear_frequency_hz=0.41, linear_decay_per_s=0.3, nonlinear_decay_per_s=0.31,
         frequency_error=0.02, decay_error=0.03, relaxed_periods=0, t_s=t, signal=response,
-        prediction=response * 1.02,
+        prediction=response * 1.02, tolerance=0.1,
     )  # fmt: skip
     sweep_dir = tmp_path / "sweep"
     scales = [1.0, 3.0, 10.0, 30.0]
