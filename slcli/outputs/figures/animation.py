@@ -337,12 +337,8 @@ def _mp4_writer(
     writer.send(None)  # starts ffmpeg
     try:
         yield lambda frame: writer.send(frame.tobytes())
-    except BaseException as error:
-        # into the writer: an interrupt kills ffmpeg at once (the file is dropped), where
-        # close() would wait for it to encode every frame it holds, seconds on a busy machine
-        writer.throw(error)
-        raise
-    writer.close()
+    finally:
+        writer.close()
 
 
 @contextmanager
