@@ -35,6 +35,11 @@ def pytest_configure(config: pytest.Config) -> None:
     started before one of them has written the cache. Here the main process (xdist's
     controller, which runs no tests) compiles it alone; the workers and subprocesses load it.
     """
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        # A shell starts a background job with SIGINT ignored, and a child inherits that (Python
+        # then installs no handler): the signal tests' SIGINT would do nothing to an ``slcli``
+        # command that installs none of its own (render). A handler here gives children the default.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     if hasattr(config, "workerinput"):  # an xdist worker: the controller has compiled
         return
     if kernel_cached():
