@@ -2,10 +2,10 @@
 
 :func:`figure_problems` draws a figure and returns what a reader would trip over, one sentence
 each: a text on another text (tick labels piled up, a title on a legend, two legends), a legend
-on a data line, a text cut off at the figure's edge, a numeric axis without a unit in its
-label, a 3-D drawing that fills only a sliver of its axes. Texts are the ones drawn (recorded
-as each is drawn, so only tick labels inside the view, 3-D texts at their projected place);
-every box is the artist's window extent from the figure's renderer. The
+on a data line or on scatter points, a text cut off at the figure's edge, a numeric axis
+without a unit in its label, a 3-D drawing that fills only a sliver of its axes. Texts are the
+ones drawn (recorded as each is drawn, so only tick labels inside the view, 3-D texts at their
+projected place); every box is the artist's window extent from the figure's renderer. The
 :func:`checked_savefig` context checks every figure the project saves while it is active
 (every figure goes through ``Figure.savefig`` in
 :func:`slcli.outputs.figures.common.save_figure`, after its layout is set).
@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import PathCollection
 from matplotlib.figure import Figure
 from matplotlib.legend import Legend
 from matplotlib.text import Text
@@ -131,6 +132,14 @@ def legend_on_lines(fig: Figure, renderer: Any) -> list[str]:
                 if inside:
                     problems.append(
                         f"legend {_legend_name(legend)} covers the line {line.get_label()!r}"
+                    )
+            for points in ax.collections:  # scatter markers
+                if not (isinstance(points, PathCollection) and points.get_visible()):
+                    continue
+                offsets = points.get_offset_transform().transform(points.get_offsets())
+                if len(offsets) and _path_in(np.asarray(offsets), region):
+                    problems.append(
+                        f"legend {_legend_name(legend)} covers the points {points.get_label()!r}"
                     )
     return problems
 

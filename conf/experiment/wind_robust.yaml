@@ -7,7 +7,7 @@ allocation:
   # the separation rows hold d_s + 0.15 m between the predicted quadrotor positions: in a wind's
   # transients the quadrotors lag them by 0.05-0.15 m (docs/wind.md §5)
   separation_margin_m: 0.15
-  # move suppression: the internal forces follow their optimum over ~20 periods (1 s) instead
+  # move suppression: the internal forces follow their optimum over ~40 periods (2 s) instead
   # of jumping between the local optima of eq. 22, which a quadrotor 3 m out on its cable
-  # cannot follow (docs/wind.md §5)
-  move_weight: 20.0
+  # cannot follow (docs/wind.md §5; the weight from the robust tuning study)
+  move_weight: 38.1

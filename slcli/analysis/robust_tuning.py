@@ -112,5 +112,5 @@ def plot_robust_front(
     ax.set_ylabel("failure fraction of the samples [-]")
     ax.set_title(f"Robust tuning: {len(table)} trials")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", loc="lower right")
+    ax.legend(fontsize="small", loc="best")  # clear of the points
     return save_figure(fig, out_path, dpi)

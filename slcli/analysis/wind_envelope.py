@@ -289,7 +289,7 @@ def write_envelope_tables(points: list[EnvelopePoint], stem: Path, title: str) -
         f"min {limits.min():.2f} m/s, median {np.median(limits):.2f} m/s, "
         f"max {limits.max():.2f} m/s",
         "",
-        "| wind towards [deg, load frame] | limit [m/s] | largest row past it "
+        "| wind towards [deg, world; the load's x at yaw 0] | limit [m/s] | largest row past it "
         "| load roll / pitch at the limit [deg] |",
         "|---:|---:|---|---|",
     ]

@@ -159,7 +159,8 @@ def write_tuning_outputs(
 def write_robust_outputs(sweep_dir: Path, table: pd.DataFrame, overrides: list[str]) -> None:
     """start_design.json (the preset's design on the trials' samples), robust_front.csv (the
     Pareto-optimal trials, best failure fraction first) and robust_pareto.png."""
-    cfg = compose_config(["+sweep=tune_robust", *passed_on(overrides), *QUIET])
+    own = [o for o in overrides if o.lstrip("+~").startswith("tune.")]  # the trials' samples
+    cfg = compose_config(["+sweep=tune_robust", *passed_on(overrides), *own, *QUIET])
     nodes = {key: _node(cfg, key) for key in ("load_controller", "allocation")}
     reference = evaluate_robust(nodes, build_tuning(cfg), passed_on(overrides))[0]
     write_json_atomic(sweep_dir / "start_design.json", reference)

@@ -76,13 +76,13 @@ class DisturbanceRejectingLqr(LqrLoadController):
         {Capability.LINEAR_GAIN, Capability.INTEGRAL_STATE, Capability.DISTURBANCE_ESTIMATE}
     )
 
-    observer_time_constant_s: Annotated[float, POSITIVE] = 0.2
-    moment_observer_time_constant_s: Annotated[float, POSITIVE] = 0.5
+    observer_time_constant_s: Annotated[float, POSITIVE] = 0.135
+    moment_observer_time_constant_s: Annotated[float, POSITIVE] = 0.398
     reject_load: bool = True
     reject_load_moment: bool = True
     reject_quadrotors: bool = True
-    cable_direction_gain_Npm: Annotated[float, NON_NEGATIVE] = 1.0
-    cable_direction_damping_Nspm: Annotated[float, NON_NEGATIVE] = 1.0
+    cable_direction_gain_Npm: Annotated[float, NON_NEGATIVE] = 1.75
+    cable_direction_damping_Nspm: Annotated[float, NON_NEGATIVE] = 1.37
 
     def __post_init__(self) -> None:
         super().__post_init__()

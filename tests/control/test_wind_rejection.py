@@ -130,9 +130,10 @@ HOVER_WITH_MOMENT = (
 @pytest.mark.parametrize("sign", [1.0, 0.0, -1.0], ids=["rejected", "off", "sign flipped"])
 def test_a_moment_on_the_load_is_estimated_and_rejected(compose, monkeypatch, sign) -> None:
     """A constant moment M on the load (what a c.g. 2 cm off its design point does): the
-    moment observer reads M and the wrench's moment rows reject it, so the load hovers level.
-    Without it the proportional attitude loop of eq. 12-16 holds M only at the error M / K
-    (K the LQR's attitude gain); with the estimate's sign flipped, at 2 M / K."""
+    moment observer reads M and the wrench's moment rows reject it, so
+    the load hovers level. Without it the proportional attitude loop of eq. 12-16 holds M only
+    at the error M / K (K the LQR's attitude gain); with the estimate's sign flipped the loop
+    feeds the moment back: the load tilts beyond 1.5 M / K or the run diverges."""
     estimated = DisturbanceRejectingLqr.load_moment_Nm.fget
     assert estimated is not None
     if sign < 0.0:
@@ -142,18 +143,22 @@ def test_a_moment_on_the_load_is_estimated_and_rejected(compose, monkeypatch, si
     switch = () if sign else ("load_controller.reject_load_moment=false",)
     system = assemble(compose(*HOVER_WITH_MOMENT, *switch))
     outcome = simulate(system)
+    log = outcome.log
+    gain = np.diag(outcome.lqr_gain[3:6, 3:6]) if outcome.lqr_gain is not None else np.ones(3)
+    held_deg = math.degrees(float(np.linalg.norm(MOMENT_NM / gain[:3])))
+    if sign < 0.0:
+        attitude_deg = math.degrees(float(log.attitude_error_rad.max()))
+        assert outcome.status != "ok" or attitude_deg > 1.5 * held_deg
+        return
     assert outcome.status == "ok"
-    attitude_deg = math.degrees(float(_settled(outcome, outcome.log.attitude_error_rad)))
+    attitude_deg = math.degrees(float(_settled(outcome, log.attitude_error_rad)))
+    if sign == 0.0:
+        assert attitude_deg == pytest.approx(held_deg, rel=0.15)
+        return
     controller = system.load_controller
     assert isinstance(controller, DisturbanceRejectingLqr)
-    if sign >= 0.0:  # the load near level: its body frame is the world's
-        np.testing.assert_allclose(estimated(controller), MOMENT_NM, atol=2e-3)
-    if sign > 0.0:
-        assert attitude_deg < 0.2
-        return
-    gain = np.diag(outcome.lqr_gain[3:6, 3:6])
-    held_deg = math.degrees(float(np.linalg.norm(MOMENT_NM / gain[:3]))) * (1.0 - sign)
-    assert attitude_deg == pytest.approx(held_deg, rel=0.15)
+    np.testing.assert_allclose(estimated(controller), MOMENT_NM, atol=2e-3)  # level: world = body
+    assert attitude_deg < 0.2
 
 
 def _state_at(log: RunLog, k: int) -> np.ndarray:

@@ -17,6 +17,7 @@ import pytest
 from slcli.analysis.feasibility import FeasibilityPoint, plot_feasibility
 from slcli.analysis.mode_records import KickValidation, Mode
 from slcli.analysis.modes_plots import plot_kick, plot_pole_map, plot_root_locus
+from slcli.analysis.robust_tuning import ROBUST_OBJECTIVES, plot_robust_front, robust_front
 from slcli.analysis.study_plots import plot_cdfs, plot_failure_vs
 from slcli.analysis.sweep_plots import plot_sweep_heatmap, plot_sweep_line, plot_sweep_panels
 from slcli.analysis.tuning import OBJECTIVES, plot_pareto
@@ -219,6 +220,23 @@ def test_tuning_front_is_readable(tmp_path: Path) -> None:
     with checked_savefig() as found:
         plot_pareto(table, reference, tmp_path / "pareto.png", chosen=chosen)
     assert_readable(found, {"pareto.png"})
+
+
+def test_robust_tuning_front_is_readable(tmp_path: Path) -> None:
+    """The shape of the measured study: most trials at the failed samples' 90° tail."""
+    rng = np.random.default_rng(6)
+    failure = rng.choice([0.1875, 0.25, 0.3125, 0.375, 0.5, 1.0], 24)
+    table = pd.DataFrame(
+        {
+            ROBUST_OBJECTIVES[0]: failure,
+            ROBUST_OBJECTIVES[1]: np.where(failure < 0.25, rng.uniform(70.0, 80.0, 24), 90.0),
+            "status": ["ok"] * 24,
+        }
+    )
+    start = {ROBUST_OBJECTIVES[0]: 0.375, ROBUST_OBJECTIVES[1]: 90.0}
+    with checked_savefig() as found:
+        plot_robust_front(table, robust_front(table), start, tmp_path / "robust_pareto.png")
+    assert_readable(found, {"robust_pareto.png"})
 
 
 def test_the_checks_find_each_kind_of_problem() -> None:
