@@ -1,7 +1,8 @@
 # @package _global_
 # The control designs side by side on the report's three scenarios (§5.1-5.3): the report's LQR,
-# the tuned LQR, the wrench MPC and the cable-force MPC (conf/design), each with its separation
-# violation, settling time, attitude RMS and cost per period (control_time_median_us).
+# the tuned LQR, the wind-robust design, the wrench MPC and the cable-force MPC (conf/design),
+# each with its separation violation, settling time, attitude RMS and cost per period
+# (control_time_median_us).
 #   slcli run +sweep=controllers
 logging:
   figures: false
@@ -9,7 +10,7 @@ hydra:
   mode: MULTIRUN
   sweeper:
     params:
-      design: lqr,lqr_tuned,mpc,mpc_forces
+      design: lqr,lqr_tuned,wind_robust,mpc,mpc_forces
       scenario: nominal,offset_attachment,constant_velocity_disturbance
 sweep_plots:
   - name: violation_by_design
