@@ -21,6 +21,7 @@ from typing import Annotated, Any
 import numpy as np
 import pandas as pd
 
+from slcli.analysis.tuning import pareto_mask
 from slcli.rules import POSITIVE, Range
 from slcli.sim.loop import Outcome
 
@@ -80,8 +81,6 @@ def robust_objectives(metrics: dict[str, Any]) -> list[float]:
 def robust_front(table: pd.DataFrame) -> pd.DataFrame:
     """The trials of the sweep table that no other trial beats on both objectives, lowest
     failure fraction first (ties: the smaller attitude tail)."""
-    from slcli.analysis.tuning import pareto_mask  # the multi-objective tuning's own
-
     numbers = table[list(ROBUST_OBJECTIVES)].apply(pd.to_numeric, errors="coerce")
     valid = numbers.notna().all(axis=1) & (table.get("status") == "ok")
     rows = table[valid]
