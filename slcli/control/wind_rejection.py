@@ -129,11 +129,7 @@ class DisturbanceRejectingLqr(LqrLoadController):
     @property
     def load_moment_Nm(self) -> np.ndarray:
         """tau_hat (3,) [N m], load body frame: the external moment on the load."""
-        if self._moment_observer is not None:
-            return self._moment_observer.estimate[0]
-        if self._moment_pending is not None:
-            return self._moment_pending.estimate[0].copy()
-        return np.zeros(3)
+        return _estimate(self._moment_observer, self._moment_pending)
 
     @property
     def plant(self) -> PlantParams:
@@ -144,11 +140,7 @@ class DisturbanceRejectingLqr(LqrLoadController):
     @property
     def team_force_N(self) -> np.ndarray:
         """d (3,) [N], world: the external force on the team; zeros before the first period."""
-        if self._observer is not None:
-            return self._observer.estimate[0]
-        if self._pending is not None:
-            return self._pending.estimate[0].copy()
-        return np.zeros(3)
+        return _estimate(self._observer, self._pending)
 
     @property
     def estimate(self) -> np.ndarray:
@@ -236,6 +228,17 @@ class DisturbanceRejectingLqr(LqrLoadController):
 def team_drag_Nspm(p: PlantParams) -> np.ndarray:
     """A_l + n A (3,): the drag of the whole team in one wind."""
     return np.asarray(p.load_drag_Nspm) + p.n_quadrotors * np.asarray(p.quad_drag_Nspm)
+
+
+def _estimate(
+    observer: DisturbanceObserver | None, pending: DisturbanceObserverState | None
+) -> np.ndarray:
+    """An observer's one row (3,): its estimate, a state set before it was made, or zeros."""
+    if observer is not None:
+        return observer.estimate[0]
+    if pending is not None:
+        return pending.estimate[0].copy()
+    return np.zeros(3)
 
 
 def load_moment_of_forces(
