@@ -522,7 +522,8 @@ class NullspaceQpAllocator(ConstrainedAllocatorBase):
     def _solve(self, f_ln: np.ndarray, offsets: np.ndarray) -> tuple[SolveStatus, np.ndarray, int]:
         if self._started:
             candidate = self._c.copy()
-            self._c_previous = candidate.copy()
+            if self.move_weight:  # the period's start, which move suppression pulls towards
+                self._c_previous = candidate.copy()
             status, iterations = self._sqp(f_ln, candidate, offsets, self.iterations_per_period)
             return status, candidate, iterations
         return self._first_solve(f_ln, offsets)

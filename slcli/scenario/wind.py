@@ -77,6 +77,10 @@ class _SteadyWind:
     def steady_mps(self) -> np.ndarray:
         return np.zeros(3)
 
+    def rise_s(self) -> float:
+        """The onset [s] over which the wind rises from still air (:func:`with_onset`)."""
+        return 0.0
+
     def sample(
         self,
         t_s: np.ndarray,
@@ -84,7 +88,8 @@ class _SteadyWind:
         velocity_mps: np.ndarray,
         ground_height: GroundHeight | None,
     ) -> np.ndarray:
-        return np.broadcast_to(self.steady_mps(), (np.asarray(t_s).size, 3)).copy()
+        steady = np.broadcast_to(self.steady_mps(), (np.asarray(t_s).size, 3)).copy()
+        return with_onset(steady, t_s, self.rise_s())
 
     def reseeded(self, seed: int) -> Wind:
         return self
@@ -119,15 +124,8 @@ class ConstantWind(_SteadyWind):
     def steady_mps(self) -> np.ndarray:
         return _mean_vector(self.mean_mps)
 
-    def sample(
-        self,
-        t_s: np.ndarray,
-        position_m: np.ndarray,
-        velocity_mps: np.ndarray,
-        ground_height: GroundHeight | None,
-    ) -> np.ndarray:
-        steady = super().sample(t_s, position_m, velocity_mps, ground_height)
-        return with_onset(steady, t_s, self.onset_s)
+    def rise_s(self) -> float:
+        return float(self.onset_s)
 
 
 @dataclass(frozen=True)

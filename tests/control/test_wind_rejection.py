@@ -221,8 +221,8 @@ def test_the_cable_direction_spring_keeps_the_separation_in_a_headwind(compose, 
 
 def test_in_still_air_the_wind_robust_design_keeps_up_with_lqr_tuned_on_the_push(compose) -> None:
     """§5.3 (a 2 N push on the load at 35 s, no wind): +experiment=wind_robust keeps its
-    separation violation and attitude RMS within 1.2 x those of lqr_tuned (measured: 3.8 %
-    against 11.1 %, 2.7° against 3.9°)."""
+    separation violation and attitude RMS within 1.2 x those of lqr_tuned (measured: 3.5 %
+    against 11.1 %, 2.56° against 3.90°)."""
     measured = {}
     for design in ("load_controller=lqr_tuned", "+experiment=wind_robust"):
         outcome = simulate(assemble(compose("scenario=constant_velocity_disturbance", design)))
