@@ -35,7 +35,7 @@ from slcli.model.faults import no_faults
 from slcli.model.params import PlantParams
 from slcli.scenario.trajectory import ReferencePoint
 from slcli.sim.kernel import DIVERGENCE_REASONS, OK, KernelInputs, LogBuffers, Scratch, advance
-from slcli.sim.period import control_period, kernel_call
+from slcli.sim.period import KernelCall, control_period
 from slcli.sim.system import System
 
 
@@ -179,7 +179,7 @@ class PeriodMap:
         if result.failed:
             raise AnalysisError(f"the allocation failed ({result.status.name}) in the analysis")
         tables = self._tables._replace(x=x, attitude_integral=attitude_integral)
-        code, _, body = advance(*kernel_call(tables, 0, self.steps, 0, forces_world))
+        code, _, body = advance(*KernelCall(tables)(0, self.steps, 0, forces_world))
         if code != OK:
             raise AnalysisError(
                 f"the loop diverged in the analysis: {DIVERGENCE_REASONS[code]} (body {body})"

@@ -41,10 +41,13 @@ class FaultRuntime:
         self._onset_steps = [round(e.time_s / dt_s) for e in self.events]
         self._detected = [False] * len(self.events)
         self._ground = ground_height
+        self._falling: list[int] = []  # quadrotors with rotors off (flags.rotors_off), in order
         self.reconfigured_time_s: float | None = None
 
     def segments(self, first: int, last: int) -> list[tuple[int, int]]:
         """[start, stop) step ranges of one period, split at the fault onsets inside it."""
+        if not self._onset_steps:  # most runs: the period whole, without the search below
+            return [(first, last)]
         cuts = sorted({s for s in self._onset_steps if first < s < last})
         return list(zip([first, *cuts], [*cuts, last], strict=True))
 
@@ -58,8 +61,9 @@ class FaultRuntime:
             if event.kind == "motor_degradation":
                 flags.rotor_efficiency[i, event.rotor] = event.efficiency
                 continue
-            if event.kind == "quad_loss":
+            if event.kind == "quad_loss" and not flags.rotors_off[i]:
                 flags.rotors_off[i] = 1
+                self._falling.append(i)
             if event.cable_gone:
                 flags.cable_attached[i] = 0.0
             self.update_landing(x)
@@ -67,8 +71,8 @@ class FaultRuntime:
     def update_landing(self, x: np.ndarray) -> None:
         """Ground height under every falling vehicle (the kernel lands it there); a landed one
         is lifted onto the ground at its own (x, y) (it drifted since the height was taken)."""
-        for i in np.flatnonzero(self.flags.rotors_off):
-            b = quad_base(int(i)) + POS
+        for i in self._falling:
+            b = quad_base(i) + POS
             ground = self._ground(float(x[b]), float(x[b + 1]))
             self.flags.landing_height_m[i] = ground
             if self.flags.landed[i]:

@@ -192,7 +192,7 @@ class KernelInputs(NamedTuple):
     """Everything :func:`advance` reads, one field per argument in its order: ``advance(*inputs)``.
 
     The driver (slcli.sim.period) fills it once per run and replaces the per-period fields
-    (:func:`slcli.sim.period.kernel_call`); a new kernel input is one field here and one
+    (:class:`slcli.sim.period.KernelCall`); a new kernel input is one field here and one
     parameter of :func:`advance` (a test checks that the two agree).
     """
 

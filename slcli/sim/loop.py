@@ -48,11 +48,11 @@ from slcli.sim.kernel import (
 from slcli.sim.period import (
     Ending,
     EndReason,
+    KernelCall,
     allocation_ending,
     control_period,
     failing_since,
     interrupt_ending,
-    kernel_call,
     kernel_ending,
     plans_forces,
     position_ending,
@@ -129,12 +129,18 @@ class Run:
     #: holds the trim's allocation and has none)
     control_time_us: np.ndarray = field(init=False)
     n_controlled: int = 0
+    kernel_call: KernelCall = field(init=False)  # the kernel's arguments for a range of steps
+    #: each period's first log row (the first entry of ``tables.log_steps`` >= its first step)
+    period_log_rows: list[int] = field(init=False)
 
     def __post_init__(self) -> None:
         n = self.system.plant.n_quadrotors
         self.wrenches = np.zeros((self.n_periods, 6))
         self.allocated = np.zeros((self.n_periods, n, 3))
         self.control_time_us = np.zeros(self.n_periods)
+        self.kernel_call = KernelCall(self.tables)
+        first_steps = np.arange(self.n_periods) * self.steps_per_period
+        self.period_log_rows = np.searchsorted(self.tables.log_steps, first_steps).tolist()
 
     def preview(self, period: int) -> ReferencePreview:
         return ReferencePreview(self.reference, period, self.preview_steps)
@@ -225,7 +231,7 @@ def bind_kernel(run: Run, ahead: CompileAhead, should_stop: Callable[[], bool]) 
     # with an empty cache: this process's share of the compile, then the forked child's
     ahead.finish(should_stop, run.tables)
     # zero steps: compiles (or loads) the kernel before the progress bar's clock starts
-    warm_up = kernel_call(run.tables, 0, 0, 0, run.tables.allocated_force)
+    warm_up = tuple(run.kernel_call(0, 0, 0, run.tables.allocated_force))
     advance(*warm_up)
     # every period passes the same objects, or arrays made the same way (the held forces: a
     # fresh C-ordered float64 (n, 3) product; rows of C-ordered tables): the same types
@@ -281,8 +287,12 @@ def physics_period(run: Run, physics: Any, period: int) -> Ending | None:
     last = min(first + run.steps_per_period, run.n_steps)
     for start, stop in runtime.segments(first, last):
         runtime.begin(start, tables.x)
-        log_row = int(np.searchsorted(tables.log_steps, start))
-        code, done, body = physics(*kernel_call(tables, start, stop, log_row, run.held_N))
+        log_row = (
+            run.period_log_rows[period]
+            if start == first
+            else int(np.searchsorted(tables.log_steps, start))  # after a fault onset
+        )
+        code, done, body = physics(*run.kernel_call(start, stop, log_row, run.held_N))
         if code != OK:
             break
     runtime.update_landing(tables.x)

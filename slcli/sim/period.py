@@ -5,7 +5,7 @@ in the load frame (eq. 17-22) -> cable forces in the world frame, held while one
 compiled kernel (:func:`slcli.sim.kernel.advance`) runs the period's physics steps with the
 quadrotor controllers (eq. 23-34). :func:`slcli.sim.loop.simulate` and the closed-loop analysis
 (:class:`slcli.analysis.period_map.PeriodMap`) both step through :func:`control_period` and
-:func:`kernel_call`.
+:class:`KernelCall`.
 
 A run ends at the scenario's end or at the first :class:`Ending` one of the checks below
 returns; each names its :class:`EndReason`.
@@ -17,7 +17,7 @@ import enum
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 
@@ -146,20 +146,43 @@ def rebuild_team(system: System, x: np.ndarray, team: np.ndarray, forces_world: 
     system.allocator.warm_start(forces_world[team] @ load_rot)
 
 
-def kernel_call(
-    tables: KernelInputs, start: int, stop: int, log_row: int, allocated_force: np.ndarray
-) -> KernelInputs:
-    """The kernel's inputs for steps ``start`` .. ``stop`` of ``tables`` (whose per-step rows
-    begin at step 0) with the held ``allocated_force``: ``advance(*kernel_call(...))``."""
-    return tables._replace(
-        allocated_force=allocated_force,
-        desired_velocity=tables.desired_velocity[start:stop],
-        desired_acceleration=tables.desired_acceleration[start:stop],
-        disturbance=tables.disturbance[start:stop],
-        wind=tables.wind[start:stop],
-        first_step=start,
-        log_row=log_row,
+class KernelCall:
+    """The arguments of :func:`~slcli.sim.kernel.advance` for a range of steps of ``tables``
+    (whose per-step rows begin at step 0) with the held forces:
+    ``advance(*call(start, stop, log_row, allocated_force))``.
+
+    One argument list per run whose per-period entries are rewritten in place: a new record
+    each period (``tables._replace``) costs more than the period's slices. The list returned is
+    the same object every call, valid until the next."""
+
+    def __init__(self, tables: KernelInputs) -> None:
+        self.tables = tables
+        self._args: list[Any] = list(tables)
+
+    def __call__(
+        self, start: int, stop: int, log_row: int, allocated_force: np.ndarray
+    ) -> list[Any]:
+        tables, args = self.tables, self._args
+        args[_ALLOCATED_FORCE] = allocated_force
+        args[_DESIRED_VELOCITY] = tables.desired_velocity[start:stop]
+        args[_DESIRED_ACCELERATION] = tables.desired_acceleration[start:stop]
+        args[_DISTURBANCE] = tables.disturbance[start:stop]
+        args[_WIND] = tables.wind[start:stop]
+        args[_FIRST_STEP] = start
+        args[_LOG_ROW] = log_row
+        return args
+
+
+(
+    _ALLOCATED_FORCE, _DESIRED_VELOCITY, _DESIRED_ACCELERATION, _DISTURBANCE, _WIND,
+    _FIRST_STEP, _LOG_ROW,
+) = (
+    KernelInputs._fields.index(name)
+    for name in (
+        "allocated_force", "desired_velocity", "desired_acceleration", "disturbance", "wind",
+        "first_step", "log_row",
     )
+)  # fmt: skip
 
 
 class EndReason(enum.Enum):

@@ -225,3 +225,20 @@ def test_a_corner_team_that_loses_one_leaves_the_diagonal_vehicle_no_lift_at_hov
         assert tilted is None
     else:
         assert tilted is not None and 0.0 < tilted < 0.3
+
+
+def test_a_lost_vehicle_lands_on_the_terrain_under_it(compose):
+    """Over terrain the falling vehicle stops on the surface at its own (x, y), not on z = 0:
+    here a ground 2 m below the flat-ground plane, with a cross-track wave under the team."""
+    system = _system(
+        compose, *FOUR, "terrain=rolling_hills", "terrain.surface.base_height_m=-2.0",
+        "fault=quad_loss", "fault.time_s=0.5", "scenario.duration_s=3.0",
+    )  # fmt: skip
+    assert system.terrain is not None
+    log = simulate(system).log
+    fallen = log.quad_position_m[-1, 1]
+    surface = system.terrain.surface
+    ground = float(np.asarray(surface.height(fallen[:1], fallen[1:2]))[0])
+    assert ground < -1.5  # the terrain, far from the flat ground's z = 0
+    assert fallen[2] == pytest.approx(ground, abs=1e-4)  # the height is taken once a period
+    assert np.all(log.quad_velocity_mps[-1, 1] == 0.0)  # landed, not falling through

@@ -53,7 +53,10 @@ def test_log_holds_one_sample_per_tick_and_the_end(compose: Any, case: dict[str,
     assert np.allclose(t / dt, np.round(t / dt), atol=1e-6)  # every sample is a physics step
     assert np.all(np.diff(t) > 0) and t[-1] == end_s
     assert outcome.log.load_position_m.shape[0] == t.size
-    assert np.all(np.isfinite(outcome.log.load_position_m))  # every row was written
+    assert np.all(np.isfinite(outcome.log.load_position_m))
+    # every row was written (the buffers start as zeros; a written row has unit quaternions)
+    assert np.allclose(np.linalg.norm(outcome.log.load_quaternion_wxyz, axis=1), 1.0)
+    assert np.allclose(np.linalg.norm(outcome.log.quad_quaternion_wxyz, axis=2), 1.0)
     steps_per_period = round(case["period"] / dt)
     assert outcome.log.alloc_t_s.size == -(-n_steps // steps_per_period)
 
