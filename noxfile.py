@@ -25,6 +25,18 @@ def sync(session: nox.Session, *selection: str) -> None:
     )  # fmt: skip
 
 
+def sync_compiled(session: nox.Session, *selection: str) -> None:
+    """:func:`sync` with every installed module and the project's own compiled to bytecode.
+
+    The suite starts a few hundred ``slcli`` processes. Where the environment forbids Python to
+    write its bytecode cache (PYTHONDONTWRITEBYTECODE=1, common in containers and CI images),
+    each of them would compile numpy, scipy, numba, Hydra and matplotlib from source again:
+    4.2 s for a rejected ``slcli run`` against 2.1 s with the bytecode there, measured on the
+    2-core machine. Compiling once at install costs ~25 s."""
+    sync(session, *selection, "--compile-bytecode")
+    session.run("python", "-m", "compileall", "-q", "-j", "0", "slcli", "hydra_plugins", "tests")
+
+
 #: pytest-xdist: one worker per core, an idle worker takes queued tests from a busy one (the
 #: slow subprocess tests would otherwise end on one worker). ``-- -n 0`` runs in one process.
 PARALLEL = ["-n", "auto", "--dist", "worksteal"]
@@ -33,7 +45,7 @@ PARALLEL = ["-n", "auto", "--dist", "worksteal"]
 @nox.session
 def tests(session: nox.Session) -> None:
     """All tests, the slow report scenarios too (skip them: nox -s tests -- -m 'not slow')."""
-    sync(session, "--extra", "test")
+    sync_compiled(session, "--extra", "test")
     fresh_numba_cache(session)
     session.run("pytest", "-q", *PARALLEL, *session.posargs)
 
@@ -106,7 +118,7 @@ def boundscheck(session: nox.Session) -> None:
     """The compiled-code tests with numba's bounds checks on (an out-of-range index raises
     IndexError instead of corrupting memory), JIT-compiled afresh into their own cache: code
     cached without the checks would be reused otherwise. The slow report run is left out."""
-    sync(session, "--extra", "test")
+    sync_compiled(session, "--extra", "test")
     cache = Path(session.create_tmp()) / "numba-boundscheck"
     shutil.rmtree(cache, ignore_errors=True)
     env = {"NUMBA_BOUNDSCHECK": "1", "NUMBA_CACHE_DIR": str(cache)}
