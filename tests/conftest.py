@@ -1,5 +1,10 @@
 """Shared fixtures: a synthetic run log (no simulator), composed configs, and ``slcli`` run as a
-real subprocess with its sweep tables read back."""
+real subprocess with its sweep tables read back.
+
+``slcli`` runs each command in a child forked by a warm server that has done the imports every
+command does (:mod:`tests.cli_server`); ``SLCLI_TEST_FRESH=1`` runs each in a new interpreter
+instead (``python -m slcli``), as a user's shell does.
+"""
 
 from __future__ import annotations
 
@@ -22,6 +27,7 @@ from slcli.config.compose import compose_config
 from slcli.sim.kernel import kernel_cached
 from slcli.sim.loop import simulate
 from slcli.sim.runlog import RunLog, quadrotor_pairs
+from tests.cli_server import shared_server
 
 #: Overrides that keep an in-process run quiet and free of output files.
 QUIET = ["sim.progress=false", "logging.mcap=false", "logging.figures=false"]
@@ -138,11 +144,29 @@ def synthetic_runlog(n: int = 3, duration_s: float = 2.0, rate_hz: float = 100.0
     )
 
 
-def run_slcli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    """``slcli ARGS`` in a fresh interpreter, output captured as text."""
+def _fresh(args: list[str], timeout: float) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "slcli", *args], capture_output=True, text=True, timeout=timeout
     )
+
+
+def run_slcli(
+    *args: str, timeout: float = 300, fresh: bool = False
+) -> subprocess.CompletedProcess[str]:
+    """``slcli ARGS``, output captured as text, as ``subprocess.run`` of ``python -m slcli``.
+
+    A child of a warm server (:mod:`tests.cli_server`, one per pytest process, started on the
+    first call) unless ``fresh``, ``SLCLI_TEST_FRESH=1`` (the whole suite the fresh way) or an
+    environment or interpreter other than the one the server started with: then a new
+    interpreter. ``fresh=True`` for whatever is about a new process (its imports, its first-run
+    compile message, its start-up).
+    """
+    if fresh or os.environ.get("SLCLI_TEST_FRESH") == "1":
+        return _fresh(list(args), timeout)
+    server = shared_server()
+    if not server.serves(dict(os.environ)):
+        return _fresh(list(args), timeout)
+    return server.run(list(args), timeout)
 
 
 #: ``python -c`` of ``slcli`` whose function ``{1}`` of module ``{0}`` first stops the process
@@ -281,7 +305,8 @@ def compose() -> Callable[..., DictConfig]:
 
 @pytest.fixture(scope="session")
 def slcli() -> Callable[..., subprocess.CompletedProcess[str]]:
-    """``slcli(*args, timeout=300)``: the CLI in a fresh interpreter, output captured."""
+    """``slcli(*args, timeout=300, fresh=False)``: the CLI as a subprocess, output captured
+    (:func:`run_slcli`)."""
     return run_slcli
 
 
