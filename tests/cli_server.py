@@ -48,8 +48,11 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def _preload() -> None:
     """Import what ``slcli run`` imports before it reaches its command (``python -X importtime
-    -m slcli run ...``): not matplotlib (the figure helper's own import, and lazy in the CLI),
-    nor joblib's loky (its presence changes how :func:`slcli.app.cli.entry` exits)."""
+    -m slcli run ...``), and pandas (a study's tables, a report's, feasibility's): not
+    matplotlib (the figure helper's own import, and lazy in the CLI), nor joblib's loky (its
+    presence changes how :func:`slcli.app.cli.entry` exits)."""
+    import pandas  # noqa: F401
+
     import slcli.app.analyze  # noqa: F401
     import slcli.app.cli  # noqa: F401
     import slcli.app.hydra_app  # noqa: F401
@@ -203,19 +206,33 @@ class CliServer:
         self._log.close()
 
 
-#: The environment this process started with (it imports this module while pytest collects):
-#: the shared server starts with it, so a test's monkeypatched variable is never its own.
-START_ENV = dict(os.environ)
+#: The environment the current test started with (before its fixtures), see :func:`note_test_start`.
+_test_env = dict(os.environ)
 _shared: list[CliServer] = []
 
 
+def note_test_start() -> None:
+    """Note the environment a test starts with: what it changes itself (``monkeypatch.setenv``)
+    gets a new interpreter; what an earlier test left changed for good (a library that sets a
+    variable on import, as rasterio does) gets a server started with it."""
+    global _test_env
+    _test_env = dict(os.environ)
+
+
 def shared_server() -> CliServer:
-    """This process's server, started on the first call with :data:`START_ENV` and ended when
-    the process exits."""
+    """This process's server for the environment the current test started with: started on the
+    first call, started again when that environment is another, ended when the process exits."""
+    if _shared and _compared(_shared[0].env) != _compared(_test_env):
+        _shared.pop().close()
     if not _shared:
-        _shared.append(CliServer(START_ENV))
-        atexit.register(_shared[0].close)
+        _shared.append(CliServer(_test_env))
     return _shared[0]
+
+
+@atexit.register
+def _end_shared() -> None:
+    while _shared:
+        _shared.pop().close()
 
 
 def _compared(env: dict[str, str]) -> dict[str, str]:

@@ -27,7 +27,7 @@ from slcli.config.compose import compose_config
 from slcli.sim.kernel import kernel_cached
 from slcli.sim.loop import simulate
 from slcli.sim.runlog import RunLog, quadrotor_pairs
-from tests.cli_server import shared_server
+from tests.cli_server import note_test_start, shared_server
 
 #: Overrides that keep an in-process run quiet and free of output files.
 QUIET = ["sim.progress=false", "logging.mcap=false", "logging.figures=false"]
@@ -53,6 +53,12 @@ def pytest_configure(config: pytest.Config) -> None:
     start = time.perf_counter()
     simulate(assemble(compose_config([*QUIET, "scenario=nominal", "scenario.duration_s=0.1"])))
     print(f"conftest: compiled the simulation kernels in {time.perf_counter() - start:.0f} s")
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    """Before a test's fixtures: the environment it starts with, for the ``slcli`` fixture."""
+    note_test_start()
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
@@ -156,10 +162,11 @@ def run_slcli(
     """``slcli ARGS``, output captured as text, as ``subprocess.run`` of ``python -m slcli``.
 
     A child of a warm server (:mod:`tests.cli_server`, one per pytest process, started on the
-    first call) unless ``fresh``, ``SLCLI_TEST_FRESH=1`` (the whole suite the fresh way) or an
-    environment or interpreter other than the one the server started with: then a new
-    interpreter. ``fresh=True`` for whatever is about a new process (its imports, its first-run
-    compile message, its start-up).
+    first call with the environment the test started with) unless ``fresh``,
+    ``SLCLI_TEST_FRESH=1`` (the whole suite the fresh way), or an environment (the test's own
+    ``monkeypatch.setenv``) or interpreter other than the server's: then a new interpreter.
+    ``fresh=True`` for whatever is about a new process (its imports, its first-run compile
+    message, its start-up).
     """
     if fresh or os.environ.get("SLCLI_TEST_FRESH") == "1":
         return _fresh(list(args), timeout)

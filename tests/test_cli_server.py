@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from tests.cli_server import shared_server
+from tests.cli_server import note_test_start, shared_server
 
 #: ``python -m probe MODE``: what a process can see of how it started, then ends by ``MODE``.
 PROBE = """
@@ -26,7 +26,7 @@ names = ("SIGINT", "SIGTERM", "SIGPIPE", "SIGXFSZ", "SIGCHLD", "SIGHUP", "SIGUSR
 print(json.dumps({
     "argv": sys.argv, "path0": sys.path[0], "cwd": os.getcwd(), "name": __name__,
     "main": sys.modules["__main__"].__file__, "stdin": sys.stdin.read(),
-    "probe_value": os.environ.get("PROBE_VALUE"),
+    "probe_value": os.environ.get("PROBE_VALUE"), "fds": sorted(os.listdir("/proc/self/fd")),
     "handlers": {n: str(signal.getsignal(getattr(signal, n))) for n in names},
 }))
 print("to stderr", file=sys.stderr)
@@ -131,6 +131,26 @@ def test_a_changed_environment_gets_a_fresh_interpreter(
     assert not server.serves(dict(os.environ))
     assert slcli("--version").returncode == 0
     assert marker.exists()
+
+
+def test_a_variable_left_set_by_an_earlier_test_gets_a_server_started_with_it(
+    slcli: Callable[..., subprocess.CompletedProcess[str]],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A test starting in a changed environment (here: as if an earlier one had set PYTHONPATH
+    for good) gets a server that started in it (it imported the ``sitecustomize``), and the
+    commands run warm again (the children never import it)."""
+    first = shared_server()
+    marker = tmp_path / "started"
+    (tmp_path / "sitecustomize.py").write_text(f"open({str(marker)!r}, 'w').close()\n")
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path))
+    note_test_start()
+    assert slcli("--version").returncode == 0
+    assert shared_server() is not first and marker.exists()
+    marker.unlink()
+    assert slcli("--version").returncode == 0
+    assert not marker.exists() and shared_server().serves(dict(os.environ))
 
 
 @pytest.mark.parametrize("how", ["fresh=True", "SLCLI_TEST_FRESH=1", "warm"])

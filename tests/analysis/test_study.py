@@ -79,16 +79,20 @@ def test_stats_pick_the_parameter_that_drives_failure() -> None:
     assert failure_correlations(table.assign(failed=False)) == {}
 
 
-def _study(slcli, out: Path, *extra: str, codes: tuple[int, ...] = (0,)) -> pd.DataFrame:
-    result = slcli("run", *SMALL, *extra, f"hydra.run.dir={out}")
+def _study(
+    slcli, out: Path, *extra: str, codes: tuple[int, ...] = (0,), fresh: bool = False
+) -> pd.DataFrame:
+    result = slcli("run", *SMALL, *extra, f"hydra.run.dir={out}", fresh=fresh)
     assert result.returncode in codes, result.stderr[-2000:]
     return pd.read_csv(out / "study_summary.csv")
 
 
 @pytest.fixture(scope="module")
 def plain_study(slcli, tmp_path_factory: pytest.TempPathFactory) -> pd.DataFrame:
-    """The table of the SMALL study as it is (the reference of the reproducibility checks)."""
-    return _study(slcli, tmp_path_factory.mktemp("plain"))
+    """The table of the SMALL study as it is (the reference of the reproducibility checks), from
+    a new interpreter: the studies checked against it share no start-up state with it (the
+    string hash seed the warm ``slcli`` children all inherit)."""
+    return _study(slcli, tmp_path_factory.mktemp("plain"), fresh=True)
 
 
 @pytest.mark.slow
