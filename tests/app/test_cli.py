@@ -54,7 +54,7 @@ def _finite_tree(value: object) -> bool:
     return True
 
 
-# One scenario through a fresh interpreter with every output; the others run in-process in
+# One scenario through the CLI as a process with every output; the others run in-process in
 # tests/app/test_shipped_configs.py and test_status_matrix.py (a subprocess costs ~7 s here).
 @pytest.mark.parametrize(("scenario", "duration_s"), [("offset_attachment", 3.0)])
 def test_run_each_scenario_writes_complete_outputs(
