@@ -10,6 +10,7 @@ allocation that stays infeasible, a team a fault left unable to carry the load, 
 
 from __future__ import annotations
 
+import bisect
 import sys
 import threading
 import time
@@ -130,8 +131,8 @@ class Run:
     control_time_us: np.ndarray = field(init=False)
     n_controlled: int = 0
     kernel_call: KernelCall = field(init=False)  # the kernel's arguments for a range of steps
-    #: each period's first log row (the first entry of ``tables.log_steps`` >= its first step)
-    period_log_rows: list[int] = field(init=False)
+    #: ``tables.log_steps`` as a list: bisecting it is a few times cheaper than np.searchsorted
+    log_steps: list[int] = field(init=False)
 
     def __post_init__(self) -> None:
         n = self.system.plant.n_quadrotors
@@ -139,8 +140,7 @@ class Run:
         self.allocated = np.zeros((self.n_periods, n, 3))
         self.control_time_us = np.zeros(self.n_periods)
         self.kernel_call = KernelCall(self.tables)
-        first_steps = np.arange(self.n_periods) * self.steps_per_period
-        self.period_log_rows = np.searchsorted(self.tables.log_steps, first_steps).tolist()
+        self.log_steps = self.tables.log_steps.tolist()
 
     def preview(self, period: int) -> ReferencePreview:
         return ReferencePreview(self.reference, period, self.preview_steps)
@@ -287,11 +287,7 @@ def physics_period(run: Run, physics: Any, period: int) -> Ending | None:
     last = min(first + run.steps_per_period, run.n_steps)
     for start, stop in runtime.segments(first, last):
         runtime.begin(start, tables.x)
-        log_row = (
-            run.period_log_rows[period]
-            if start == first
-            else int(np.searchsorted(tables.log_steps, start))  # after a fault onset
-        )
+        log_row = bisect.bisect_left(run.log_steps, start)  # the first sample at or after start
         code, done, body = physics(*run.kernel_call(start, stop, log_row, run.held_N))
         if code != OK:
             break
