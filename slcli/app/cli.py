@@ -19,9 +19,18 @@ from types import FrameType
 from slcli.app.usage import COMMANDS, OWN_ARGUMENTS, USAGE
 from slcli.errors import EXIT_CONFIG, EXIT_INTERNAL, EXIT_INTERRUPTED, fail
 
+#: Set by the first SIGINT/SIGTERM. A KeyboardInterrupt raised inside OmegaConf's or Hydra's
+#: code can surface as another exception (their cleanup fails on the half-changed state, e.g. an
+#: AttributeError about ``_invalidate_flags_cache``): after a signal, any exception is its
+#: consequence and the command ends as interrupted, not as an internal error.
+_signalled = False
 
-def _terminate(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt  # SIGTERM takes the SIGINT path (a run's own handler comes later)
+
+def _interrupt(signum: int, frame: FrameType | None) -> None:
+    """SIGINT and SIGTERM: KeyboardInterrupt (a run's own handler comes later)."""
+    global _signalled
+    _signalled = True
+    raise KeyboardInterrupt
 
 
 def _stop_at_once(signum: int, frame: FrameType | None) -> None:
@@ -35,7 +44,10 @@ def _stop_at_once(signum: int, frame: FrameType | None) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    signal.signal(signal.SIGTERM, _terminate)
+    global _signalled
+    _signalled = False
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, _interrupt)
     args = list(sys.argv[1:] if argv is None else argv)
     if not args or args[0] in ("-h", "--help", "help"):
         print(USAGE)
@@ -92,6 +104,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
     except Exception as error:  # an internal error: say so plainly, keep the trace for a report
+        if _signalled:
+            return EXIT_INTERRUPTED
         traceback.print_exc()
         return fail(f"internal error: {error}", EXIT_INTERNAL)
     return fail(f"unknown command {command!r}; allowed: {', '.join(COMMANDS)}")

@@ -13,6 +13,8 @@ import json
 import math
 import re
 import signal
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -166,6 +168,34 @@ def test_error_escaping_the_command_exits_3(
     err = capsys.readouterr().err
     assert "Traceback" in err
     assert err.strip().splitlines()[-1] == "slcli: error: internal error: injected failure"
+
+
+def test_an_exception_a_signal_caused_exits_130(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """SIGTERM inside OmegaConf's code surfaces as the AttributeError its cleanup raises (seen in
+    ``slcli report``): the command ends interrupted, with no traceback; the same exception with
+    no signal is an internal error."""
+    import slcli.app.report
+
+    def cleanup_fails(signalled: bool) -> Callable[[list[str]], int]:
+        def command(args: list[str]) -> int:
+            try:
+                if signalled:
+                    signal.raise_signal(signal.SIGTERM)
+                    time.sleep(10)  # the handler raises first
+            except KeyboardInterrupt:
+                pass
+            raise AttributeError("'NoneType' object has no attribute '_invalidate_flags_cache'")
+
+        return command
+
+    monkeypatch.setattr(slcli.app.report, "report_command", cleanup_fails(signalled=True))
+    assert main(["report"]) == 130
+    assert "Traceback" not in capsys.readouterr().err
+    monkeypatch.setattr(slcli.app.report, "report_command", cleanup_fails(signalled=False))
+    assert main(["report"]) == 3
+    assert "Traceback" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
