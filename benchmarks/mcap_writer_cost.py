@@ -11,7 +11,7 @@
 
 Prints one JSON object of medians and the library writer's share of a whole nominal run.
 
-    python benchmarks/mcap_writer_cost.py [--repeat 5]
+    python benchmarks/mcap_writer_cost.py [--repeat 5] [--duration-s S]
 """
 
 from __future__ import annotations
@@ -263,22 +263,15 @@ def _timed(action: Callable[[], None], repeat: int) -> dict[str, float]:
     return {"cpu_s": statistics.median(cpu), "wall_s": statistics.median(wall)}
 
 
-def _whole_run(repeat: int) -> dict[str, float]:
-    """Median wall and child CPU seconds of ``slcli run scenario=nominal`` (after a warm-up)."""
+def _whole_run(repeat: int, scenario: list[str]) -> dict[str, float]:
+    """Median wall and child CPU seconds of ``slcli run SCENARIO`` (after a warm-up)."""
     cpu, wall = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(repeat + 1):
             before = resource.getrusage(resource.RUSAGE_CHILDREN)
             start = time.perf_counter()
             subprocess.run(
-                [
-                    sys.executable,
-                    "-m",
-                    "slcli",
-                    "run",
-                    "scenario=nominal",
-                    f"hydra.run.dir={tmp}/{k}",
-                ],
+                [sys.executable, "-m", "slcli", "run", *scenario, f"hydra.run.dir={tmp}/{k}"],
                 check=True,
                 capture_output=True,
             )
@@ -292,9 +285,13 @@ def _whole_run(repeat: int) -> dict[str, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--duration-s", type=float, help="shorter than the scenario's 60 s")
     args = parser.parse_args()
+    scenario = ["scenario=nominal"]
+    if args.duration_s is not None:
+        scenario.append(f"scenario.duration_s={args.duration_s}")
     quiet = [
-        "scenario=nominal",
+        *scenario,
         "logging.mcap=false",
         "logging.figures=false",
         "logging.table=false",
@@ -318,7 +315,7 @@ def main() -> None:
     library = _timed(
         lambda: library_write(io.BytesIO(), log, config_yaml, scene_rate_hz), args.repeat
     )
-    whole = _whole_run(args.repeat)
+    whole = _whole_run(args.repeat, scenario)
     print(
         json.dumps(
             {
@@ -330,6 +327,7 @@ def main() -> None:
                 "library_share_of_run_cpu": library["cpu_s"] / whole["cpu_s"],
                 "library_share_of_run_wall": library["wall_s"] / whole["wall_s"],
                 "repeat": args.repeat,
+                "sim_time_s": float(log.t_s[-1]),
             },
             indent=2,
         )

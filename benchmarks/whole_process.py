@@ -15,6 +15,7 @@ pairing keeps ratios honest) of complete ``slcli`` processes, start-up and set-u
 Prints a Markdown table and writes it with the raw times to ``results/benchmarks/``.
 
     python benchmarks/whole_process.py [--pairs 5] [--jobs 32] [--udaan PATH] [--skip-cold]
+        [--duration-s S]
 """
 
 from __future__ import annotations
@@ -32,7 +33,13 @@ from pathlib import Path
 from slcli.app.bench import warm_runs
 from slcli.files import write_text_atomic
 
-RUN = [sys.executable, "-m", "slcli", "run", "scenario=nominal", "logging.table=false"]
+SLCLI = [sys.executable, "-m", "slcli", "run"]
+
+
+def scenario_overrides(duration_s: float | None) -> list[str]:
+    """§5.1's scenario, shortened to ``duration_s`` when given (the smoke test's tiny size)."""
+    shorter = [] if duration_s is None else [f"scenario.duration_s={duration_s}"]
+    return ["scenario=nominal", *shorter]
 
 
 def wall_s(command: list[str], env: dict[str, str] | None = None) -> float:
@@ -53,37 +60,44 @@ def interleaved(commands: dict[str, list[str]], repeats: int, tmp: Path) -> dict
     return times
 
 
-def sweep_command(jobs: int, sweep_dir: Path) -> list[str]:
+def sweep_command(jobs: int, sweep_dir: Path, scenario: list[str]) -> list[str]:
     masses = ",".join(f"{0.38 + 0.04 * k / jobs:.5f}" for k in range(jobs))
     return [
-        *RUN[:4], "-m", "scenario=nominal", "logging.figures=false", "logging.table=false",
+        *SLCLI, "-m", *scenario, "logging.figures=false", "logging.table=false",
         f"plant.load.mass_kg={masses}", f"hydra.sweep.dir={sweep_dir}",
     ]  # fmt: skip
 
 
-def cold_run_s(tmp: Path, k: int) -> float:
+def cold_run_s(run: list[str], tmp: Path, k: int) -> float:
     cache = tmp / f"numba-cache-{k}"
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
-    return wall_s([*RUN, f"hydra.run.dir={tmp / f'cold{k}'}"], env)
+    return wall_s([*run, f"hydra.run.dir={tmp / f'cold{k}'}"], env)
 
 
-def measure(pairs: int, jobs: int, udaan: str | None, cold: bool) -> dict[str, object]:
+def measure(
+    pairs: int, jobs: int, udaan: str | None, cold: bool, duration_s: float | None
+) -> dict[str, object]:
+    scenario = scenario_overrides(duration_s)
+    run = [*SLCLI, *scenario, "logging.table=false"]
     with tempfile.TemporaryDirectory() as folder:
         tmp = Path(folder)
-        wall_s([*RUN, f"hydra.run.dir={tmp / 'warmup'}"])  # numba's cache and the disk cache
-        commands = {"run": RUN, "run_nofig": [*RUN, "logging.figures=false"]}
+        wall_s([*run, f"hydra.run.dir={tmp / 'warmup'}"])  # numba's cache and the disk cache
+        commands = {"run": run, "run_nofig": [*run, "logging.figures=false"]}
         if udaan:
-            commands["udaan"] = [udaan, "run", "multi-quad-rigid", "-t", "60", "--no-render"]
+            sim_time_s = f"{60.0 if duration_s is None else duration_s:g}"
+            commands["udaan"] = [udaan, "run", "multi-quad-rigid", "-t", sim_time_s, "--no-render"]
         times = interleaved(commands, pairs, tmp)
-        _, warm, _ = warm_runs(["scenario=nominal"], 5, tmp / "bench")
-        sweeps = [wall_s(sweep_command(jobs, tmp / f"sweep{k}")) for k in range(max(pairs // 2, 2))]
+        _, warm, _ = warm_runs(scenario, 5, tmp / "bench")
+        repeats = max(pairs // 2, 1)
+        sweeps = [wall_s(sweep_command(jobs, tmp / f"sweep{k}", scenario)) for k in range(repeats)]
         colds, warms = [], []
-        for k in range(max(pairs // 2, 2) if cold else 0):
-            colds.append(cold_run_s(tmp, k))
-            warms.append(wall_s([*RUN, f"hydra.run.dir={tmp / f'warm{k}'}"]))
+        for k in range(repeats if cold else 0):
+            colds.append(cold_run_s(run, tmp, k))
+            warms.append(wall_s([*run, f"hydra.run.dir={tmp / f'warm{k}'}"]))
     median = {name: statistics.median(values) for name, values in times.items()}
     cores = os.cpu_count() or 1
     result: dict[str, object] = {
+        "sim_time_s": 60.0 if duration_s is None else duration_s,
         "run_s": median["run"],
         "run_nofig_s": median["run_nofig"],
         "figure_share": 1.0 - median["run_nofig"] / median["run"],
@@ -105,6 +119,7 @@ def measure(pairs: int, jobs: int, udaan: str | None, cold: bool) -> dict[str, o
 
 def table(result: dict[str, object]) -> str:
     rows = [
+        ("simulated time of each run", f"{result['sim_time_s']:g} s", ""),
         ("`slcli run scenario=nominal` (figures)", f"{result['run_s']:.2f} s", ""),
         ("  ... with `logging.figures=false`", f"{result['run_nofig_s']:.2f} s", ""),
         ("figures' share of the run", f"{result['figure_share']:.0%}", "<= 25 %"),
@@ -134,8 +149,9 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=32, help="jobs of the sweep")
     parser.add_argument("--udaan", help="udaan's executable (in a scratch venv)")
     parser.add_argument("--skip-cold", action="store_true", help="no empty-cache runs")
+    parser.add_argument("--duration-s", type=float, help="shorter than the scenario's 60 s")
     args = parser.parse_args()
-    result = measure(args.pairs, args.jobs, args.udaan, not args.skip_cold)
+    result = measure(args.pairs, args.jobs, args.udaan, not args.skip_cold, args.duration_s)
     markdown = table(result)
     out = Path("results/benchmarks")
     write_text_atomic(out / "whole_process.md", markdown)

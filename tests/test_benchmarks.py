@@ -16,9 +16,9 @@ ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = {
     "bare_plant.py": ["0.5"],
     "mpc_solve.py": ["5"],
-    "mcap_writer_cost.py": ["--repeat", "1"],
+    "mcap_writer_cost.py": ["--repeat", "1", "--duration-s", "3"],
     "run_benchmarks.py": ["--repeat", "1", "--sizes", "3", "4", "--out", "out"],
-    "whole_process.py": ["--pairs", "1", "--jobs", "2", "--skip-cold"],
+    "whole_process.py": ["--pairs", "1", "--jobs", "2", "--skip-cold", "--duration-s", "3"],
 }
 
 
