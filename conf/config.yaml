@@ -25,6 +25,12 @@ hydra:
     dir: results/sweeps/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}
   output_subdir: null   # .hydra/ is written by the run itself once it holds the run dir's lock
+  hydra_logging:
+    loggers:   # libraries that log through the root logger Hydra sets up (on stdout):
+      alembic:   # (imported by Optuna's storage) each plugin it sets up, at INFO
+        level: WARNING
+      rasterio:   # GDAL's own messages about a file slcli then refuses in one line
+        level: CRITICAL
   job:
     chdir: false
   sweeper:   # one job that cannot be composed gets its row instead of aborting the sweep

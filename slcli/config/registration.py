@@ -4,6 +4,7 @@ sweep configs, and slcli's Hydra plugins."""
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 
 from hydra.core.config_store import ConfigStore
@@ -51,3 +52,9 @@ def register_plugins() -> None:
     ):
         plugins.register(plugin)
     launcher.register_isolating_launchers()
+    # The tuning presets sample with MOTPE, the multi-objective TPE of their shipped results;
+    # Optuna 2.9+ marks the class deprecated (TPESampler equals it only with MOTPE's private
+    # weight function). The notice is about Optuna's API, not the user's input: not printed on
+    # every tuning. (Set here, not on the sweeper's import: Hydra's plugin scan imports inside
+    # warnings.catch_warnings, which would drop it.)
+    warnings.filterwarnings("ignore", "MOTPESampler has been deprecated", FutureWarning)

@@ -97,10 +97,13 @@ def run_row(slcli: Run, case: Row, tmp: Path, assets: Path) -> subprocess.Comple
 
 
 def assert_error_line(done: subprocess.CompletedProcess[str], says: tuple[str, ...]) -> str:
-    """The process ended with one ``slcli: error:`` line that says every word of ``says``."""
+    """The process ended with one ``slcli: error:`` line that says every word of ``says``, and
+    no library's warning or log line beside it (slcli's own progress lines may precede it)."""
     assert "Traceback" not in done.stderr, done.stderr[-3000:]
     errors = [ln for ln in done.stderr.splitlines() if ln.startswith("slcli: error:")]
     assert len(errors) == 1, done.stderr[-3000:]
+    assert "Warning: " not in done.stderr, done.stderr[-3000:]
+    assert "[HYDRA]" not in done.stdout + done.stderr, (done.stdout + done.stderr)[-3000:]
     for words in says:
         assert words in errors[0], (words, errors[0])
     return errors[0]
