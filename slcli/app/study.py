@@ -63,7 +63,8 @@ def rerun_sample(
 
 
 def _progress(done: int, total: int) -> None:
-    if done == total or done % max(1, total // 10) == 0:
+    """The first sample (the study is under way), every tenth of the samples, the last."""
+    if done in (1, total) or done % max(1, total // 10) == 0:
         print(f"study: {done}/{total} samples", file=sys.stderr, flush=True)
 
 

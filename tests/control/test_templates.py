@@ -149,7 +149,8 @@ def test_report_reruns_the_report_with_the_quadrotor_template(user_tree: Path) -
     out = user_tree / "out" / "report"
     done = _slcli(
         user_tree, "report", "--config-dir", "my_conf", "quad_controller=my_quad_controller",
-        "logging.mcap=false", f"out={out}",
+        "logging.mcap=false", "scenario.duration_s=8", f"out={out}",
     )  # fmt: skip
     assert done.returncode == 0, done.stderr[-2000:]
-    assert "§5.3" in (out / "report.md").read_text()
+    rows = [line for line in (out / "report.md").read_text().splitlines() if "| §5.3" in line]
+    assert rows, "no §5.3 row"  # every run of both columns, with the user's controller
