@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import csv
 import math
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -81,13 +79,16 @@ def test_without_constraints_the_thrust_limit_binds_as_by_hand(report: System) -
         assert point.limit_mps == pytest.approx(by_hand, abs=2 * envelope.tolerance_mps)
 
 
-def test_command_writes_tables_and_polar_figure(tmp_path: Path) -> None:
+def test_command_writes_tables_and_polar_figure(slcli: Any, tmp_path: Path) -> None:
     out = tmp_path / "env"
-    result = subprocess.run(
-        [sys.executable, "-m", "slcli", "feasibility", "mode=wind", f"out={out}",
-         "direction_step_deg=90", "plants=report"],
-        capture_output=True, text=True, timeout=600, check=False,
-    )  # fmt: skip
+    result = slcli(
+        "feasibility",
+        "mode=wind",
+        f"out={out}",
+        "direction_step_deg=90",
+        "plants=report",
+        timeout=600,
+    )
     assert result.returncode == 0, result.stderr
     rows = list(csv.DictReader((out / "wind_envelope_report.csv").open()))
     assert [float(r["direction_deg"]) for r in rows] == [-180.0, -90.0, 0.0, 90.0]
@@ -97,11 +98,8 @@ def test_command_writes_tables_and_polar_figure(tmp_path: Path) -> None:
     assert "plant=report: limit min" in result.stdout
 
 
-def test_command_rejects_a_bad_mode(tmp_path: Path) -> None:
-    result = subprocess.run(
-        [sys.executable, "-m", "slcli", "feasibility", "mode=windy", f"out={tmp_path / 'x'}"],
-        capture_output=True, text=True, timeout=120, check=False,
-    )  # fmt: skip
+def test_command_rejects_a_bad_mode(slcli: Any, tmp_path: Path) -> None:
+    result = slcli("feasibility", "mode=windy", f"out={tmp_path / 'x'}")
     assert result.returncode == 2
     assert "mode=windy" in result.stderr
     assert not (tmp_path / "x").exists()
@@ -144,12 +142,8 @@ def test_a_tilted_load_leaning_into_the_wind_holds_more(report: System) -> None:
     assert pitched.limit(180.0).limit_mps < level.limit(180.0).limit_mps - 0.5
 
 
-def test_command_rejects_bad_euler_angles(tmp_path: Path) -> None:
-    result = subprocess.run(
-        [sys.executable, "-m", "slcli", "feasibility", "mode=wind", "load_euler_deg=10,95,0",
-         f"out={tmp_path / 'x'}"],
-        capture_output=True, text=True, timeout=120, check=False,
-    )  # fmt: skip
+def test_command_rejects_bad_euler_angles(slcli: Any, tmp_path: Path) -> None:
+    result = slcli("feasibility", "mode=wind", "load_euler_deg=10,95,0", f"out={tmp_path / 'x'}")
     assert result.returncode == 2
     assert "load_euler_deg=10,95,0" in result.stderr and "|pitch| < 90" in result.stderr
     assert not (tmp_path / "x").exists()

@@ -4,6 +4,7 @@ and ``--cfg`` checked as a run is checked."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import subprocess
@@ -13,15 +14,15 @@ from pathlib import Path
 import pytest
 
 from slcli.files import conf_dir
+from tests.conftest import run_slcli
 
 BIN = Path(sys.executable).parent  # the environment's ``slcli`` console script
 
 
 def slcli_in(cwd: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    """``slcli ARGS`` in a fresh interpreter in ``cwd`` (a run or sweep dir lands there)."""
-    return subprocess.run(
-        [sys.executable, "-m", "slcli", *args], capture_output=True, text=True, cwd=cwd, timeout=300
-    )
+    """``slcli ARGS`` as a process started in ``cwd`` (a run or sweep dir lands there)."""
+    with contextlib.chdir(cwd):
+        return run_slcli(*args)
 
 
 def one_error_line(result: subprocess.CompletedProcess[str]) -> str:

@@ -253,9 +253,7 @@ def test_flight_over_a_large_hole_or_off_the_raster_is_refused(tmp_path: Path) -
         )
 
 
-def test_slcli_run_over_a_large_hole_exits_2_with_one_line(tmp_path: Path) -> None:
-    import subprocess
-
+def test_slcli_run_over_a_large_hole_exits_2_with_one_line(slcli: Any, tmp_path: Path) -> None:
     path, _ = _utm_tif(tmp_path / "holed.tif", (slice(40, 80), slice(80, 110)))
     args = [
         "run", "scenario=terrain_following_real", "terrain=geotiff",
@@ -264,9 +262,7 @@ def test_slcli_run_over_a_large_hole_exits_2_with_one_line(tmp_path: Path) -> No
         "scenario.trajectory.frame=local", "scenario.trajectory.start=[-700,0,0,0,0]",
         "scenario.trajectory.heading_deg=0", "params.route_m=1400", "sim.progress=false",
     ]  # fmt: skip
-    done = subprocess.run(
-        [sys.executable, "-m", "slcli", *args], capture_output=True, text=True, timeout=300
-    )
+    done = slcli(*args)
     assert done.returncode == 2, done.stderr
     lines = [line for line in done.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, done.stderr
