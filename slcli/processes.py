@@ -5,11 +5,14 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import multiprocessing
 import os
 import signal
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor
 from types import FrameType
+from typing import Any
 
 
 def second_core_available() -> bool:
@@ -73,3 +76,29 @@ def default_worker_signals() -> None:
     lands on another of its threads (tqdm's monitor), it kept a study's exit waiting forever."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+#: The task of the forked pool this process made last (see :func:`forked_pool`).
+_FORKED_TASK: Callable[..., Any] | None = None
+
+
+def forked_task(*args: Any) -> Any:
+    """What a :func:`forked_pool` runs for each submitted ``forked_task(*args)``: the task the
+    parent gave, ``task(*args)``."""
+    assert _FORKED_TASK is not None, "forked_task runs in a worker of forked_pool"
+    return _FORKED_TASK(*args)
+
+
+def forked_pool(workers: int, task: Callable[..., Any]) -> ProcessPoolExecutor:
+    """A pool of ``workers`` processes forked from this one (Linux), with
+    :func:`default_worker_signals`, whose submitted :func:`forked_task` calls ``task``. The
+    workers inherit ``task`` (a closure over any state) at the fork: only the arguments and
+    results are pickled. It lives here, in a module that is imported once: a function pickled
+    by name is looked up in the worker's ``sys.modules``, and Hydra's plugin scan executes a
+    plugin's module again (a second module object, whose globals the parent never set)."""
+    global _FORKED_TASK
+    _FORKED_TASK = task
+    sys.stdout.flush()  # a forked worker must not write the parent's buffered output again
+    sys.stderr.flush()
+    context = multiprocessing.get_context("fork")
+    return ProcessPoolExecutor(workers, mp_context=context, initializer=default_worker_signals)

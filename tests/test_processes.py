@@ -45,3 +45,23 @@ def test_outside_the_main_thread_nothing_is_installed() -> None:
     thread.start()
     thread.join()
     assert errors == []
+
+
+def test_a_forked_pool_runs_a_closure_it_never_pickles() -> None:
+    """The task is a closure over an object pickle refuses (a lock): the workers inherit it at
+    the fork and only the arguments and results travel; each task runs in a child of this
+    process."""
+    from slcli.processes import forked_pool, forked_task
+
+    lock = threading.Lock()
+
+    def task(k: int) -> tuple[int, int, bool]:
+        return k * k, os.getppid(), lock.locked()
+
+    pool = forked_pool(2, task)
+    try:
+        results = list(pool.map(forked_task, range(6)))
+    finally:
+        pool.shutdown(wait=True)
+    assert [r[0] for r in results] == [k * k for k in range(6)]
+    assert {r[1] for r in results} == {os.getpid()} and not any(r[2] for r in results)

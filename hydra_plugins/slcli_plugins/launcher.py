@@ -7,6 +7,11 @@ be composed gets its row (summary.json ``invalid`` with the reason) and the swee
 broken pool, every job without a summary runs again alone in a fresh worker, so the one that dies
 again is marked ``crashed`` and the others still run. ``hydra/launcher=basic`` runs the jobs one
 after another in this process, each composed and isolated the same way.
+
+On Linux the parallel launcher forks its workers from the sweep's own process, as a study forks
+its samples' workers: they start with everything it has imported, compiled and composed, where
+a joblib (loky) worker is a new interpreter that imports numpy, numba, Hydra and slcli again
+(about 2.5 s of CPU each). Elsewhere it keeps joblib's loky workers.
 """
 
 from __future__ import annotations
@@ -17,7 +22,9 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
@@ -32,20 +39,21 @@ from omegaconf import DictConfig, OmegaConf
 from hydra_plugins.slcli_plugins.jobs import execute_job
 from slcli.errors import EXIT_CONFIG, EXIT_INTERNAL, first_line
 from slcli.files import write_json_atomic, write_text_atomic
+from slcli.processes import forked_pool, forked_task, second_core_available
 
 #: Set by slcli's signal handler when a sweep is interrupted: a broken pool is then no crash.
 SWEEP_INTERRUPTED = threading.Event()
 
 
 def kill_workers() -> None:
-    """SIGKILL the worker processes of joblib's pool now, without waiting for anything (callable
-    from a signal handler: no locks taken)."""
-    from joblib.externals.loky import reusable_executor
-
-    executor = getattr(reusable_executor, "_executor", None)
-    for process in list(getattr(executor, "_processes", {}).values()):
-        with contextlib.suppress(ProcessLookupError, TypeError):
-            os.kill(process.pid, signal.SIGKILL)
+    """SIGKILL the worker processes of the sweep's pool (forked, or joblib's) now, without
+    waiting for anything (callable from a signal handler: no locks taken)."""
+    loky = sys.modules.get("joblib.externals.loky.reusable_executor")
+    for executor in (_ForkedWorkers.running, getattr(loky, "_executor", None)):
+        processes = getattr(executor, "_processes", None) or {}
+        for process in list(processes.values()):
+            with contextlib.suppress(ProcessLookupError, TypeError):
+                os.kill(process.pid, signal.SIGKILL)
 
 
 def _job_row(job_dir: Path, overrides: Sequence[str], status: str, reason: str) -> None:
@@ -150,44 +158,134 @@ class IsolatingBasicLauncher(BasicLauncher):
 
 
 class IsolatingJoblibLauncher(JoblibLauncher):
-    """``hydra/launcher=local_parallel``: joblib (loky) workers, one job's failure its own."""
+    """``hydra/launcher=local_parallel``: worker processes (forked on Linux, else joblib's loky),
+    one job's failure its own; ``hydra.launcher.n_jobs`` workers (-1: one per core)."""
 
     def launch(
         self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int
     ) -> Sequence[JobReturn]:
-        # lazy: Hydra's plugin scan imports this module in every run, joblib only a sweep needs
-        from hydra_plugins.hydra_joblib_launcher import _core
-        from joblib import Parallel, delayed
-        from joblib.externals.loky.process_executor import TerminatedWorkerError
-
         setup_globals()
         assert self.config is not None and self.task_function is not None
         assert self.hydra_context is not None
         sweep_dir = Path(str(self.config.hydra.sweep.dir))
         sweep_dir.mkdir(parents=True, exist_ok=True)
-        settings = dict(self.joblib, backend="loky")
-        _core.process_joblib_cfg(settings)
         jobs = [(initial_job_idx + k, list(o)) for k, o in enumerate(job_overrides)]
-        state = Singleton.get_state()
-        common = (self.hydra_context, self.config, self.task_function, state)
+        common = (self.hydra_context, self.config, self.task_function, Singleton.get_state())
+        pool: _ForkedWorkers | _LokyWorkers = (
+            _ForkedWorkers(self._worker_count(len(jobs)), common)
+            if second_core_available()
+            else _LokyWorkers(self.joblib, common)
+        )
         returns: dict[int, JobReturn] = {}
         shown = bool(OmegaConf.select(self.config, "sim.progress", default=True))
+        numbered = pool.run(jobs)  # (the forked workers start before the progress bar's thread)
         with _SweepProgress(sweep_dir, jobs, shown) as progress:
             try:
-                numbered = Parallel(**settings, return_as="generator_unordered")(
-                    delayed(_execute_numbered)(idx, overrides, *common) for idx, overrides in jobs
-                )
                 for idx, run in numbered:
                     returns[idx] = run
                     progress.finished(idx)
-            except TerminatedWorkerError:  # a job's process died: rerun the unfinished ones alone
+            except pool.died:  # a job's process died: rerun the unfinished ones alone
                 if SWEEP_INTERRUPTED.is_set():
                     raise KeyboardInterrupt from None
                 for idx, overrides in jobs:
                     if idx not in returns:
-                        returns[idx] = _rerun_alone(sweep_dir / str(idx), idx, overrides, common)
+                        returns[idx] = _rerun_alone(sweep_dir / str(idx), idx, overrides, pool)
                         progress.finished(idx)
         return [returns[idx] for idx, _ in jobs]
+
+    def _worker_count(self, jobs: int) -> int:
+        """joblib's meaning of ``n_jobs`` (-1 every core, -2 all but one, ...), at most one
+        worker per job."""
+        n_jobs = int(self.joblib.get("n_jobs") or -1)
+        cores = os.cpu_count() or 1
+        return max(1, min(jobs, n_jobs if n_jobs > 0 else cores + 1 + n_jobs))
+
+
+def _slim(run: JobReturn) -> JobReturn:
+    """A job's result as it goes back from a forked worker: without the job's configs (a
+    sweeper reads the overrides, the status and the return value). Hydra's plugin scan executed
+    the config classes' modules again, and pickle refuses a class that is no longer the one its
+    module names."""
+    return JobReturn(
+        overrides=run.overrides, status=run.status, _return_value=run._return_value,
+        task_name=run.task_name, working_dir=run.working_dir,
+    )  # fmt: skip
+
+
+class _ForkedWorkers:
+    """Workers forked from the sweep's process (:func:`default_worker_signals`: Ctrl-C is the
+    parent's to handle). A worker that dies breaks the pool (BrokenProcessPool), as loky's."""
+
+    died: type[Exception] = BrokenProcessPool
+    #: The pool of the running sweep, for :func:`kill_workers`.
+    running: ProcessPoolExecutor | None = None
+
+    def __init__(self, workers: int, common: tuple[Any, ...]) -> None:
+        self.workers, self.common = workers, common
+
+    def run(self, jobs: list[tuple[int, list[str]]]) -> Iterator[tuple[int, JobReturn]]:
+        """Submit every job now (the workers fork here); the results as they finish."""
+        common = self.common
+
+        def job(idx: int, overrides: list[str]) -> tuple[int, JobReturn]:
+            return idx, _slim(execute_isolated(idx, overrides, *common))
+
+        pool = forked_pool(self.workers, job)
+        _ForkedWorkers.running = pool
+        futures = [pool.submit(forked_task, idx, overrides) for idx, overrides in jobs]
+        return self._results(pool, futures)
+
+    @staticmethod
+    def _results(
+        pool: ProcessPoolExecutor, futures: list[Future[tuple[int, JobReturn]]]
+    ) -> Iterator[tuple[int, JobReturn]]:
+        finished = False
+        try:
+            for future in as_completed(futures):
+                yield future.result()
+            finished = True
+        finally:
+            if not finished:  # broken, interrupted or abandoned: nothing left to wait for
+                kill_workers()
+            _ForkedWorkers.running = None
+            pool.shutdown(wait=True, cancel_futures=True)
+
+    def alone(self, idx: int, overrides: list[str]) -> JobReturn:
+        """One job in a pool of its own (raises :attr:`died` if its process dies)."""
+        [(_, result)] = _ForkedWorkers(1, self.common).run([(idx, overrides)])
+        return result
+
+
+class _LokyWorkers:
+    """joblib's loky workers (new interpreters): where fork is not the way (not Linux)."""
+
+    def __init__(self, joblib: dict[str, Any], common: tuple[Any, ...]) -> None:
+        # lazy: Hydra's plugin scan imports this module in every run, joblib only a sweep needs
+        from hydra_plugins.hydra_joblib_launcher import _core
+        from joblib.externals.loky.process_executor import TerminatedWorkerError
+
+        self.settings = dict(joblib, backend="loky")
+        _core.process_joblib_cfg(self.settings)
+        self.common = common
+        self.died: type[Exception] = TerminatedWorkerError
+
+    def run(self, jobs: list[tuple[int, list[str]]]) -> Iterator[tuple[int, JobReturn]]:
+        from joblib import Parallel, delayed
+
+        results: Iterator[tuple[int, JobReturn]] = Parallel(
+            **self.settings, return_as="generator_unordered"
+        )(delayed(_execute_numbered)(idx, overrides, *self.common) for idx, overrides in jobs)
+        return results
+
+    def alone(self, idx: int, overrides: list[str]) -> JobReturn:
+        """One job in a fresh single worker (raises :attr:`died` if its process dies)."""
+        from joblib.externals.loky import get_reusable_executor
+
+        future = get_reusable_executor(max_workers=1).submit(
+            execute_isolated, idx, overrides, *self.common
+        )
+        result: JobReturn = future.result()
+        return result
 
 
 def _execute_numbered(idx: int, overrides: Sequence[str], *common: Any) -> tuple[int, JobReturn]:
@@ -197,23 +295,16 @@ def _execute_numbered(idx: int, overrides: Sequence[str], *common: Any) -> tuple
 
 
 def _rerun_alone(
-    job_dir: Path, idx: int, overrides: list[str], common: tuple[Any, ...]
+    job_dir: Path, idx: int, overrides: list[str], pool: _ForkedWorkers | _LokyWorkers
 ) -> JobReturn:
     """After a broken pool: a job that had finished keeps its summary; one that had not runs
     again alone in a fresh worker and, if that dies too, is marked ``crashed``."""
-    from joblib.externals.loky import get_reusable_executor
-    from joblib.externals.loky.process_executor import TerminatedWorkerError
-
     if (job_dir / "summary.json").exists():
         code = _exit_code(job_dir)
         return JobReturn(overrides=overrides, status=JobStatus.COMPLETED, _return_value=code)
     try:
-        future = get_reusable_executor(max_workers=1).submit(
-            execute_isolated, idx, overrides, *common
-        )
-        result: JobReturn = future.result()
-        return result
-    except TerminatedWorkerError as error:
+        return pool.alone(idx, overrides)
+    except pool.died as error:
         reason = f"the job's process died: {str(error).splitlines()[0]}"
         _job_row(job_dir, overrides, "crashed", reason)
         return JobReturn(

@@ -25,6 +25,7 @@ import pytest
 
 from slcli.app.hydra_app import prevalidate
 from slcli.outputs.mcap import read_topic_messages
+from slcli.processes import second_core_available
 
 if TYPE_CHECKING:
     from tests.conftest import BackgroundRun
@@ -323,6 +324,44 @@ def test_a_job_whose_process_dies_is_marked_crashed(tmp_path: Path) -> None:
     lines = sorted(line for line in result.stdout.splitlines() if line.startswith("job "))
     assert lines[0] == "job 0 x=1: ok" and lines[2] == "job 2 x=3: ok", result.stdout
     assert lines[1].startswith("job 1 x=2: crashed (the job's process died: "), result.stdout
+
+
+FORKED_APP = textwrap.dedent(
+    """
+    import json, os, sys, types
+    import hydra
+    from hydra.core.hydra_config import HydraConfig
+    sys.modules["state_of_the_sweep_process"] = types.ModuleType("state_of_the_sweep_process")
+    @hydra.main(config_path=None, version_base="1.3")
+    def job(cfg):
+        out = HydraConfig.get().runtime.output_dir
+        seen = {"pid": os.getpid(), "parent": os.getppid(),
+                "inherited": "state_of_the_sweep_process" in sys.modules}
+        open(os.path.join(out, "summary.json"), "w").write(json.dumps({"status": "ok", **seen}))
+    sys.argv = [sys.argv[0], "-m", "+x=1,2,3,4", "hydra/launcher=joblib",
+                "hydra.launcher._target_=hydra_plugins.slcli_plugins.launcher.IsolatingJoblibLauncher",
+                "hydra.sweep.dir=" + sys.argv[1]]
+    print(os.getpid())
+    job()
+    """
+)
+
+
+@pytest.mark.skipif(not second_core_available(), reason="forked workers: Linux, 2 cores")
+def test_a_sweeps_workers_are_forked_from_the_sweep_process(tmp_path: Path) -> None:
+    """Every job runs in a child of the sweep's process that did not start anew: it holds what
+    the parent had imported (a loky worker, a new interpreter, would not)."""
+    sweep = tmp_path / "sweep"
+    result = subprocess.run(
+        [sys.executable, "-c", FORKED_APP, str(sweep)], capture_output=True, text=True,
+        timeout=300,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    sweep_pid = int(result.stdout.split()[0])
+    seen = [json.loads((sweep / str(k) / "summary.json").read_text()) for k in range(4)]
+    assert {s["parent"] for s in seen} == {sweep_pid}
+    assert all(s["inherited"] for s in seen)
+    assert sweep_pid not in {s["pid"] for s in seen}
 
 
 def test_non_finite_metrics_are_null_and_an_ok_run_diverged(make_runlog: Any) -> None:
