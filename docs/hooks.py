@@ -306,6 +306,11 @@ METRICS: dict[str, tuple[str, str]] = {
         "median wall time of one control period: load controller and allocation (eq. 12-22)",
         NEVER,
     ),
+    "mpc_solve_time_median_us": (
+        "median wall time of the MPC's share of one control period (reference preview, QP "
+        "update and solve; for `allocation=mpc_forces` the whole period)",
+        "the design has no MPC (`load_controller=mpc` or `allocation=mpc_forces`)",
+    ),
     "agl_err_rms_m": ("RMS of the load's height above ground minus its target", DIVERGED),
     "agl_err_max_m": ("largest \\|height above ground - target\\|", DIVERGED),
     "clearance_min_load_m": ("closest approach of the load's lowest point to the ground", DIVERGED),

@@ -45,6 +45,7 @@ EXCLUDED_KEYS = (
     "realtime_factor",
     "qp_solve_time_median_us",
     "control_time_median_us",
+    "mpc_solve_time_median_us",
     "scenario",
     "n_quadrotors",
 )

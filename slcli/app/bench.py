@@ -4,7 +4,8 @@ Logging (MCAP at the configured rate) is included, plotting excluded. Cold start
 imports, config composition and loading the compiled kernels from numba's on-disk cache) is
 measured apart in a fresh subprocess. Per period: ``qp_solve_time_median_us`` is the
 allocation's QP, ``control_time_median_us`` the whole control period (load controller, e.g. the
-wrench MPC, plus allocation; or the cable-force MPC alone).
+wrench MPC, plus allocation; or the cable-force MPC alone), ``mpc_solve_time_median_us`` the
+MPC's own share of it (null for a design without an MPC).
 """
 
 from __future__ import annotations
@@ -69,6 +70,7 @@ def bench(overrides: list[str], repeat: int) -> dict[str, Any]:
         # load controller + allocation (or a force planner such as the cable-force MPC), the
         # median over the periods of the last run
         "control_time_median_us": summary["control_time_median_us"],
+        "mpc_solve_time_median_us": summary["mpc_solve_time_median_us"],
         "n_quadrotors": summary["n_quadrotors"],
         "cold_start_s": cold,
         "repeat": repeat,

@@ -27,6 +27,10 @@ class Capability(enum.Enum):
     #: allocator: plans the cable forces itself from the load state and the reference preview
     #: (``plan``), in place of the load controller's wrench and its split. :class:`ForcePlanner`.
     FORCE_PLAN = "force_plan"
+    #: load controller or allocator: it optimises over a prediction horizon every period (an
+    #: MPC) and leaves that period's wall time [us] in ``solve_time_us`` (the summary key
+    #: ``mpc_solve_time_median_us``; null for a design without one). :class:`HorizonSolver`.
+    HORIZON_SOLVE = "horizon_solve"
 
 
 def declares(plugin: object, capability: Capability) -> bool:

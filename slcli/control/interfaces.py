@@ -215,6 +215,14 @@ class ForcePlanner(Allocator, Protocol):
         ...
 
 
+class HorizonSolver(Protocol):
+    """:data:`Capability.HORIZON_SOLVE`: a load controller or allocator that solves an MPC over
+    its horizon every period; ``solve_time_us`` is the last period's wall time [us] of it (the
+    preview's conversion, the QP's update and solve), which the run records per period."""
+
+    solve_time_us: float
+
+
 class QuadrotorController(Protocol):
     """Quadrotor controller family (report §3.3): runs inside the compiled kernel at every
     physics step (eq. 23-34), so a plugin hands the kernel its gains as one record;

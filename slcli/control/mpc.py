@@ -308,11 +308,12 @@ class MpcLoadController(LoadMpcBase):
 
     Capabilities: ``gain`` is the unconstrained law u_0 = u_ff,0 + K (e_0, -int e_p), which the
     first move equals exactly wherever no wrench bound is active (Riccati terminal cost); the
-    state is the position-error integral, as the LQI's.
+    state is the position-error integral, as the LQI's; ``solve_time_us`` is the wall time of
+    the last :meth:`wrench` (preview conversion and QP).
     """
 
     capabilities: ClassVar[frozenset[Capability]] = frozenset(
-        {Capability.LINEAR_GAIN, Capability.INTEGRAL_STATE}
+        {Capability.LINEAR_GAIN, Capability.INTEGRAL_STATE, Capability.HORIZON_SOLVE}
     )
 
     wrench_bounds: Annotated[str, OneOf(*WRENCH_BOUNDS)] = "polytope"
@@ -391,7 +392,6 @@ class MpcLoadController(LoadMpcBase):
 
     def solve(self, preview: ModelPreview) -> np.ndarray | None:
         """The wrench sequence u_0..u_{N-1} (N, 6; F world, M body), None if the QP failed."""
-        start = time.perf_counter()
         n = self.horizon_steps
         maps = frame_matrix(preview.load_rotations)
         hessians, linear = self._wrench_cost(preview, maps)
@@ -410,10 +410,8 @@ class MpcLoadController(LoadMpcBase):
             )  # fmt: skip
             self.iterations += iterations
             if solution is None:
-                self.solve_time_us = (time.perf_counter() - start) * 1e6
                 return None
             plan[:, inputs] = solution[1]
-        self.solve_time_us = (time.perf_counter() - start) * 1e6
         self._plan = plan
         return np.einsum("kij,kj->ki", maps, plan)
 
@@ -423,6 +421,7 @@ class MpcLoadController(LoadMpcBase):
         """(F world, M body) of the first move; the integral then advances by e_p dt_s. A failed
         QP (``status`` NUMERICAL_ERROR) falls back to the last plan's next move, or before any
         plan to the unconstrained law u_ff + K e."""
+        start = time.perf_counter()
         model_preview = self.model_preview(state, preview)
         previous = self._plan
         inputs = self.solve(model_preview)
@@ -437,4 +436,5 @@ class MpcLoadController(LoadMpcBase):
                 error = np.concatenate([model_preview.tracking_error, -self._integral])
                 wrench = model_preview.feedforward[0] + self.gain @ error
         self._advance_integral(model_preview, dt_s)
+        self.solve_time_us = (time.perf_counter() - start) * 1e6
         return wrench

@@ -88,7 +88,9 @@ class MpcForceController(LoadMpcBase):
     (:meth:`allocate`). :meth:`reset_model` takes the design plant, :meth:`reset` the team.
     """
 
-    capabilities: ClassVar[frozenset[Capability]] = frozenset({Capability.FORCE_PLAN})
+    capabilities: ClassVar[frozenset[Capability]] = frozenset(
+        {Capability.FORCE_PLAN, Capability.HORIZON_SOLVE}
+    )
 
     constraints: NullspaceQpAllocator = field(default_factory=NullspaceQpAllocator)
     nullspace_weight: Annotated[float, POSITIVE] = 1.0  # eq. 22's |c|^2 per step

@@ -99,6 +99,11 @@ def summarize(
         "control_time_median_us": (
             float(np.median(log.control_time_us)) if log.control_time_us.size else 0.0
         ),
+        "mpc_solve_time_median_us": (
+            None
+            if log.mpc_solve_time_us is None or not log.mpc_solve_time_us.size
+            else float(np.median(log.mpc_solve_time_us))
+        ),
         **terrain_metrics(log),  # agl_err_*, clearance_min_*, clearance_binding_periods
         "wind_speed_rms_mps": wind_speed_rms(log),
         **fault_metrics(log),  # fault_time_s, post_fault_*, fault_clearance_min_m

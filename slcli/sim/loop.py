@@ -25,6 +25,7 @@ from slcli.control.allocation import AllocationResult
 from slcli.control.capabilities import Capability, declares
 from slcli.control.interfaces import (
     DisturbanceEstimator,
+    HorizonSolver,
     LinearGain,
     LoadController,
     ReferencePreview,
@@ -53,6 +54,7 @@ from slcli.sim.period import (
     allocation_ending,
     control_period,
     failing_since,
+    horizon_solver,
     interrupt_ending,
     kernel_ending,
     plans_forces,
@@ -123,12 +125,15 @@ class Run:
     failing_since_s: float | None = None
     #: the load controller when it declares Capability.DISTURBANCE_ESTIMATE, else None
     estimator: DisturbanceEstimator | None = None
+    #: the period's MPC (Capability.HORIZON_SOLVE), whose solve time is recorded; None: none
+    solver: HorizonSolver | None = None
     wrenches: np.ndarray = field(init=False)
     allocated: np.ndarray = field(init=False)
     alloc_results: list[AllocationResult] = field(default_factory=list)
     #: each control_period's wall time, the first ``n_controlled`` entries (the first period
     #: holds the trim's allocation and has none)
     control_time_us: np.ndarray = field(init=False)
+    mpc_solve_time_us: np.ndarray = field(init=False)  # the MPC's share, as control_time_us
     n_controlled: int = 0
     kernel_call: KernelCall = field(init=False)  # the kernel's arguments for a range of steps
     #: ``tables.log_steps`` as a list: bisecting it is a few times cheaper than np.searchsorted
@@ -139,6 +144,7 @@ class Run:
         self.wrenches = np.zeros((self.n_periods, 6))
         self.allocated = np.zeros((self.n_periods, n, 3))
         self.control_time_us = np.zeros(self.n_periods)
+        self.mpc_solve_time_us = np.zeros(self.n_periods)
         self.kernel_call = KernelCall(self.tables)
         self.log_steps = self.tables.log_steps.tolist()
 
@@ -216,7 +222,7 @@ def set_up(system: System) -> Run:
     )
     return Run(
         system, steps_per_period, n_steps, n_periods, reference, samples, plans, tables, runtime,
-        wrench, result, forces_world, estimator=estimator,
+        wrench, result, forces_world, estimator=estimator, solver=horizon_solver(system),
     )  # fmt: skip
 
 
@@ -260,6 +266,8 @@ def begin_period(run: Run, period: int, should_stop: Callable[[], bool]) -> Endi
             system, x, run.preview(period), s.allocation_period_s, run.team, plans=run.plans
         )
         run.control_time_us[run.n_controlled] = (time.perf_counter() - start) * 1e6
+        if run.solver is not None:
+            run.mpc_solve_time_us[run.n_controlled] = run.solver.solve_time_us
         run.n_controlled += 1
         if not run.result.failed:
             forces_world = candidate
@@ -342,6 +350,8 @@ def close_log(run: Run, ending: Ending) -> RunLog:
     )  # fmt: skip
     runlog.faults, runlog.reconfigured_time_s = run.runtime.events, run.runtime.reconfigured_time_s
     runlog.control_time_us = run.control_time_us[: run.n_controlled].copy()
+    if run.solver is not None:
+        runlog.mpc_solve_time_us = run.mpc_solve_time_us[: run.n_controlled].copy()
     return runlog
 
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from slcli.control.allocation import AllocationGeometry, AllocationResult, SolveStatus
 from slcli.control.capabilities import Capability, declares
-from slcli.control.interfaces import ForcePlanner, LoadState, ReferencePreview
+from slcli.control.interfaces import ForcePlanner, HorizonSolver, LoadState, ReferencePreview
 from slcli.model.frames import load_frame
 from slcli.model.state import OMEGA, POS, QUAT, VEL
 from slcli.scenario.faults import FaultEvent
@@ -72,6 +72,15 @@ def plans_forces(system: System) -> bool:
     """Whether the allocator plans the forces itself (:data:`Capability.FORCE_PLAN`), so that
     the load controller is not used."""
     return declares(system.allocator, Capability.FORCE_PLAN)
+
+
+def horizon_solver(system: System) -> HorizonSolver | None:
+    """The plugin of the period that solves an MPC (:data:`Capability.HORIZON_SOLVE`): the
+    force planner, else the load controller; None when neither does."""
+    controller = system.allocator if plans_forces(system) else system.load_controller
+    if not declares(controller, Capability.HORIZON_SOLVE):
+        return None
+    return cast(HorizonSolver, controller)
 
 
 def preview_steps(system: System) -> int:

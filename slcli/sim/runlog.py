@@ -70,6 +70,8 @@ class RunLog:
     # wall time of the load controller + allocation (or force planner) of each period after the
     # first [us]: the control stack's cost per period, allocation QP included
     control_time_us: FloatArray = field(default_factory=lambda: np.zeros(0))
+    # the MPC's own share of it [us] (Capability.HORIZON_SOLVE), per period; None: no MPC
+    mpc_solve_time_us: FloatArray | None = None
     extra: dict[str, FloatArray] = field(default_factory=dict)  # plugin-specific series (N, ...)
     # --- terrain; the track along the run is slcli.outputs.terrain_track.run_track ---
     terrain: TerrainSetup | None = None  # the run's terrain and margins (None: flat ground z = 0)

@@ -67,6 +67,7 @@ def test_force_mpc_keeps_every_constraint_row_at_every_period(
     assert done.returncode == 0, done.stderr
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["status"] == "ok" and summary["lqr_gain"] is None
+    assert summary["mpc_solve_time_median_us"] > 0.0  # the planner's own time, recorded
 
     # no slack used, no fallback: solved, or (the first move's eq. 22 SQP) accepted unconverged
     statuses = {m.status for _, m in read_topic_messages(run_dir / "log.mcap", "/allocation")}
@@ -110,6 +111,8 @@ def test_wrench_mpc_carries_the_load_through_the_disturbance(tmp_path: Path, slc
     assert summary["separation_violation_max_pct"] < 40.6
     assert summary["att_err_final_deg"] < 1.0
     assert summary["qp_failures"] == 0
+    # the MPC's share of the control period, recorded beside the whole period's
+    assert 0.0 < summary["mpc_solve_time_median_us"] < summary["control_time_median_us"]
 
 
 def test_analyze_refuses_the_force_mpc_in_one_line(tmp_path: Path, slcli) -> None:

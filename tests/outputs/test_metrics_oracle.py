@@ -58,7 +58,16 @@ def test_error_tension_thrust_and_timing_metrics_by_hand(make_runlog: Any) -> No
     assert summary["qp_solves"] == 41 and summary["qp_failures"] == 0
     assert summary["qp_relaxed"] == 0 and summary["qp_solve_time_median_us"] == 60.0
     assert summary["control_time_median_us"] == 225.0
+    assert summary["mpc_solve_time_median_us"] is None  # no MPC in the loop: null, not 0
     assert summary["n_quadrotors"] == 3 and summary["scenario"] == "synthetic"
+
+
+def test_mpc_solve_time_is_the_median_of_the_mpc_share(make_runlog: Any) -> None:
+    """The MPC's own time per period: median of 100, 150, 200, 900 is (150 + 200) / 2."""
+    log = make_runlog()
+    log.control_time_us = np.array([300.0, 400.0, 250.0, 1000.0])
+    log.mpc_solve_time_us = np.array([200.0, 100.0, 900.0, 150.0])
+    assert _summary(log)["mpc_solve_time_median_us"] == 175.0
 
 
 def test_settling_time_is_the_first_sample_after_the_last_excursion(make_runlog: Any) -> None:
