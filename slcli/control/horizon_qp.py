@@ -1,6 +1,14 @@
 """The stage-ordered sparse QP both MPCs solve every period (:mod:`slcli.control.mpc`,
-:mod:`slcli.control.mpc_forces`): PIQP set up once over the horizon, then only updated, so the
-symbolic factorisation and the scaling carry over between periods."""
+:mod:`slcli.control.mpc_forces`).
+
+Each period first tries the last period's active set, shifted by one step: the QP with those
+rows held as equalities and the others dropped is an equality-constrained LQ problem, solved
+exactly by one backward Riccati pass and one forward pass (:func:`active_set_solve`, compiled).
+If that point keeps every dropped row and every held row has a non-negative multiplier, it
+satisfies the QP's KKT conditions, and the QP being convex, it is the QP's solution. Otherwise
+PIQP solves the QP, set up once over the horizon and then only updated, so the symbolic
+factorisation and the scaling carry over between periods; its active set is the next guess.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +17,10 @@ from collections.abc import Sequence
 import numpy as np
 import piqp
 import scipy.sparse
+from numba import njit
+
+#: the active-set point's dropped rows and held multipliers must hold to PIQP's default eps_abs
+KKT_TOLERANCE = 1e-8
 
 
 def index_map(
@@ -24,6 +36,155 @@ def index_map(
     return numbered, order
 
 
+# Small dense products as loops: numba's `@` binds BLAS per call site and layout, which costs
+# seconds of compile on a first run for matrices of a few dozen entries.
+
+
+@njit(cache=True)
+def _product(left: np.ndarray, right: np.ndarray, transpose_left: bool) -> np.ndarray:
+    """left @ right, or left^T @ right (2-D)."""
+    inner = left.shape[0] if transpose_left else left.shape[1]
+    rows = left.shape[1] if transpose_left else left.shape[0]
+    out = np.zeros((rows, right.shape[1]))
+    for i in range(rows):
+        for j in range(inner):
+            factor = left[j, i] if transpose_left else left[i, j]
+            if factor != 0.0:
+                for col in range(right.shape[1]):
+                    out[i, col] += factor * right[j, col]
+    return out
+
+
+@njit(cache=True)
+def _apply(matrix: np.ndarray, vector: np.ndarray, transpose: bool) -> np.ndarray:
+    """matrix @ vector, or matrix^T @ vector."""
+    size = matrix.shape[1] if transpose else matrix.shape[0]
+    out = np.zeros(size)
+    for i in range(matrix.shape[0]):
+        for j in range(matrix.shape[1]):
+            if transpose:
+                out[j] += matrix[i, j] * vector[i]
+            else:
+                out[i] += matrix[i, j] * vector[j]
+    return out
+
+
+@njit(cache=True)
+def solve_in_place(matrix: np.ndarray, rhs: np.ndarray) -> bool:
+    """matrix^-1 rhs into ``rhs`` (both overwritten) by Gaussian elimination with partial
+    pivoting; False if a pivot is negligible (dependent rows). A few lines instead of
+    np.linalg.solve, whose compiled LAPACK binding also costs seconds of compile."""
+    size, width = matrix.shape[0], rhs.shape[1]
+    scale = np.abs(matrix).max()
+    for col in range(size):
+        pivot = col + np.argmax(np.abs(matrix[col:, col]))
+        if abs(matrix[pivot, col]) <= 1e-12 * scale:
+            return False
+        for j in range(size):
+            matrix[col, j], matrix[pivot, j] = matrix[pivot, j], matrix[col, j]
+        for j in range(width):
+            rhs[col, j], rhs[pivot, j] = rhs[pivot, j], rhs[col, j]
+        for row in range(col + 1, size):
+            factor = matrix[row, col] / matrix[col, col]
+            if factor != 0.0:
+                for j in range(col, size):
+                    matrix[row, j] -= factor * matrix[col, j]
+                for j in range(width):
+                    rhs[row, j] -= factor * rhs[col, j]
+    for row in range(size - 1, -1, -1):
+        for j in range(width):
+            total = rhs[row, j]
+            for i in range(row + 1, size):
+                total -= matrix[row, i] * rhs[i, j]
+            rhs[row, j] = total / matrix[row, row]
+    return True
+
+
+@njit(cache=True)
+def active_set_solve(
+    a: np.ndarray,
+    state_hessians: np.ndarray,
+    state_linear: np.ndarray,
+    input_hessians: np.ndarray,
+    input_linear: np.ndarray,
+    input_matrices: np.ndarray,
+    offsets: np.ndarray,
+    x0: np.ndarray,
+    rows: np.ndarray,
+    row_bounds: np.ndarray,
+    active: np.ndarray,
+    states: np.ndarray,
+    inputs: np.ndarray,
+) -> bool:
+    """The :class:`HorizonQp` problem with the rows ``rows[k] v_k <= row_bounds[k]`` marked
+    ``active`` held as equalities and the others dropped, by a Riccati recursion with the
+    stage's equality rows in its KKT system; states (N+1, nx) and inputs (N, nv) written in
+    place. True iff the point keeps every dropped row and the held rows' multipliers are
+    non-negative (both to ``KKT_TOLERANCE``): then it is the QP's solution."""
+    n, nx, nv = input_matrices.shape[0], a.shape[0], input_matrices.shape[2]
+    n_rows = rows.shape[1]
+    gains = np.zeros((n, nv + n_rows, nx))  # (K; L): v_k = K x_k + k, multipliers L x_k + l
+    feeds = np.zeros((n, nv + n_rows))
+    held = np.zeros((n, n_rows), dtype=np.int64)
+    counts = np.zeros(n, dtype=np.int64)
+    value_hessian = state_hessians[n - 1].copy()  # V_N(x) = 1/2 x^T P x + p^T x
+    value_linear = state_linear[n - 1].copy()
+    for k in range(n - 1, -1, -1):
+        b = input_matrices[k]
+        to_go = _apply(value_hessian, offsets[k], False) + value_linear
+        weighted_b = _product(value_hessian, b, False)  # P B
+        quu = input_hessians[k] + _product(b, weighted_b, True)
+        qux = _product(weighted_b, a, True)  # B^T P a
+        qu = input_linear[k] + _apply(b, to_go, True)
+        m = 0
+        for r in range(n_rows):
+            if active[k, r]:
+                held[k, m] = r
+                m += 1
+        counts[k] = m
+        kkt = np.zeros((nv + m, nv + m))
+        rhs = np.zeros((nv + m, nx + 1))
+        kkt[:nv, :nv] = quu
+        rhs[:nv, :nx] = -qux
+        rhs[:nv, nx] = -qu
+        for i in range(m):
+            kkt[nv + i, :nv] = rows[k, held[k, i]]
+            kkt[:nv, nv + i] = rows[k, held[k, i]]
+            rhs[nv + i, nx] = row_bounds[k, held[k, i]]
+        if not solve_in_place(kkt, rhs):  # the held rows are dependent: PIQP decides
+            return False
+        gains[k, : nv + m] = rhs[:, :nx]
+        feeds[k, : nv + m] = rhs[:, nx]
+        if k > 0:  # V_k of v = K x + k: stage cost, the input's and V_{k+1}'s
+            gain, feed = rhs[:nv, :nx].copy(), rhs[:nv, nx].copy()
+            cross = _product(gain, quu, True)  # K^T Quu
+            value_linear = (
+                state_linear[k - 1] + _apply(a, to_go, True) + _apply(cross, feed, False)
+                + _apply(gain, qu, True) + _apply(qux, feed, True)
+            )  # fmt: skip
+            gain_qux = _product(gain, qux, True)  # K^T Qux
+            value_hessian = (
+                state_hessians[k - 1] + _product(a, _product(value_hessian, a, False), True)
+                + _product(cross, gain, False) + gain_qux + gain_qux.T
+            )  # fmt: skip
+            value_hessian = 0.5 * (value_hessian + value_hessian.T)
+    x = x0.copy()
+    states[0] = x
+    for k in range(n):
+        m = counts[k]
+        solution = _apply(gains[k, : nv + m], x, False) + feeds[k, : nv + m]
+        v = solution[:nv]
+        if m > 0 and solution[nv:].min() < -KKT_TOLERANCE:
+            return False
+        for r in range(n_rows):
+            if not active[k, r] and np.dot(rows[k, r], v) > row_bounds[k, r] + KKT_TOLERANCE:
+                return False
+        inputs[k] = v
+        x = _apply(a, x, False) + _apply(input_matrices[k], v, False) + offsets[k]
+        states[k + 1] = x
+    return True
+
+
 class HorizonQp:
     """A stage-ordered sparse QP over N steps, z = [x_0 v_0 x_1 v_1 ... v_{N-1} x_N]:
 
@@ -32,7 +193,8 @@ class HorizonQp:
         s.t. x_0 = x(t),  x_{k+1} = a x_k + B_k v_k + d_k,  C_k v_k <= c_k,  lo_k <= v_k <= up_k
 
     S_k and a are fixed; H_k, B_k (entries in ``input_mask``) and C_k (entries in ``row_mask``)
-    may change every call, with a fixed sparsity. PIQP is set up once and then only updated.
+    may change every call, with a fixed sparsity. Each call first tries the last call's active
+    set shifted by one step (module docstring), then PIQP, set up once and then only updated.
     Every call is checked for shape and finiteness before PIQP sees it (a ``solve`` after a bad
     ``setup`` can take the interpreter down); after a failed solve the solver is rebuilt on the
     next call (a failure can leave PIQP's internal state unusable).
@@ -94,10 +256,21 @@ class HorizonQp:
         self._v_index = (np.array(v_at)[:, None] + np.arange(nv)).ravel()  # v_0..v_{N-1} in z
         self._max_iter = max_iter
         self._solver: piqp.SparseSolver | None = None
+        self._a_model = np.ascontiguousarray(a, dtype=float)
+        self._state_hessians = np.array(state_hessians, dtype=float)
+        # the rows C_k, then the input bounds as rows: -v <= -lo, v <= up
+        every = self.rows + 2 * nv
+        self._all_rows = np.zeros((n, every, nv))
+        self._all_rows[:, self.rows : self.rows + nv] = -np.eye(nv)
+        self._all_rows[:, self.rows + nv :] = np.eye(nv)
+        self._all_bounds = np.zeros((n, every))
+        self._active = np.zeros((n, every), dtype=bool)
 
     def reset(self) -> None:
-        """Forget the set-up solver: the next solve starts cold (new setup, new scaling)."""
+        """Forget the set-up solver and the active set: the next solve starts cold (no active
+        row guessed, new setup, new scaling)."""
         self._solver = None
+        self._active[:] = False
 
     def solve(
         self,
@@ -137,6 +310,47 @@ class HorizonQp:
             if value is not bounds[0] and (value is not bounds[1])
         ):
             return None, 0
+        r = self.rows
+        if rows is not None and row_bounds is not None:
+            self._all_rows[:, :r] = rows
+            self._all_bounds[:, :r] = row_bounds
+        self._all_bounds[:, r : r + nv] = -input_lower
+        self._all_bounds[:, r + nv :] = input_upper
+        states, inputs = np.empty((n + 1, nx)), np.empty((n, nv))
+        contiguous = [
+            np.ascontiguousarray(value, dtype=float)
+            for value in (state_linear, input_hessians, input_linear, input_matrices, offsets, x0)
+        ]
+        if active_set_solve(
+            self._a_model, self._state_hessians, *contiguous, self._all_rows, self._all_bounds,
+            self._active, states, inputs,
+        ):  # fmt: skip
+            self._shift_active()
+            return (states, inputs), 0
+        return self._solve_piqp(
+            x0, offsets, state_linear, input_hessians, input_linear, input_matrices,
+            input_lower, input_upper, rows, row_bounds,
+        )  # fmt: skip
+
+    def _shift_active(self) -> None:
+        """Step k of the next call starts from step k + 1's active rows (the last held)."""
+        self._active[:-1] = self._active[1:]
+
+    def _solve_piqp(
+        self,
+        x0: np.ndarray,
+        offsets: np.ndarray,
+        state_linear: np.ndarray,
+        input_hessians: np.ndarray,
+        input_linear: np.ndarray,
+        input_matrices: np.ndarray,
+        input_lower: np.ndarray,
+        input_upper: np.ndarray,
+        rows: np.ndarray | None,
+        row_bounds: np.ndarray | None,
+    ) -> tuple[tuple[np.ndarray, np.ndarray] | None, int]:
+        """The QP by PIQP (arguments as :meth:`solve`); its active rows are the next guess."""
+        n, nx, nv = self.steps, self.nx, self.nv
         c = np.zeros(self.size)
         lower, upper = np.full(self.size, -np.inf), np.full(self.size, np.inf)
         c[self._x_index[nx:]] = state_linear.ravel()
@@ -171,4 +385,15 @@ class HorizonQp:
             self._solver = None
             return None, iterations
         z = np.array(result.x)
-        return (z[self._x_index].reshape(n + 1, nx), z[self._v_index].reshape(n, nv)), iterations
+        inputs = z[self._v_index].reshape(n, nv)
+        # active: a multiplier larger than the row's distance to its bound (complementarity
+        # drives one of the two to zero; an interior point leaves both at the tolerance)
+        distance = self._all_bounds - np.einsum("kij,kj->ki", self._all_rows, inputs)
+        multipliers = [
+            np.array(result.z_u).reshape(n, self.rows),
+            np.array(result.z_bl)[self._v_index].reshape(n, nv),
+            np.array(result.z_bu)[self._v_index].reshape(n, nv),
+        ]
+        self._active[:] = np.concatenate(multipliers, axis=1) > distance
+        self._shift_active()
+        return (z[self._x_index].reshape(n + 1, nx), inputs), iterations
