@@ -57,6 +57,7 @@ from slcli.control.allocation import SolveStatus, geometry_matrix
 from slcli.control.capabilities import Capability
 from slcli.control.constraints import cone_polygon
 from slcli.control.horizon_qp import HorizonQp
+from slcli.control.interfaces import ReferencePreview
 from slcli.control.lqr import (
     DESIGN_MODELS,
     LoadState,
@@ -64,7 +65,6 @@ from slcli.control.lqr import (
     simplified_model,
     tracking_error,
 )
-from slcli.model.frames import rotation_log
 from slcli.model.params import PlantParams
 from slcli.rules import NON_NEGATIVE, POSITIVE, Length, OneOf, Range
 from slcli.scenario.trajectory import ReferencePoint
@@ -177,6 +177,48 @@ class ModelPreview:
     tracking_error: np.ndarray  # the LQR's error vector at k = 0 (12)
 
 
+def preview_rows(
+    preview: Sequence[ReferencePoint], steps: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity, acceleration (steps, 3), attitude (steps, 3, 3) and body rate
+    (steps, 3) of the preview's first ``steps`` samples, the last one held if it is shorter;
+    read from the run's table rows when the preview is a :class:`ReferencePreview`."""
+    held = np.minimum(np.arange(steps), len(preview) - 1)
+    if isinstance(preview, ReferencePreview):
+        rows, table = preview.start + held, preview.reference
+        return (
+            table.position_m[rows], table.velocity_mps[rows], table.acceleration_mps2[rows],
+            table.rotation[rows], table.body_rate_radps[rows],
+        )  # fmt: skip
+    samples = [preview[int(k)] for k in held]
+    return (
+        np.array([ref.position_m for ref in samples]),
+        np.array([ref.velocity_mps for ref in samples]),
+        np.array([ref.acceleration_mps2 for ref in samples]),
+        np.array([ref.rotation for ref in samples]),
+        np.array([ref.body_rate_radps for ref in samples]),
+    )
+
+
+def rotation_logs(rotations: np.ndarray) -> np.ndarray:
+    """:func:`slcli.model.frames.rotation_log` of a stack (K, 3, 3) -> (K, 3)."""
+    trace = rotations[:, 0, 0] + rotations[:, 1, 1] + rotations[:, 2, 2]
+    angle = np.arccos(np.clip((trace - 1.0) / 2.0, -1.0, 1.0))
+    sine = np.sin(angle)
+    factor = np.full(angle.shape, 0.5)
+    turned = sine >= 1e-9
+    factor[turned] = angle[turned] / (2.0 * sine[turned])
+    skew = np.stack(
+        [
+            rotations[:, 2, 1] - rotations[:, 1, 2],
+            rotations[:, 0, 2] - rotations[:, 2, 0],
+            rotations[:, 1, 0] - rotations[:, 0, 1],
+        ],
+        axis=1,
+    )
+    return factor[:, None] * skew
+
+
 def frame_matrix(rotation: np.ndarray) -> np.ndarray:
     """W(R) (6 x 6, or a stack (K, 6, 6) for rotations (K, 3, 3)): (F world, M body) =
     W(R) (F load frame, M body)."""
@@ -233,23 +275,19 @@ class LoadMpcBase:
         if not preview:
             raise ValueError("the MPC needs a reference preview of at least one sample")
         n = self.horizon_steps
-        samples = [preview[min(k, len(preview) - 1)] for k in range(n + 1)]
+        position, velocity_ref, acceleration, desired, body_rate = preview_rows(preview, n + 1)
         error0 = tracking_error(
             state.position_m, state.velocity_mps, state.rotation, state.angular_velocity_radps,
-            samples[0].position_m, samples[0].velocity_mps, samples[0].rotation,
-            samples[0].body_rate_radps,
+            position[0], velocity_ref[0], desired[0], body_rate[0],
         )  # fmt: skip
-        desired = np.array([ref.rotation for ref in samples])
         relative = state.rotation.T @ desired  # R_0^T R_des,k
         reference = np.zeros((n + 1, STATES))
-        reference[:, 0:3] = [ref.position_m for ref in samples]
-        reference[:, 3:6] = [rotation_log(m) for m in relative]
-        reference[:, 6:9] = [ref.velocity_mps for ref in samples]
-        reference[:, 9:12] = np.einsum(
-            "kab,kb->ka", relative, np.array([ref.body_rate_radps for ref in samples])
-        )
+        reference[:, 0:3] = position
+        reference[:, 3:6] = rotation_logs(relative)
+        reference[:, 6:9] = velocity_ref
+        reference[:, 9:12] = np.einsum("kab,kb->ka", relative, body_rate)
         velocity = reference[:n, 6:9]
-        acceleration = np.array([ref.acceleration_mps2 for ref in samples[:n]])
+        acceleration = acceleration[:n]
         feedforward = np.zeros((n, WRENCH))
         feedforward[:, :3] = self._mass * acceleration + self._drag * velocity
         feedforward[:, 2] += self._mass * self._gravity
