@@ -3,7 +3,9 @@
 The load flies the §5.1 maneuver (``scenario=nominal``'s reference, from 0.5 m off it) on the
 MPC's own discretised model, driven by the MPC's wrench (the cable-force MPC: by G F_0), so
 every period meets a new state and a new preview, as in a run. Timed per call of ``wrench`` /
-``forces`` (preview conversion included); ``cold`` sets PIQP up anew before every solve. Also
+``forces`` (preview conversion included); ``cold`` forgets the last active set and PIQP's
+set-up problem before every solve (the guess is then no active row; a QP it does not solve
+goes to PIQP set up anew). Also
 the condensed alternative of the wrench MPC (inputs only, dense Hessian, PIQP's dense solver,
 box bounds) on the same periods, the reason the MPCs are sparse. Prints one JSON object of
 medians of the CPU time per period in microseconds.
