@@ -200,6 +200,37 @@ def test_polytope_rows_bind_exactly_and_the_split_keeps_the_cable_limits(plant) 
     assert cable_limit_violation(forces, controller) <= 1e-6
 
 
+def test_an_active_set_guess_is_kept_only_where_it_solves_the_qp(plant) -> None:
+    """A 10 m error drives the wrench onto its box. Guessing the bounds PIQP found active, the
+    same period is solved without PIQP (0 iterations) to PIQP's wrench. Guessing no bound
+    active is refused (that point breaks a bound), so is every lower bound active (a feasible
+    point, but with negative multipliers), and PIQP gives the wrench."""
+    controller = _mpc(plant, wrench_bounds="box")
+    state, ref = _state((10.0, 0.0, HOVER_Z_M)), [_reference()]
+
+    def period(guesses: list[np.ndarray | bool]) -> tuple[np.ndarray, int]:
+        for (_, _, qp), guess in zip(controller._parts, guesses, strict=True):
+            qp._active[:] = guess
+        return controller.wrench(state, ref, 0.0), controller.iterations
+
+    piqp, iterations = period([False, False])
+    assert iterations > 0 and controller._plan is not None
+    found = [  # -v <= -lo, then v <= up (level load: body = world)
+        np.hstack([
+            controller._plan[:, inputs] - controller.lower[inputs] <= 1e-6,
+            controller.upper[inputs] - controller._plan[:, inputs] <= 1e-6,
+        ])
+        for _, inputs, _ in controller._parts
+    ]  # fmt: skip
+    assert any(guess.any() for guess in found)
+    kept, kept_iterations = period(found)
+    lower_only = [np.arange(2 * len(inputs)) < len(inputs) for _, inputs, _ in controller._parts]
+    wrong, wrong_iterations = period(lower_only)
+    assert kept_iterations == 0 and wrong_iterations > 0
+    np.testing.assert_allclose(kept, piqp, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(wrong, piqp, rtol=0, atol=1e-6)
+
+
 def _track(controller: MpcLoadController, cold: bool, periods: int = 12) -> np.ndarray:
     """Wrenches along a climbing, yawing reference from 7 m away (the bounds bind; the attitude-
     dependent blocks change every period); ``cold`` sets PIQP up anew before every solve."""
