@@ -35,9 +35,11 @@ or no bounds the force and the moment problems are independent (eq. 12 is block-
 are the weights) and are solved as two QPs of 9 and 6 states. At N = 40 the condensed problem
 has a dense 240 x 240 Hessian and, for the polytope, a dense 1200 x 240 row block; the sparse
 KKT system is banded and factorised stage by stage (PIQP's multistage KKT solver);
-``benchmarks/mpc_solve.py`` times both formulations on the same periods. The PIQP solver is set
-up once and then only updated (vectors and the values of the attitude-dependent blocks): the
-symbolic factorisation and the scaling carry over between periods.
+``benchmarks/mpc_solve.py`` times both formulations on the same periods. Each period the QP is
+first solved on the last period's active set by one Riccati pass, kept only where it meets the
+QP's KKT conditions (:mod:`slcli.control.horizon_qp`); otherwise PIQP, set up once and then only
+updated (vectors and the values of the attitude-dependent blocks): the symbolic factorisation
+and the scaling carry over between periods.
 """
 
 from __future__ import annotations
