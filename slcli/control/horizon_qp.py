@@ -1,8 +1,9 @@
 """The stage-ordered sparse QP both MPCs solve every period (:mod:`slcli.control.mpc`,
 :mod:`slcli.control.mpc_forces`).
 
-Each period first tries the last period's active set, shifted by one step: the QP with those
-rows held as equalities and the others dropped is an equality-constrained LQ problem, solved
+Each period first tries the last period's active set, shifted by one step (the plan moved on
+by one step), then as it was (the state did not follow the plan): the QP with those rows held
+as equalities and the others dropped is an equality-constrained LQ problem, solved
 exactly by one backward Riccati pass and one forward pass (:func:`active_set_solve`, compiled).
 If that point keeps every dropped row and every held row has a non-negative multiplier, it
 satisfies the QP's KKT conditions, and the QP being convex, it is the QP's solution. Otherwise
@@ -194,7 +195,8 @@ class HorizonQp:
 
     S_k and a are fixed; H_k, B_k (entries in ``input_mask``) and C_k (entries in ``row_mask``)
     may change every call, with a fixed sparsity. Each call first tries the last call's active
-    set shifted by one step (module docstring), then PIQP, set up once and then only updated.
+    set shifted by one step and as it was (module docstring), then PIQP, set up once and then
+    only updated.
     Every call is checked for shape and finiteness before PIQP sees it (a ``solve`` after a bad
     ``setup`` can take the interpreter down); after a failed solve the solver is rebuilt on the
     next call (a failure can leave PIQP's internal state unusable).
@@ -321,20 +323,20 @@ class HorizonQp:
             np.ascontiguousarray(value, dtype=float)
             for value in (state_linear, input_hessians, input_linear, input_matrices, offsets, x0)
         ]
-        if active_set_solve(
-            self._a_model, self._state_hessians, *contiguous, self._all_rows, self._all_bounds,
-            self._active, states, inputs,
-        ):  # fmt: skip
-            self._shift_active()
-            return (states, inputs), 0
+        shifted = np.vstack([self._active[1:], self._active[-1:]])
+        for guess in (shifted, self._active):
+            if guess is self._active and np.array_equal(guess, shifted):
+                break
+            if active_set_solve(
+                self._a_model, self._state_hessians, *contiguous, self._all_rows,
+                self._all_bounds, guess, states, inputs,
+            ):  # fmt: skip
+                self._active = guess
+                return (states, inputs), 0
         return self._solve_piqp(
             x0, offsets, state_linear, input_hessians, input_linear, input_matrices,
             input_lower, input_upper, rows, row_bounds,
         )  # fmt: skip
-
-    def _shift_active(self) -> None:
-        """Step k of the next call starts from step k + 1's active rows (the last held)."""
-        self._active[:-1] = self._active[1:]
 
     def _solve_piqp(
         self,
@@ -394,6 +396,5 @@ class HorizonQp:
             np.array(result.z_bl)[self._v_index].reshape(n, nv),
             np.array(result.z_bu)[self._v_index].reshape(n, nv),
         ]
-        self._active[:] = np.concatenate(multipliers, axis=1) > distance
-        self._shift_active()
+        self._active = np.concatenate(multipliers, axis=1) > distance
         return (z[self._x_index].reshape(n + 1, nx), inputs), iterations
