@@ -319,7 +319,7 @@ class HorizonQp:
         self._all_bounds[:, r : r + nv] = -input_lower
         self._all_bounds[:, r + nv :] = input_upper
         states, inputs = np.empty((n + 1, nx)), np.empty((n, nv))
-        contiguous = [
+        arrays = [
             np.ascontiguousarray(value, dtype=float)
             for value in (state_linear, input_hessians, input_linear, input_matrices, offsets, x0)
         ]
@@ -328,8 +328,8 @@ class HorizonQp:
             if guess is self._active and np.array_equal(guess, shifted):
                 break
             if active_set_solve(
-                self._a_model, self._state_hessians, *contiguous, self._all_rows,
-                self._all_bounds, guess, states, inputs,
+                self._a_model, self._state_hessians, arrays[0], arrays[1], arrays[2], arrays[3],
+                arrays[4], arrays[5], self._all_rows, self._all_bounds, guess, states, inputs,
             ):  # fmt: skip
                 self._active = guess
                 return (states, inputs), 0
