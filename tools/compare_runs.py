@@ -31,7 +31,10 @@ RUNS: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 
 #: Summary keys that hold measured times, not results.
-TIMED_KEYS = ("wall", "cpu", "realtime", "qp_solve_time", "control_time", "time_us", "per_sample")
+TIMED_KEYS = (
+    "wall", "cpu", "realtime", "qp_solve_time", "mpc_solve_time", "control_time", "time_us",
+    "per_sample",
+)  # fmt: skip
 
 #: The allocation status message's measured QP solve time: field 4 (a double), skipped.
 ALLOCATION_SCHEMA, SOLVE_TIME_FIELD = "AllocationStatus", 4
