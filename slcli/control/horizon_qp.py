@@ -130,13 +130,20 @@ def active_set_solve(
     counts = np.zeros(n, dtype=np.int64)
     value_hessian = state_hessians[n - 1].copy()  # V_N(x) = 1/2 x^T P x + p^T x
     value_linear = state_linear[n - 1].copy()
+    gain, feed = np.zeros((nv, nx)), np.zeros(nv)
     for k in range(n - 1, -1, -1):
         b = input_matrices[k]
-        to_go = _apply(value_hessian, offsets[k], False) + value_linear
+        to_go = _apply(value_hessian, offsets[k], False)  # P d + p
+        for i in range(nx):
+            to_go[i] += value_linear[i]
         weighted_b = _product(value_hessian, b, False)  # P B
-        quu = input_hessians[k] + _product(b, weighted_b, True)
+        quu = _product(b, weighted_b, True)  # H + B^T P B
         qux = _product(weighted_b, a, True)  # B^T P a
-        qu = input_linear[k] + _apply(b, to_go, True)
+        qu = _apply(b, to_go, True)  # g + B^T (P d + p)
+        for i in range(nv):
+            qu[i] += input_linear[k, i]
+            for j in range(nv):
+                quu[i, j] += input_hessians[k, i, j]
         m = 0
         for r in range(n_rows):
             if active[k, r]:
@@ -145,44 +152,79 @@ def active_set_solve(
         counts[k] = m
         kkt = np.zeros((nv + m, nv + m))
         rhs = np.zeros((nv + m, nx + 1))
-        kkt[:nv, :nv] = quu
-        rhs[:nv, :nx] = -qux
-        rhs[:nv, nx] = -qu
+        for i in range(nv):
+            for j in range(nv):
+                kkt[i, j] = quu[i, j]
+            for j in range(nx):
+                rhs[i, j] = -qux[i, j]
+            rhs[i, nx] = -qu[i]
         for i in range(m):
-            kkt[nv + i, :nv] = rows[k, held[k, i]]
-            kkt[:nv, nv + i] = rows[k, held[k, i]]
+            for j in range(nv):
+                kkt[nv + i, j] = rows[k, held[k, i], j]
+                kkt[j, nv + i] = rows[k, held[k, i], j]
             rhs[nv + i, nx] = row_bounds[k, held[k, i]]
         if not solve_in_place(kkt, rhs):  # the held rows are dependent: PIQP decides
             return False
-        gains[k, : nv + m] = rhs[:, :nx]
-        feeds[k, : nv + m] = rhs[:, nx]
-        if k > 0:  # V_k of v = K x + k: stage cost, the input's and V_{k+1}'s
-            gain, feed = rhs[:nv, :nx].copy(), rhs[:nv, nx].copy()
-            cross = _product(gain, quu, True)  # K^T Quu
-            value_linear = (
-                state_linear[k - 1] + _apply(a, to_go, True) + _apply(cross, feed, False)
-                + _apply(gain, qu, True) + _apply(qux, feed, True)
-            )  # fmt: skip
-            gain_qux = _product(gain, qux, True)  # K^T Qux
-            value_hessian = (
-                state_hessians[k - 1] + _product(a, _product(value_hessian, a, False), True)
-                + _product(cross, gain, False) + gain_qux + gain_qux.T
-            )  # fmt: skip
-            value_hessian = 0.5 * (value_hessian + value_hessian.T)
+        for i in range(nv + m):
+            for j in range(nx):
+                gains[k, i, j] = rhs[i, j]
+            feeds[k, i] = rhs[i, nx]
+        if k == 0:
+            break
+        # V_k of v = K x + k: the stage cost, the input's and V_{k+1}'s
+        for i in range(nv):
+            for j in range(nx):
+                gain[i, j] = rhs[i, j]
+            feed[i] = rhs[i, nx]
+        cross = _product(gain, quu, True)  # K^T Quu
+        linear_parts = (
+            _apply(a, to_go, True), _apply(cross, feed, False), _apply(gain, qu, True),
+            _apply(qux, feed, True),
+        )  # fmt: skip
+        gain_qux = _product(gain, qux, True)  # K^T Qux
+        hessian_parts = (
+            _product(a, _product(value_hessian, a, False), True),
+            _product(cross, gain, False),
+        )
+        for i in range(nx):
+            value_linear[i] = state_linear[k - 1, i]
+            for part in linear_parts:
+                value_linear[i] += part[i]
+        for i in range(nx):
+            for j in range(i, nx):
+                total = 2.0 * (state_hessians[k - 1, i, j] + gain_qux[i, j] + gain_qux[j, i])
+                for part in hessian_parts:
+                    total += part[i, j] + part[j, i]
+                value_hessian[i, j] = value_hessian[j, i] = 0.5 * total
     x = x0.copy()
-    states[0] = x
+    for j in range(nx):
+        states[0, j] = x[j]
+    solution = np.zeros(nv + n_rows)
     for k in range(n):
         m = counts[k]
-        solution = _apply(gains[k, : nv + m], x, False) + feeds[k, : nv + m]
-        v = solution[:nv]
-        if m > 0 and solution[nv:].min() < -KKT_TOLERANCE:
-            return False
-        for r in range(n_rows):
-            if not active[k, r] and np.dot(rows[k, r], v) > row_bounds[k, r] + KKT_TOLERANCE:
+        for i in range(nv + m):
+            total = feeds[k, i]
+            for j in range(nx):
+                total += gains[k, i, j] * x[j]
+            solution[i] = total
+            if i >= nv and total < -KKT_TOLERANCE:  # a held row's multiplier
                 return False
-        inputs[k] = v
-        x = _apply(a, x, False) + _apply(input_matrices[k], v, False) + offsets[k]
-        states[k + 1] = x
+        for r in range(n_rows):
+            if not active[k, r]:
+                value = 0.0
+                for j in range(nv):
+                    value += rows[k, r, j] * solution[j]
+                if value > row_bounds[k, r] + KKT_TOLERANCE:
+                    return False
+        moved = _apply(a, x, False)
+        for i in range(nx):
+            total = moved[i] + offsets[k, i]
+            for j in range(nv):
+                total += input_matrices[k, i, j] * solution[j]
+            x[i] = total
+            states[k + 1, i] = total
+        for j in range(nv):
+            inputs[k, j] = solution[j]
     return True
 
 
