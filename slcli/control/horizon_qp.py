@@ -329,7 +329,8 @@ class HorizonQp:
         rows: np.ndarray | None = None,
         row_bounds: np.ndarray | None = None,
     ) -> tuple[tuple[np.ndarray, np.ndarray] | None, int]:
-        """((states (N+1, nx), inputs (N, nv)) or None, interior-point iterations).
+        """((states (N+1, nx), inputs (N, nv)) or None, PIQP's interior-point iterations: 0
+        when an active-set guess solved the QP).
 
         ``offsets`` d_k (N, nx), ``state_linear`` s_k of x_1..x_N (N, nx), ``input_hessians``
         H_k (N, nv, nv), ``input_linear`` g_k (N, nv), ``input_matrices`` B_k (N, nx, nv),
