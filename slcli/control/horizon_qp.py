@@ -14,6 +14,7 @@ factorisation and the scaling carry over between periods; its active set is the 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 import piqp
@@ -228,6 +229,24 @@ def active_set_solve(
     return True
 
 
+class StageData(NamedTuple):
+    """One period's QP data over the horizon: ``x0`` (nx,), ``offsets`` d_k (N, nx),
+    ``state_linear`` s_k of x_1..x_N (N, nx), ``input_hessians`` H_k (N, nv, nv),
+    ``input_linear`` g_k (N, nv), ``input_matrices`` B_k (N, nx, nv), input bounds (N, nv),
+    and, for a QP with rows, ``rows`` C_k (N, rows, nv) and ``row_bounds`` c_k (N, rows)."""
+
+    x0: np.ndarray
+    offsets: np.ndarray
+    state_linear: np.ndarray
+    input_hessians: np.ndarray
+    input_linear: np.ndarray
+    input_matrices: np.ndarray
+    input_lower: np.ndarray
+    input_upper: np.ndarray
+    rows: np.ndarray | None = None
+    row_bounds: np.ndarray | None = None
+
+
 class HorizonQp:
     """A stage-ordered sparse QP over N steps, z = [x_0 v_0 x_1 v_1 ... v_{N-1} x_N]:
 
@@ -316,26 +335,11 @@ class HorizonQp:
         self._solver = None
         self._active[:] = False
 
-    def solve(
-        self,
-        x0: np.ndarray,
-        offsets: np.ndarray,
-        state_linear: np.ndarray,
-        input_hessians: np.ndarray,
-        input_linear: np.ndarray,
-        input_matrices: np.ndarray,
-        input_lower: np.ndarray,
-        input_upper: np.ndarray,
-        rows: np.ndarray | None = None,
-        row_bounds: np.ndarray | None = None,
-    ) -> tuple[tuple[np.ndarray, np.ndarray] | None, int]:
+    def solve(self, stages: StageData) -> tuple[tuple[np.ndarray, np.ndarray] | None, int]:
         """((states (N+1, nx), inputs (N, nv)) or None, PIQP's interior-point iterations: 0
-        when an active-set guess solved the QP).
-
-        ``offsets`` d_k (N, nx), ``state_linear`` s_k of x_1..x_N (N, nx), ``input_hessians``
-        H_k (N, nv, nv), ``input_linear`` g_k (N, nv), ``input_matrices`` B_k (N, nx, nv),
-        input bounds (N, nv), ``rows`` C_k (N, rows, nv) and ``row_bounds`` c_k (N, rows).
-        """
+        when an active-set guess solved the QP)."""
+        (x0, offsets, state_linear, input_hessians, input_linear, input_matrices, input_lower,
+         input_upper, rows, row_bounds) = stages  # fmt: skip
         n, nx, nv = self.steps, self.nx, self.nv
         shapes = [
             (x0, (nx,)), (offsets, (n, nx)), (state_linear, (n, nx)),
@@ -376,25 +380,12 @@ class HorizonQp:
             ):  # fmt: skip
                 self._active = guess
                 return (states, inputs), 0
-        return self._solve_piqp(
-            x0, offsets, state_linear, input_hessians, input_linear, input_matrices,
-            input_lower, input_upper, rows, row_bounds,
-        )  # fmt: skip
+        return self._solve_piqp(stages)
 
-    def _solve_piqp(
-        self,
-        x0: np.ndarray,
-        offsets: np.ndarray,
-        state_linear: np.ndarray,
-        input_hessians: np.ndarray,
-        input_linear: np.ndarray,
-        input_matrices: np.ndarray,
-        input_lower: np.ndarray,
-        input_upper: np.ndarray,
-        rows: np.ndarray | None,
-        row_bounds: np.ndarray | None,
-    ) -> tuple[tuple[np.ndarray, np.ndarray] | None, int]:
-        """The QP by PIQP (arguments as :meth:`solve`); its active rows are the next guess."""
+    def _solve_piqp(self, stages: StageData) -> tuple[tuple[np.ndarray, np.ndarray] | None, int]:
+        """The QP by PIQP (as :meth:`solve`); its active rows are the next guess."""
+        (x0, offsets, state_linear, input_hessians, input_linear, input_matrices, input_lower,
+         input_upper, rows, row_bounds) = stages  # fmt: skip
         n, nx, nv = self.steps, self.nx, self.nv
         c = np.zeros(self.size)
         lower, upper = np.full(self.size, -np.inf), np.full(self.size, np.inf)

@@ -58,7 +58,7 @@ import scipy.sparse
 from slcli.control.allocation import SolveStatus, geometry_matrix
 from slcli.control.capabilities import Capability
 from slcli.control.constraints import cone_polygon
-from slcli.control.horizon_qp import HorizonQp
+from slcli.control.horizon_qp import HorizonQp, StageData
 from slcli.control.interfaces import ReferencePreview
 from slcli.control.lqr import (
     DESIGN_MODELS,
@@ -442,12 +442,12 @@ class MpcLoadController(LoadMpcBase):
         plan = np.zeros((n, WRENCH))
         self.iterations = 0
         for states, inputs, qp in self._parts:
-            solution, iterations = qp.solve(
+            solution, iterations = qp.solve(StageData(
                 preview.initial_state[states], preview.offsets[:, states],
                 state_linear[:, states], hessians[:, inputs][:, :, inputs], linear[:, inputs],
                 matrices[:, states][:, :, inputs], self._bounds[0][:, inputs],
                 self._bounds[1][:, inputs], rows, bounds,
-            )  # fmt: skip
+            ))  # fmt: skip
             self.iterations += iterations
             if solution is None:
                 return None

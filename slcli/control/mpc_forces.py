@@ -45,7 +45,7 @@ from slcli.control.constraints import (
     constraint_count,
     constraint_rows,
 )
-from slcli.control.horizon_qp import HorizonQp
+from slcli.control.horizon_qp import HorizonQp, StageData
 from slcli.control.lqr import LoadState
 from slcli.control.mpc import STATES, LoadMpcBase, ModelPreview, frame_matrix
 from slcli.model.params import PlantParams
@@ -228,10 +228,10 @@ class MpcForceController(LoadMpcBase):
                 bounds[k] = jacobian @ current[k] - values
             lower[:, :n_forces] = current - self.trust_region_N
             upper[:, :n_forces] = current + self.trust_region_N
-            solution, used = self._horizon_qp().solve(
+            solution, used = self._horizon_qp().solve(StageData(
                 preview.initial_state, preview.offsets, state_linear, hessians, linear, inputs,
                 lower, upper, rows, bounds,
-            )  # fmt: skip
+            ))  # fmt: skip
             total += used
             if solution is None:
                 return None
