@@ -78,8 +78,9 @@ def default_worker_signals() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-#: The task of the forked pool this process made last (see :func:`forked_pool`).
+#: The task and the pool of the forked pool this process made last (see :func:`forked_pool`).
 _FORKED_TASK: Callable[..., Any] | None = None
+_FORKED_POOL: ProcessPoolExecutor | None = None
 
 
 def forked_task(*args: Any) -> Any:
@@ -96,9 +97,21 @@ def forked_pool(workers: int, task: Callable[..., Any]) -> ProcessPoolExecutor:
     results are pickled. It lives here, in a module that is imported once: a function pickled
     by name is looked up in the worker's ``sys.modules``, and Hydra's plugin scan executes a
     plugin's module again (a second module object, whose globals the parent never set)."""
-    global _FORKED_TASK
+    global _FORKED_TASK, _FORKED_POOL
     _FORKED_TASK = task
     sys.stdout.flush()  # a forked worker must not write the parent's buffered output again
     sys.stderr.flush()
     context = multiprocessing.get_context("fork")
-    return ProcessPoolExecutor(workers, mp_context=context, initializer=default_worker_signals)
+    _FORKED_POOL = ProcessPoolExecutor(
+        workers, mp_context=context, initializer=default_worker_signals
+    )
+    return _FORKED_POOL
+
+
+def kill_forked_workers() -> None:
+    """SIGKILL the workers of the last :func:`forked_pool` now, without waiting for anything
+    (callable from a signal handler: no locks taken); nothing if it has none."""
+    processes = getattr(_FORKED_POOL, "_processes", None) or {}
+    for process in list(processes.values()):
+        with contextlib.suppress(ProcessLookupError, TypeError):
+            os.kill(process.pid, signal.SIGKILL)

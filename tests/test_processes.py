@@ -65,3 +65,22 @@ def test_a_forked_pool_runs_a_closure_it_never_pickles() -> None:
         pool.shutdown(wait=True)
     assert [r[0] for r in results] == [k * k for k in range(6)]
     assert {r[1] for r in results} == {os.getpid()} and not any(r[2] for r in results)
+
+
+def test_killing_the_forked_workers_breaks_their_busy_pool() -> None:
+    """What Ctrl-C on a sweep does (from the signal handler, whatever module object calls it):
+    the busy workers die at once, the pool reports them broken, none is left."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    from slcli.processes import forked_pool, forked_task, kill_forked_workers
+
+    pool = forked_pool(2, time.sleep)
+    futures = [pool.submit(forked_task, 60) for _ in range(2)]
+    pids = list(pool._processes)  # (forked at the first submit)
+    kill_forked_workers()
+    with pytest.raises(BrokenProcessPool):
+        futures[0].result(timeout=30)
+    pool.shutdown(wait=True)
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)

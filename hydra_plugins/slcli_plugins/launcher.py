@@ -22,8 +22,8 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import Iterator, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from collections.abc import Generator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
@@ -39,7 +39,18 @@ from omegaconf import DictConfig, OmegaConf
 from hydra_plugins.slcli_plugins.jobs import execute_job
 from slcli.errors import EXIT_CONFIG, EXIT_INTERNAL, first_line
 from slcli.files import write_json_atomic, write_text_atomic
-from slcli.processes import forked_pool, forked_task, second_core_available
+from slcli.processes import (
+    forked_pool,
+    forked_task,
+    kill_forked_workers,
+    second_core_available,
+)
+
+#: How often the sweep's main thread wakes while it waits for its forked workers [s].
+SIGNAL_POLL_S = 0.1
+
+#: A pool's job results as they finish: (job number, its JobReturn).
+Results = Generator[tuple[int, JobReturn], None, None]
 
 #: Set by slcli's signal handler when a sweep is interrupted: a broken pool is then no crash.
 SWEEP_INTERRUPTED = threading.Event()
@@ -48,12 +59,12 @@ SWEEP_INTERRUPTED = threading.Event()
 def kill_workers() -> None:
     """SIGKILL the worker processes of the sweep's pool (forked, or joblib's) now, without
     waiting for anything (callable from a signal handler: no locks taken)."""
+    kill_forked_workers()
     loky = sys.modules.get("joblib.externals.loky.reusable_executor")
-    for executor in (_ForkedWorkers.running, getattr(loky, "_executor", None)):
-        processes = getattr(executor, "_processes", None) or {}
-        for process in list(processes.values()):
-            with contextlib.suppress(ProcessLookupError, TypeError):
-                os.kill(process.pid, signal.SIGKILL)
+    processes = getattr(getattr(loky, "_executor", None), "_processes", None) or {}
+    for process in list(processes.values()):
+        with contextlib.suppress(ProcessLookupError, TypeError):
+            os.kill(process.pid, signal.SIGKILL)
 
 
 def _job_row(job_dir: Path, overrides: Sequence[str], status: str, reason: str) -> None:
@@ -179,8 +190,8 @@ class IsolatingJoblibLauncher(JoblibLauncher):
         returns: dict[int, JobReturn] = {}
         shown = bool(OmegaConf.select(self.config, "sim.progress", default=True))
         numbered = pool.run(jobs)  # (the forked workers start before the progress bar's thread)
-        with _SweepProgress(sweep_dir, jobs, shown) as progress:
-            try:
+        with _SweepProgress(sweep_dir, jobs, shown) as progress, contextlib.closing(numbered):
+            try:  # (closing: a Ctrl-C between two results stops the pool too)
                 for idx, run in numbered:
                     returns[idx] = run
                     progress.finished(idx)
@@ -217,13 +228,11 @@ class _ForkedWorkers:
     parent's to handle). A worker that dies breaks the pool (BrokenProcessPool), as loky's."""
 
     died: type[Exception] = BrokenProcessPool
-    #: The pool of the running sweep, for :func:`kill_workers`.
-    running: ProcessPoolExecutor | None = None
 
     def __init__(self, workers: int, common: tuple[Any, ...]) -> None:
         self.workers, self.common = workers, common
 
-    def run(self, jobs: list[tuple[int, list[str]]]) -> Iterator[tuple[int, JobReturn]]:
+    def run(self, jobs: list[tuple[int, list[str]]]) -> Results:
         """Submit every job now (the workers fork here); the results as they finish."""
         common = self.common
 
@@ -231,23 +240,25 @@ class _ForkedWorkers:
             return idx, _slim(execute_isolated(idx, overrides, *common))
 
         pool = forked_pool(self.workers, job)
-        _ForkedWorkers.running = pool
         futures = [pool.submit(forked_task, idx, overrides) for idx, overrides in jobs]
         return self._results(pool, futures)
 
     @staticmethod
     def _results(
         pool: ProcessPoolExecutor, futures: list[Future[tuple[int, JobReturn]]]
-    ) -> Iterator[tuple[int, JobReturn]]:
-        finished = False
+    ) -> Results:
+        finished, pending = False, set(futures)
         try:
-            for future in as_completed(futures):
-                yield future.result()
+            while pending:
+                # timed waits: a Ctrl-C the kernel hands to another thread (the pool's manager,
+                # tqdm's monitor) is handled when the main thread wakes, not when a job ends
+                done, pending = wait(pending, timeout=SIGNAL_POLL_S, return_when=FIRST_COMPLETED)
+                for future in done:
+                    yield future.result()
             finished = True
         finally:
             if not finished:  # broken, interrupted or abandoned: nothing left to wait for
-                kill_workers()
-            _ForkedWorkers.running = None
+                kill_forked_workers()
             pool.shutdown(wait=True, cancel_futures=True)
 
     def alone(self, idx: int, overrides: list[str]) -> JobReturn:
@@ -269,12 +280,12 @@ class _LokyWorkers:
         self.common = common
         self.died: type[Exception] = TerminatedWorkerError
 
-    def run(self, jobs: list[tuple[int, list[str]]]) -> Iterator[tuple[int, JobReturn]]:
+    def run(self, jobs: list[tuple[int, list[str]]]) -> Results:
         from joblib import Parallel, delayed
 
-        results: Iterator[tuple[int, JobReturn]] = Parallel(
-            **self.settings, return_as="generator_unordered"
-        )(delayed(_execute_numbered)(idx, overrides, *self.common) for idx, overrides in jobs)
+        results: Results = Parallel(**self.settings, return_as="generator_unordered")(
+            delayed(_execute_numbered)(idx, overrides, *self.common) for idx, overrides in jobs
+        )
         return results
 
     def alone(self, idx: int, overrides: list[str]) -> JobReturn:
