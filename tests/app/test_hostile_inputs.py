@@ -454,8 +454,12 @@ def test_a_signal_while_a_study_writes_leaves_no_part_file(
     signum: int, background: Callable[..., BackgroundRun], tmp_path: Path
 ) -> None:
     out = tmp_path / "study"
-    study = background(*(a.format(tmp=tmp_path) for a in STUDY), "study.samples=2")
-    study.pause_when(lambda: "2/2 samples" in study.stderr, "the end of the samples")
+    study = background(
+        *(a.format(tmp=tmp_path) for a in STUDY), "study.samples=2",
+        stop_in="slcli.app.study:write_study_outputs",
+    )  # fmt: skip
+    study.pause_when(study.stopped, "the study's outputs about to be written")
+    assert "2/2 samples" in study.stderr
     study.signal_and_wait(signum)
     assert study.popen.returncode == 130, study.stderr[-3000:]
     assert not list(out.rglob("*.part")), list(out.rglob("*"))
