@@ -18,7 +18,15 @@ by :mod:`slcli.analysis.report_notes`); this module evaluates them and renders r
 from __future__ import annotations
 
 from slcli.analysis.report_claims import CLAIMS
-from slcli.analysis.report_evidence import PROBES, SCENARIOS, Claim, Evidence, Measured
+from slcli.analysis.report_evidence import (
+    NOTES,
+    PROBES,
+    ROWS,
+    SCENARIOS,
+    Claim,
+    Evidence,
+    Measured,
+)
 from slcli.outputs.figures.run import RUN_FIGURES
 
 
@@ -34,13 +42,20 @@ def shortest_run_s(evidence: Evidence) -> float:
 
 def evaluate(evidence: Evidence) -> list[tuple[Claim, dict[str, Measured]]]:
     """Every claim measured in every column; a claim whose windows end after the shortest run
-    (a report of shortened runs) is not judged."""
+    (a report of shortened runs), or that reads constraint rows the design lacks, is not
+    judged."""
     end_s = shortest_run_s(evidence)
     results = []
     for claim in CLAIMS:
+        unjudged = None
         if end_s < claim.needs_s:
-            text = f"not judged: runs end at {end_s:g} s, the criterion needs {claim.needs_s:g} s"
-            measured = {name: Measured(text, None) for name in evidence.columns}
+            unjudged = f"runs end at {end_s:g} s, the criterion needs {claim.needs_s:g} s"
+        elif claim.needs_rows and ROWS in evidence.gaps:
+            unjudged = evidence.gaps[ROWS]
+        if unjudged is not None:
+            measured = {
+                name: Measured(f"not judged: {unjudged}", None) for name in evidence.columns
+            }
         else:
             measured = {
                 name: claim.measure(column, evidence) for name, column in evidence.columns.items()
@@ -66,6 +81,11 @@ def render_markdown(evidence: Evidence) -> str:
         "report is the claim's own column. Criteria are ours (the report states most results "
         "in words); nothing is tuned to match.",
         "",
+    ]
+    if evidence.dropped_settings:
+        left_out = "; ".join(f"`{key}` ({why})" for key, why in evidence.dropped_settings.items())
+        lines += [f"The columns leave out the settings this design does not have: {left_out}.", ""]
+    lines += [
         f"| § | the report says | criterion | {header} | note |",
         "|---|---|---|" + "---|---|" * len(names) + "---|",
     ]
@@ -75,7 +95,8 @@ def render_markdown(evidence: Evidence) -> str:
             f"{measured[name].text} | {AGREEMENT[measured[name].agrees]}" for name in names
         )
         note = ""
-        if claim.explain is not None and any(m.agrees is False for m in measured.values()):
+        disagrees = any(m.agrees is False for m in measured.values())
+        if claim.explain is not None and NOTES not in evidence.gaps and disagrees:
             text = claim.explain(evidence)
             if text not in notes:
                 notes.append(text)
@@ -84,6 +105,8 @@ def render_markdown(evidence: Evidence) -> str:
             f"| {claim.section} | {claim.statement} | {claim.criterion} | {cells} | {note} |"
         )
     lines += ["", "## Notes on the disagreements", ""]
+    if NOTES in evidence.gaps:
+        lines += [f"Not written: {evidence.gaps[NOTES]}.", ""]
     for k, text in enumerate(notes, 1):
         lines += [f'<a id="note-{k}"></a>{k}. {text}', ""]
     lines += ["## Runs", ""]
@@ -100,7 +123,7 @@ def render_markdown(evidence: Evidence) -> str:
                 f"{100 * s['pos_err_final_m']:.2f} cm | {s['att_err_final_deg']:.3f}° | "
                 f"{s['separation_min_m']:.3f} m | {s['qp_failures']} of {s['qp_solves']} |"
             )
-    for probe in PROBES:
+    for probe in (probe for probe in PROBES if probe.name in evidence.probes):
         s = evidence.probes[probe.name][1]
         lines.append(
             f"| {probe.scenario} | probe: {' '.join(probe.overrides)} | {s['status']} | "

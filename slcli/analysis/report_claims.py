@@ -380,6 +380,7 @@ CLAIMS = (
         "thrust < available, allocated ≤ F_max",
         _forces_below_max,
         needs_s=DISTURBANCE_TIME_S + 5.0,
+        needs_rows=True,
     ),
     Claim(
         "§5.4",
@@ -395,6 +396,7 @@ CLAIMS = (
         "static limits within ±5°",
         _attitude_limits,
         note_attitude,
+        needs_rows=True,
     ),
     Claim(
         "§5.4",

@@ -40,11 +40,16 @@ PROBES = (
 
 Run = tuple[RunLog, dict[str, Any]]
 
+#: What a design may not give the report (:attr:`Evidence.gaps`): the allocation's constraint
+#: rows (the static attitude map, the force limit) and the notes, which explain the report
+#: design's disagreements through its linear gain and the probes' switches.
+ROWS, NOTES = "rows", "notes"
+
 
 @dataclass(frozen=True)
 class Measured:
     text: str
-    agrees: bool | None  # None: not judged (the runs are too short for the criterion)
+    agrees: bool | None  # None: not judged (runs too short, or the design lacks what it reads)
 
 
 @dataclass
@@ -52,14 +57,19 @@ class Evidence:
     """Everything the claims and notes read: both columns, the probes and the side analyses."""
 
     columns: dict[str, dict[str, Run]]
-    probes: dict[str, Run]
-    attitude_limits_deg: dict[str, float]  # static feasibility: largest angle along each ray
+    probes: dict[str, Run]  # empty where the notes are not written (gaps[NOTES])
+    # static feasibility: largest angle along each ray; empty without rows (gaps[ROWS])
+    attitude_limits_deg: dict[str, float]
     point_mass_peak_m: dict[str, float]  # ideal point mass under the run's gains, §5.3 step
     max_force_N: float
     cone_face_deg: float  # half-angle of the cone polygon's faces (inscribed in the cone)
     # load_drag_Nspm, integral_gain, physical_velocity_gain, cable_stiffness_Npm,
     # cone_half_angle_deg, min_tension_N
     extra: dict[str, float] = field(default_factory=dict)
+    # ROWS / NOTES -> why this design does not give them (a design other than the report's)
+    gaps: dict[str, str] = field(default_factory=dict)
+    # a column's setting the design does not have -> why it was left out of that column
+    dropped_settings: dict[str, str] = field(default_factory=dict)
 
 
 Measure = Callable[[dict[str, Run], "Evidence"], Measured]
@@ -70,7 +80,7 @@ class Claim:
     """One stated result. ``needs_s``: how long every run must last for it to be judged — the
     windows its criterion and note read, the §5.1 maneuver's end for a peak, the settled end
     for a final or steady value, the §5.3 step for "at all times"; a report of shorter runs
-    marks it not judged."""
+    marks it not judged, as a design without constraint rows does a claim ``needs_rows``."""
 
     section: str
     statement: str
@@ -78,3 +88,4 @@ class Claim:
     measure: Measure
     explain: Callable[[Evidence], str] | None = None
     needs_s: float = 0.0
+    needs_rows: bool = False  # it reads the allocation's constraint rows or their limits

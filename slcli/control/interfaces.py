@@ -196,6 +196,8 @@ class ForcePlanner(Allocator, Protocol):
     :meth:`reset_model` is called before every run with the plant the design knows (as a load
     controller's ``reset``), then ``reset(geometry)``; ``wrench_command`` holds the wrench
     (F world [N], M body [N m]) of the last plan's forces, which the run logs as its command.
+    A planner that keeps an allocator's eq. 22 rows at every step of its plan holds that
+    allocator as ``constraints``: ``slcli report``'s static attitude map reads its rows.
     """
 
     preview_steps: int

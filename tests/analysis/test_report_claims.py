@@ -14,8 +14,10 @@ from slcli.analysis.report_claims import CLAIMS
 from slcli.analysis.report_evidence import (
     DISTURBANCE,
     NOMINAL,
+    NOTES,
     OFFSET,
     PROBES,
+    ROWS,
     Claim,
     Evidence,
     Run,
@@ -210,6 +212,35 @@ def test_a_report_of_short_runs_marks_what_it_cannot_judge(
             judged += 1
     assert judged == sum(claim.needs_s <= end_s for claim in CLAIMS) > 0
     assert (_claim("x error grows").needs_s <= end_s) == (duration_s > 35.0)
+
+
+def test_a_design_without_rows_or_notes_gets_its_claims_with_those_marked(
+    evidence: Evidence,
+) -> None:
+    """A design that gives no constraint rows and no notes (its reasons in ``gaps``): the claims
+    that read the rows are not judged with that reason, every other claim is judged as for the
+    report's design, no row links a note, the notes' place says why, no probe row is listed,
+    and the settings a column left out are named."""
+    log = _log(evidence, NOMINAL, "faithful")
+    log.separation_m[200, 0] = 0.97 * log.safety_distance_m  # a disagreement, with no note
+    evidence.probes.clear()
+    evidence.attitude_limits_deg.clear()
+    evidence.gaps.update({ROWS: "no rows here", NOTES: "no notes here"})
+    evidence.dropped_settings["load_controller.feedforward=gravity"] = "unknown key of X"
+    text = render_markdown(evidence)
+    rows = [line for line in text.splitlines() if line.startswith("| §5")]
+    for (claim, measured), line in zip(evaluate(evidence), rows, strict=True):
+        cells = [cell.strip() for cell in line.split("|")]
+        assert cells[8] == "", line
+        if claim.needs_rows:
+            assert cells[4] == cells[6] == "not judged: no rows here", line
+            assert cells[5] == cells[7] == "not judged"
+        else:
+            assert all(m.agrees is not None for m in measured.values()), line
+    assert sum(claim.needs_rows for claim in CLAIMS) == 2
+    assert "**no**" in next(line for line in rows if "less than 1 %" in line)
+    assert "Not written: no notes here." in text and "probe:" not in text
+    assert "`load_controller.feedforward=gravity` (unknown key of X)." in text
 
 
 def _simulate_point_mass(kp: float, kv: float, ki: float, step: float) -> float:

@@ -125,17 +125,45 @@ def test_analyze_refuses_the_force_mpc_in_one_line(tmp_path: Path, slcli) -> Non
     assert "load_controller=mpc" in lines[0]
 
 
-@pytest.mark.parametrize(
-    ("override", "names"),
-    [("load_controller=mpc", "feedforward"), ("allocation=mpc_forces", "constraint_rows")],
-)
-def test_report_refuses_an_mpc_it_cannot_configure_in_one_line(
-    override: str, names: str, tmp_path: Path, slcli
-) -> None:
-    """slcli report reproduces the report's columns (defaults, +experiment=report_faithful):
-    the MPCs are refused up front, with the reason, before any run."""
-    done = slcli("report", override, f"out={tmp_path}")
-    lines = [line for line in done.stderr.splitlines() if line.strip()]
-    assert done.returncode == 2 and len(lines) == 1, done.stderr
-    assert names in lines[0]
-    assert not list(tmp_path.iterdir())
+def test_report_runs_the_mpc_with_the_faithful_settings_it_has(tmp_path: Path, slcli) -> None:
+    """slcli report load_controller=mpc: the faithful column keeps the report's settings the MPC
+    has (the printed design model, the offsets ignored, e_RI from zero), names the one it lacks
+    (eq. 16's feed-forward); the notes, which read eq. 16's law, say why they are not written."""
+    done = slcli(
+        "report", "load_controller=mpc", "scenario.duration_s=3", "logging.mcap=false",
+        f"out={tmp_path}",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    text = (tmp_path / "report.md").read_text()
+    assert (
+        "leave out the settings this design does not have: `load_controller.feedforward=gravity` "
+        "(unknown key of MpcLoadController)." in text
+    )
+    assert "MpcLoadController) is not eq. 16's law" in text and "probe:" not in text
+    summaries = {
+        column: json.loads((tmp_path / column / "nominal" / "summary.json").read_text())
+        for column in ("default", "faithful")
+    }
+    assert all(summary["status"] == "ok" for summary in summaries.values())
+    # the faithful column's printed design model (+A_l/m_l) gives the MPC another gain
+    default, faithful = (np.array(summaries[c]["lqr_gain"]) for c in ("default", "faithful"))
+    assert not np.allclose(default, faithful)
+
+
+def test_report_judges_the_force_mpc_on_the_rows_it_keeps(tmp_path: Path, slcli) -> None:
+    """slcli report allocation=mpc_forces: the static attitude limits are those of the rows the
+    plan keeps (allocation.constraints, the defaults' nullspace_qp rows); the notes, which
+    explain the LQR design through its gain and probes, are not written, and say why."""
+    done = slcli(
+        "report", "allocation=mpc_forces", "scenario.duration_s=3", "logging.mcap=false",
+        f"out={tmp_path / 'mpc'}",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    text = (tmp_path / "mpc" / "report.md").read_text()
+    assert "Not written: the notes explain the report design's disagreements" in text
+    assert "MpcForceController plans the forces itself." in text
+    assert "probe:" not in text and "(#note-" not in text
+    assert "`allocation.model_offsets=false` (unknown key of MpcForceController)" in text
+    assert "`load_controller.feedforward=gravity` (allocation" in text
+    static = next(line for line in text.splitlines() if "attitude limited to" in line)
+    assert "static: roll 37.5°, pitch +42.5°/−40°, both 30°/27.5°" in static, static

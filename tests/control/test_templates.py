@@ -132,17 +132,24 @@ def test_analyze_says_what_it_cannot_do_without_constraint_rows(user_tree: Path)
 @pytest.mark.parametrize(
     ("family", "capability"), [("load_controller", "linear_gain"), ("allocator", "constraint_rows")]
 )
-def test_report_names_the_capability_a_template_lacks(
+def test_report_names_what_a_template_does_not_give_it(
     user_tree: Path, family: str, capability: str, tmp_path: Path
 ) -> None:
+    """A template without the linear gain or the constraint rows still gets the report's claims
+    judged on its runs; the notes (which read the gain and the rows) are not written, and the
+    claims that read the rows are not judged, each saying which capability is missing."""
     group, option, _ = TEMPLATES[family]
     done = _slcli(
-        user_tree, "report", "--config-dir", "my_conf", f"{group}={option}", f"out={tmp_path}"
-    )
-    lines = [line for line in done.stderr.splitlines() if line.strip()]
-    assert done.returncode == 2 and len(lines) == 1, done.stderr
-    assert f"{group} ({option}." in lines[0] and capability in lines[0]
-    assert not (tmp_path / "report.md").exists()
+        user_tree, "report", "--config-dir", "my_conf", f"{group}={option}",
+        "scenario.duration_s=3", "logging.mcap=false", f"out={tmp_path}",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    text = (tmp_path / "report.md").read_text()
+    notes = next(line for line in text.splitlines() if line.startswith("Not written: "))
+    assert f"({option}." in notes and f"does not declare the {capability} capability" in notes
+    static = next(line for line in text.splitlines() if "attitude limited to" in line)
+    judged = "not judged: the allocation" not in static
+    assert judged == (family == "load_controller"), static
 
 
 def test_report_reruns_the_report_with_the_quadrotor_template(user_tree: Path) -> None:
