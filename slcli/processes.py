@@ -108,10 +108,16 @@ def forked_pool(workers: int, task: Callable[..., Any]) -> ProcessPoolExecutor:
     return _FORKED_POOL
 
 
-def kill_forked_workers() -> None:
-    """SIGKILL the workers of the last :func:`forked_pool` now, without waiting for anything
+def kill_pool_processes(pool: object) -> None:
+    """SIGKILL the worker processes of a process pool now (a ``ProcessPoolExecutor`` or
+    joblib's loky executor: the processes in its ``_processes``), without waiting for anything
     (callable from a signal handler: no locks taken); nothing if it has none."""
-    processes = getattr(_FORKED_POOL, "_processes", None) or {}
-    for process in list(processes.values()):
+    processes = getattr(pool, "_processes", None) or {}
+    for process in list(processes.values()):  # (the pool's manager thread may change it)
         with contextlib.suppress(ProcessLookupError, TypeError):
             os.kill(process.pid, signal.SIGKILL)
+
+
+def kill_forked_workers() -> None:
+    """:func:`kill_pool_processes` of the last :func:`forked_pool`."""
+    kill_pool_processes(_FORKED_POOL)

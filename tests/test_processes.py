@@ -84,3 +84,24 @@ def test_killing_the_forked_workers_breaks_their_busy_pool() -> None:
     for pid in pids:
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+
+
+def test_killing_a_loky_pools_workers_leaves_none() -> None:
+    """What Ctrl-C on a sweep does where the launcher keeps joblib's loky workers (not Linux):
+    the same kill ends the reusable executor's busy workers at once."""
+    from joblib.externals.loky import get_reusable_executor
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
+
+    from slcli.processes import kill_pool_processes
+
+    executor = get_reusable_executor(max_workers=2)
+    futures = [executor.submit(time.sleep, 60) for _ in range(2)]
+    pids = list(executor._processes)
+    assert len(pids) == 2
+    kill_pool_processes(executor)
+    with pytest.raises(TerminatedWorkerError):
+        futures[0].result(timeout=30)
+    executor.shutdown(wait=True)
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)

@@ -19,7 +19,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import signal
 import sys
 import threading
 from collections.abc import Generator, Sequence
@@ -43,6 +42,7 @@ from slcli.processes import (
     forked_pool,
     forked_task,
     kill_forked_workers,
+    kill_pool_processes,
     second_core_available,
 )
 
@@ -61,10 +61,7 @@ def kill_workers() -> None:
     waiting for anything (callable from a signal handler: no locks taken)."""
     kill_forked_workers()
     loky = sys.modules.get("joblib.externals.loky.reusable_executor")
-    processes = getattr(getattr(loky, "_executor", None), "_processes", None) or {}
-    for process in list(processes.values()):
-        with contextlib.suppress(ProcessLookupError, TypeError):
-            os.kill(process.pid, signal.SIGKILL)
+    kill_pool_processes(getattr(loky, "_executor", None))
 
 
 def _job_row(job_dir: Path, overrides: Sequence[str], status: str, reason: str) -> None:
@@ -258,7 +255,7 @@ class _ForkedWorkers:
             finished = True
         finally:
             if not finished:  # broken, interrupted or abandoned: nothing left to wait for
-                kill_forked_workers()
+                kill_pool_processes(pool)
             pool.shutdown(wait=True, cancel_futures=True)
 
     def alone(self, idx: int, overrides: list[str]) -> JobReturn:
