@@ -1,5 +1,5 @@
 """What this process may do with a second core: fork helpers (the figure drawers of a run,
-the first run's compile child, a study's pool of workers), and how signals reach them."""
+the first run's compile child, the workers of a study or a sweep), and how signals reach them."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import multiprocessing
 import os
 import signal
 import sys
-from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable, Generator, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from types import FrameType
 from typing import Any
 
@@ -78,6 +78,9 @@ def default_worker_signals() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
+#: How often a parent waiting for its forked workers' results wakes [s].
+SIGNAL_POLL_S = 0.1
+
 #: The task and the pool of the forked pool this process made last (see :func:`forked_pool`).
 _FORKED_TASK: Callable[..., Any] | None = None
 _FORKED_POOL: ProcessPoolExecutor | None = None
@@ -121,3 +124,33 @@ def kill_pool_processes(pool: object) -> None:
 def kill_forked_workers() -> None:
     """:func:`kill_pool_processes` of the last :func:`forked_pool`."""
     kill_pool_processes(_FORKED_POOL)
+
+
+def forked_results(
+    workers: int, task: Callable[..., Any], calls: Iterable[tuple[Any, ...]]
+) -> Generator[Any, None, None]:
+    """``task(*args)`` for each ``args`` of ``calls`` in a :func:`forked_pool` of ``workers``
+    (forked here, before the caller starts any thread of its own); the results as they finish.
+    A worker that dies raises BrokenProcessPool. Leaving the loop before the last result (an
+    error, a signal, the generator closed) kills the workers: nothing is left to wait for."""
+    pool = forked_pool(workers, task)
+    futures = [pool.submit(forked_task, *args) for args in calls]
+    return _as_finished(pool, futures)
+
+
+def _as_finished(
+    pool: ProcessPoolExecutor, futures: list[Future[Any]]
+) -> Generator[Any, None, None]:
+    finished, pending = False, set(futures)
+    try:
+        while pending:
+            # timed waits: a signal the kernel hands to another thread (the pool's manager,
+            # tqdm's monitor) is handled when the main thread wakes, not when a task ends
+            done, pending = wait(pending, timeout=SIGNAL_POLL_S, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield future.result()
+        finished = True
+    finally:
+        if not finished:
+            kill_pool_processes(pool)
+        pool.shutdown(wait=True, cancel_futures=True)

@@ -105,3 +105,23 @@ def test_killing_a_loky_pools_workers_leaves_none() -> None:
     for pid in pids:
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+
+
+def test_leaving_forked_results_early_kills_the_busy_workers() -> None:
+    """A study or sweep that stops taking results (a signal, an error) ends its forked pool at
+    once: the workers still busy are killed, not waited for."""
+    from slcli import processes
+
+    def task(seconds: float) -> int:
+        time.sleep(seconds)
+        return os.getppid()
+
+    results = processes.forked_results(2, task, [(0.0,), (60.0,), (60.0,)])
+    pids = list(processes._FORKED_POOL._processes)  # (forked at the first submit)
+    assert next(results) == os.getpid()  # the quick task, in a child of this process
+    started = time.monotonic()
+    results.close()
+    assert time.monotonic() - started < 30
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)

@@ -22,7 +22,6 @@ import os
 import sys
 import threading
 from collections.abc import Generator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
@@ -39,15 +38,11 @@ from hydra_plugins.slcli_plugins.jobs import execute_job
 from slcli.errors import EXIT_CONFIG, EXIT_INTERNAL, first_line
 from slcli.files import write_json_atomic, write_text_atomic
 from slcli.processes import (
-    forked_pool,
-    forked_task,
+    forked_results,
     kill_forked_workers,
     kill_pool_processes,
     second_core_available,
 )
-
-#: How often the sweep's main thread wakes while it waits for its forked workers [s].
-SIGNAL_POLL_S = 0.1
 
 #: A pool's job results as they finish: (job number, its JobReturn).
 Results = Generator[tuple[int, JobReturn], None, None]
@@ -236,27 +231,8 @@ class _ForkedWorkers:
         def job(idx: int, overrides: list[str]) -> tuple[int, JobReturn]:
             return idx, _slim(execute_isolated(idx, overrides, *common))
 
-        pool = forked_pool(self.workers, job)
-        futures = [pool.submit(forked_task, idx, overrides) for idx, overrides in jobs]
-        return self._results(pool, futures)
-
-    @staticmethod
-    def _results(
-        pool: ProcessPoolExecutor, futures: list[Future[tuple[int, JobReturn]]]
-    ) -> Results:
-        finished, pending = False, set(futures)
-        try:
-            while pending:
-                # timed waits: a Ctrl-C the kernel hands to another thread (the pool's manager,
-                # tqdm's monitor) is handled when the main thread wakes, not when a job ends
-                done, pending = wait(pending, timeout=SIGNAL_POLL_S, return_when=FIRST_COMPLETED)
-                for future in done:
-                    yield future.result()
-            finished = True
-        finally:
-            if not finished:  # broken, interrupted or abandoned: nothing left to wait for
-                kill_pool_processes(pool)
-            pool.shutdown(wait=True, cancel_futures=True)
+        results: Results = forked_results(self.workers, job, jobs)
+        return results
 
     def alone(self, idx: int, overrides: list[str]) -> JobReturn:
         """One job in a pool of its own (raises :attr:`died` if its process dies)."""

@@ -16,11 +16,11 @@ and figures (CDFs of key metrics, failure against the most influential parameter
 
 from __future__ import annotations
 
+import contextlib
 import math
-import multiprocessing
 import os
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Generator, Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Any
@@ -30,7 +30,7 @@ import pandas as pd
 
 from slcli.files import write_json_atomic, write_text_atomic
 from slcli.outputs.summary import summary_for
-from slcli.processes import default_worker_signals, interrupt_on_signals
+from slcli.processes import forked_results, interrupt_on_signals
 from slcli.rules import Keys, OneOf, Range, memory_budget_bytes
 from slcli.scenario.uncertainty import ParameterUncertainty
 from slcli.sim.loop import simulate
@@ -192,28 +192,20 @@ def table_row(
     return row
 
 
-@dataclass
-class _Worker:
-    """What a forked worker needs (inherited from the parent, never pickled)."""
-
-    base: System
-    uncertainty: ParameterUncertainty
-    settings: StudySettings
-    config_hash: str
-
-
-_WORKER: _Worker | None = None
-
-
-def run_sample(index: int) -> dict[str, Any]:
+def run_sample(
+    base: System,
+    uncertainty: ParameterUncertainty,
+    settings: StudySettings,
+    config_hash: str,
+    index: int,
+) -> dict[str, Any]:
     """Simulate sample ``index`` in this process and return its table row (plus wall and CPU
     time, which the table does not keep)."""
-    assert _WORKER is not None, "run_sample runs inside run_study"
     cpu_start = time.process_time()
-    system, drawn = sample_system(_WORKER.base, _WORKER.uncertainty, _WORKER.settings.seed, index)
+    system, drawn = sample_system(base, uncertainty, settings.seed, index)
     outcome = simulate(system)
-    summary = summary_for(outcome, system, outcome.wall_time_s, _WORKER.config_hash)
-    row = table_row(index, drawn, summary, _WORKER.settings)
+    summary = summary_for(outcome, system, outcome.wall_time_s, config_hash)
+    row = table_row(index, drawn, summary, settings)
     row["_wall_time_s"] = outcome.wall_time_s
     row["_cpu_time_s"] = time.process_time() - cpu_start
     return row
@@ -230,30 +222,30 @@ def run_samples(
     config_hash: str,
     progress: Callable[[int, int], None] = lambda done, total: None,
 ) -> tuple[pd.DataFrame, dict[str, float]]:
-    """Run this job's samples over the cores; (table sorted by sample, timing)."""
-    global _WORKER
+    """Run this job's samples over the cores, ``settings.chunk_size`` samples a task; (table
+    sorted by sample, timing)."""
     indices = settings.indices()
     workers = _worker_count(settings, len(indices))
-    _WORKER = _Worker(replace(base, settings=replace(base.settings, progress=False)),
-                      uncertainty, settings, config_hash)  # fmt: skip
+    quiet = replace(base, settings=replace(base.settings, progress=False))
+
+    def run_chunk(chunk: list[int]) -> list[dict[str, Any]]:
+        # the forked workers inherit this closure: the nominal system is never pickled
+        return [run_sample(quiet, uncertainty, settings, config_hash, i) for i in chunk]
+
     start = time.perf_counter()
     rows: list[dict[str, Any]] = []
-    try:
-        with interrupt_on_signals():  # a signal stops the samples (KeyboardInterrupt)
-            if workers == 1:
-                for row in map(run_sample, indices):
+    with interrupt_on_signals():  # a signal stops the samples (KeyboardInterrupt)
+        if workers == 1:
+            chunks: Generator[list[dict[str, Any]], None, None] = (run_chunk([i]) for i in indices)
+        else:
+            size = settings.chunk_size
+            calls = [(indices[k : k + size],) for k in range(0, len(indices), size)]
+            chunks = forked_results(workers, run_chunk, calls)
+        with contextlib.closing(chunks):  # (closing: a signal between two chunks kills too)
+            for chunk_rows in chunks:
+                for row in chunk_rows:
                     rows.append(row)
                     progress(len(rows), len(indices))
-            else:
-                context = multiprocessing.get_context("fork")
-                with context.Pool(workers, initializer=default_worker_signals) as pool:
-                    for row in pool.imap_unordered(run_sample, indices, settings.chunk_size):
-                        rows.append(row)
-                        progress(len(rows), len(indices))
-                    pool.close()  # the workers leave on their own (leaving the block any
-                    pool.join()  # other way terminates them)
-    finally:
-        _WORKER = None
     wall = time.perf_counter() - start
     sample_walls = np.array([row.pop("_wall_time_s") for row in rows])
     sample_cpus = np.array([row.pop("_cpu_time_s") for row in rows])
