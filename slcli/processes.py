@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import gc
 import multiprocessing
 import os
 import signal
@@ -133,8 +134,12 @@ def forked_results(
     (forked here, before the caller starts any thread of its own); the results as they finish.
     A worker that dies raises BrokenProcessPool. Leaving the loop before the last result (an
     error, a signal, the generator closed) kills the workers: nothing is left to wait for."""
-    pool = forked_pool(workers, task)
-    futures = [pool.submit(forked_task, *args) for args in calls]
+    gc.freeze()  # the workers' collections skip what they inherit (its pages stay shared)
+    try:
+        pool = forked_pool(workers, task)
+        futures = [pool.submit(forked_task, *args) for args in calls]  # (forks at the first)
+    finally:
+        gc.unfreeze()  # this process collects its own garbage as before
     return _as_finished(pool, futures)
 
 

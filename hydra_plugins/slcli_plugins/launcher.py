@@ -225,7 +225,12 @@ class _ForkedWorkers:
         self.workers, self.common = workers, common
 
     def run(self, jobs: list[tuple[int, list[str]]]) -> Results:
-        """Submit every job now (the workers fork here); the results as they finish."""
+        """Submit every job now (the workers fork here, with what a job imports already
+        imported: else each worker imports its own ~670 modules, numba and the simulation's
+        kernels among them, on its first job); the results as they finish."""
+        import slcli.app.run  # noqa: F401  (the simulation)
+        import slcli.outputs.mcap.container  # noqa: F401  (the log's writer, imported lazily)
+
         common = self.common
 
         def job(idx: int, overrides: list[str]) -> tuple[int, JobReturn]:
