@@ -18,6 +18,7 @@ SCRIPTS = {
     "mpc_solve.py": ["5"],
     "mcap_writer_cost.py": ["--repeat", "1", "--duration-s", "3"],
     "run_benchmarks.py": ["--repeat", "1", "--sizes", "3", "4", "--out", "out"],
+    "sweep_overhead.py": ["--jobs", "2", "--repeat", "1", "--sim-repeat", "1", "--duration-s", "3"],
     "whole_process.py": ["--pairs", "1", "--jobs", "2", "--skip-cold", "--duration-s", "3"],
 }
 
