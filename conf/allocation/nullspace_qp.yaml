@@ -17,4 +17,5 @@ elastic_penalty: 100.0
 accept_feasible_step: true  # a small step that lands feasible ends the period's iterations
 accept_step_N: 0.01
 move_weight: 0.0          # |c - c_prev|^2 weight (move suppression) | 0: eq. 22's |c|^2 alone
+solver: active_set        # each QP first on the last binding rows (compiled), PIQP on a miss | piqp: PIQP always
 model_offsets: true       # predict P_i and trim with the cable offsets | false: as at the c.g. (report)

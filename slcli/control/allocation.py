@@ -30,7 +30,7 @@ import time
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
 from itertools import combinations
-from typing import Annotated, ClassVar, Protocol
+from typing import Annotated, ClassVar, Literal, Protocol
 
 import numpy as np
 import piqp
@@ -43,6 +43,7 @@ from slcli.control.constraints import (
     constraint_count,
     constraint_rows,
 )
+from slcli.control.dense_active_set import equality_qp_point
 from slcli.control.reach import predicted_position
 from slcli.rules import NON_NEGATIVE, POSITIVE, Range
 
@@ -380,17 +381,36 @@ class DenseQp:
 
     min 1/2 x^T P x + q^T x  s.t.  G x <= h,  lower <= x <= upper.
     After a failed solve the solver is rebuilt on the next call (a failure can leave PIQP's
-    internal state unusable).
+    internal state unusable). With ``guess_active_set`` (P positive definite) each solve first
+    tries the last PIQP solution's binding rows (:mod:`slcli.control.dense_active_set`) and calls
+    PIQP only when they do not give the solution.
     """
 
-    def __init__(self, hessian: np.ndarray, lower: np.ndarray, upper: np.ndarray, max_iter: int):
+    def __init__(
+        self,
+        hessian: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        max_iter: int,
+        guess_active_set: bool = False,
+    ):
         self._hessian = np.asfortranarray(hessian)
         self._lower, self._upper, self._max_iter = lower, upper, max_iter
         self._solver: piqp.DenseSolver | None = None
+        self._inverse_hessian = np.linalg.inv(hessian) if guess_active_set else None
+        self._active: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._point = np.zeros(lower.size)
 
     def solve(self, q: np.ndarray, g: np.ndarray, h: np.ndarray) -> tuple[np.ndarray | None, int]:
-        """(solution or None, interior-point iterations)."""
-        g = np.asfortranarray(g)
+        """(solution or None, interior-point iterations: 0 when the active-set guess solved it)."""
+        if self._active is not None and self._inverse_hessian is not None:
+            held, at_lower, at_upper = self._active
+            if equality_qp_point(
+                self._inverse_hessian, q, g, h, self._lower, self._upper, held, at_lower,
+                at_upper, self._point,
+            ):  # fmt: skip
+                return self._point.copy(), 0
+        g_fortran = np.asfortranarray(g)
         if self._solver is None:
             self._solver = piqp.DenseSolver()
             self._solver.settings.verbose = False
@@ -398,15 +418,26 @@ class DenseQp:
             # the rows change little from one update to the next: keep the setup's Ruiz scaling
             # (one QP of the nominal run: 39 -> 32 us, 10 -> 9 iterations, same step to 1e-7 N)
             self._solver.settings.preconditioner_reuse_on_update = True
-            self._solver.setup(self._hessian, q, None, None, g, None, h, self._lower, self._upper)
+            self._solver.setup(
+                self._hessian, q, None, None, g_fortran, None, h, self._lower, self._upper
+            )
         else:
-            self._solver.update(c=q, G=g, h_u=h)
+            self._solver.update(c=q, G=g_fortran, h_u=h)
         status = self._solver.solve()
         result = self._solver.result  # (each attribute read of the solver builds a new wrapper)
         if status != piqp.PIQP_SOLVED:
-            self._solver = None
+            self._solver, self._active = None, None
             return None, int(result.info.iter)
-        return np.array(result.x), int(result.info.iter)
+        x = np.array(result.x)
+        if self._inverse_hessian is not None:
+            # binding: a multiplier larger than the distance to the bound (complementarity
+            # drives one of the two to zero; an interior point leaves both near the tolerance)
+            self._active = (
+                np.array(result.z_u) > h - g @ x,
+                np.array(result.z_bl) > x - self._lower,
+                np.array(result.z_bu) > self._upper - x,
+            )
+        return x, int(result.info.iter)
 
 
 @dataclass
@@ -434,13 +465,19 @@ class NullspaceQpAllocator(ConstrainedAllocatorBase):
     #: towards their optimum with a time constant of about w allocation periods instead of
     #: jumping between local optima; 0: |c|^2 alone (eq. 22)
     move_weight: Annotated[float, NON_NEGATIVE] = 0.0
+    #: active_set: each QP first on the last PIQP solution's binding rows, compiled, and PIQP
+    #: only when they do not solve it (the same QP solution to PIQP's tolerance); piqp: PIQP
+    #: every time (the reference)
+    solver: Literal["active_set", "piqp"] = "active_set"
 
     def reset(self, geometry: AllocationGeometry) -> None:
         self._setup_common(geometry)
         self._c_previous = self._c.copy()
         nc, rows = self._c.size, self._values.size
         bound = np.full(nc, self.trust_region_N)
-        self._strict = DenseQp(2.0 * np.eye(nc), -bound, bound, self.max_qp_iterations)
+        self._strict = DenseQp(
+            2.0 * np.eye(nc), -bound, bound, self.max_qp_iterations, self.solver == "active_set"
+        )
         elastic_hessian = np.diag(np.concatenate([np.full(nc, 2.0), np.full(rows, 1e-9)]))
         self._elastic = DenseQp(
             elastic_hessian,
