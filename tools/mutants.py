@@ -268,6 +268,24 @@ MUTANTS: tuple[Mutant, ...] = (
         "elastic or relaxed or infeasible",
         "a least-violating step reported as a normal solve",
     ),
+    Mutant(
+        "active_set_multiplier_sign_ignored",
+        "slcli/control/dense_active_set.py",
+        "if multipliers[c] < -KKT_TOLERANCE:",
+        "if multipliers[c] < -1e9:",
+        ("tests/control/test_dense_active_set.py",),
+        None,
+        "a guessed row that pulls the point inside accepted (not the QP's solution)",
+    ),
+    Mutant(
+        "active_set_dropped_rows_unchecked",
+        "slcli/control/dense_active_set.py",
+        "if value > h[r] + KKT_TOLERANCE:",
+        "if value > h[r] + 1e9:",
+        ("tests/control/test_dense_active_set.py",),
+        None,
+        "a guess that drops a binding row accepted (its point breaks the row)",
+    ),
     # --- terrain clearance -----------------------------------------------------------------
     Mutant(
         "clearance_ground_sign",
