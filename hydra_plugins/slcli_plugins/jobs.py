@@ -19,7 +19,6 @@ from collections.abc import Sequence
 from typing import Any
 
 from hydra._internal.config_loader_impl import ConfigLoaderImpl, get_overrides_dirname
-from hydra.core.hydra_config import HydraConfig
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import Override, OverrideType
 from hydra.core.singleton import Singleton
@@ -81,7 +80,8 @@ def execute_job(
 ) -> JobReturn:
     """Hydra's joblib ``execute_job`` with :func:`sweep_job_config`, without the job's table
     (``logging.table``: the launcher prints a line); Hydra's globals (config store, plugins) are
-    restored once per worker and sweep, not for every job (~30 ms each)."""
+    restored once per worker and sweep, not for every job (~30 ms each), and the job's config
+    is made Hydra's by ``run_job`` alone (each ``set_config`` copies the ``hydra`` node, ~5 ms)."""
     setup_globals()
     sweep = str(config.hydra.sweep.dir)
     if sweep not in _STATE_OF:
@@ -93,7 +93,6 @@ def execute_job(
         sweep_config.hydra.job.num = idx
         if "logging" in sweep_config:  # the launcher prints one line per job instead
             sweep_config.logging.table = False
-    HydraConfig.instance().set_config(sweep_config)
     return run_job(
         hydra_context=hydra_context,
         config=sweep_config,
