@@ -171,7 +171,7 @@ def hydra_job(work: Callable[[DictConfig, Path], JobResult]) -> Callable[[DictCo
         out_dir = Path(hydra_cfg.runtime.output_dir)
         hydra_files = {  # what Hydra's output_subdir would hold, written once the dir is locked
             "config.yaml": cfg,
-            "hydra.yaml": OmegaConf.create({"hydra": hydra_cfg}),
+            "hydra.yaml": HydraConfig.instance().cfg,  # {hydra: ...}: the node Hydra saves
             "overrides.yaml": hydra_cfg.overrides.task,
         }
         try:

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
 
 from slcli.app.sweep_callback import stop_idle_workers
 from slcli.outputs.mcap import read_topic_messages
@@ -149,6 +150,22 @@ def test_multirun_writes_sweep_summary_with_swept_columns(hover_sweep: Any) -> N
     for line in body:
         cells = dict(zip(names, (cell.strip() for cell in line.strip("|").split("|")), strict=True))
         assert cells["fault_time_s"] == "" and cells["settled"] == "True"
+
+
+def test_each_sweep_job_keeps_hydras_files(hover_sweep: Any) -> None:
+    """Each job's .hydra/ holds what Hydra's output_subdir would: the task config, the job's own
+    hydra node (its number, run dir and overrides) and its overrides."""
+    _, _, sweep_dir = hover_sweep("allocation.safety_distance_m=1.3,1.45")
+    for num, value in ((0, 1.3), (1, 1.45)):
+        files = sweep_dir / str(num) / ".hydra"
+        hydra = yaml.safe_load((files / "hydra.yaml").read_text())["hydra"]
+        overrides = yaml.safe_load((files / "overrides.yaml").read_text())
+        config = yaml.safe_load((files / "config.yaml").read_text())
+        assert hydra["job"]["num"] == num
+        assert Path(hydra["runtime"]["output_dir"]) == (sweep_dir / str(num)).resolve()
+        assert f"allocation.safety_distance_m={value}" in overrides
+        assert hydra["overrides"]["task"] == overrides
+        assert "hydra" not in config and config["allocation"]["safety_distance_m"] == value
 
 
 def test_a_sweep_prints_one_line_per_job_and_one_progress_bar(hover_sweep: Any) -> None:
