@@ -18,10 +18,10 @@ from pathlib import Path
 from types import FrameType
 from typing import Any, TypeVar
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from slcli.config.build import assemble
-from slcli.config.hashing import config_hash, resolved_yaml
+from slcli.config.hashing import config_hash, config_yaml, resolved_yaml
 from slcli.errors import (
     EXIT_CONFIG,
     EXIT_FAILED_RUN,
@@ -190,7 +190,7 @@ def run_in_dir(out_dir: Path, hydra_files: dict[str, Any] | None, run: Callable[
         with exclusive_dir(out_dir):
             remove_part_files(out_dir)  # left by a run that was killed
             for name, node in (hydra_files or {}).items():
-                write_text_atomic(out_dir / ".hydra" / name, OmegaConf.to_yaml(node))
+                write_text_atomic(out_dir / ".hydra" / name, config_yaml(node))
             return run()
     except DirectoryInUse as error:
         return fail(f"{error}; give this run its own hydra.run.dir", EXIT_CONFIG)

@@ -1,5 +1,5 @@
-"""The config's identity: its hash (``config_hash`` in summary.json, used by ``resume``) and the
-resolved YAML written into the MCAP metadata."""
+"""The config's identity: its hash (``config_hash`` in summary.json, used by ``resume``), the
+resolved YAML written into the MCAP metadata and the unresolved YAML of a run's ``.hydra/``."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ import json
 from typing import Any
 
 import yaml
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf._utils import get_omega_conf_dumper
 
 #: Keys that do not change the result and so stay out of the config hash (``analyze`` and
 #: ``tune`` configure other commands, not the run).
@@ -38,7 +39,24 @@ def config_hash(cfg: DictConfig) -> str:
 _YAML_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 
+class _ConfigDumper(_YAML_DUMPER):  # type: ignore[misc,valid-type]
+    """:data:`_YAML_DUMPER` quoting the strings that read as a bool or a number as OmegaConf's
+    own dumper does (an unresolved config holds such strings: ``'1e-3'``, ``'yes'``)."""
+
+
+_ConfigDumper.add_representer(str, get_omega_conf_dumper().str_representer)
+
+
 def resolved_yaml(cfg: DictConfig) -> str:
     """The resolved config as YAML (the text of ``OmegaConf.to_yaml(cfg, resolve=True)``)."""
     data = OmegaConf.to_container(cfg, resolve=True)
     return yaml.dump(data, Dumper=_YAML_DUMPER, sort_keys=False, allow_unicode=True)
+
+
+def config_yaml(cfg: DictConfig | ListConfig) -> str:
+    """The config as YAML, unresolved: the text of ``OmegaConf.to_yaml(cfg)`` (what Hydra writes
+    into a run's ``.hydra/``), a third of its time."""
+    data = OmegaConf.to_container(cfg, enum_to_str=True)
+    return yaml.dump(
+        data, Dumper=_ConfigDumper, default_flow_style=False, allow_unicode=True, sort_keys=False
+    )

@@ -20,7 +20,7 @@ from omegaconf import OmegaConf
 
 from slcli.app.hydra_app import compose_config, prevalidate
 from slcli.app.run import run_config
-from slcli.config.hashing import config_hash, resolved_yaml
+from slcli.config.hashing import config_hash, config_yaml, resolved_yaml
 from slcli.outputs.mcap import read_topic_messages
 
 QUIET = ["logging.figures=false", "logging.table=false", "sim.progress=false"]
@@ -249,6 +249,26 @@ def test_logged_config_is_omegaconf_yaml(scenario: str) -> None:
     """The log's config text (libyaml) is OmegaConf's own YAML of the resolved config."""
     cfg = compose_config([f"scenario={scenario}"])
     assert resolved_yaml(cfg) == OmegaConf.to_yaml(cfg, resolve=True)
+
+
+@pytest.mark.parametrize("scenario", ["nominal", "terrain_following"])
+def test_hydra_files_are_omegaconf_yaml(scenario: str) -> None:
+    """The .hydra/ files' text (libyaml) is OmegaConf's own YAML of the unresolved config, of
+    Hydra's node and of the overrides, as Hydra writes them (quoted number-like strings too)."""
+    from hydra import compose, initialize_config_dir
+
+    from slcli.config.registration import register_configs
+    from slcli.files import conf_dir
+
+    register_configs()
+    overrides = [f"scenario={scenario}", "logging.figures=false", "+note='1e-3'"]
+    with initialize_config_dir(str(conf_dir()), version_base=None):
+        cfg = compose("config", overrides, return_hydra_config=True)
+    task = OmegaConf.masked_copy(cfg, [key for key in cfg if key != "hydra"])
+    nodes = (task, OmegaConf.masked_copy(cfg, "hydra"), cfg.hydra.overrides.task)
+    for node in nodes:
+        assert config_yaml(node) == OmegaConf.to_yaml(node)
+    assert "note: '1e-3'" in config_yaml(task)
 
 
 # ---------------------------------------------------------------------------------------------
