@@ -64,7 +64,7 @@ def equality_qp_point(
         rhs = (a @ free - b).reshape(k, 1)
         if not solve_in_place(schur, rhs):  # the held rows are dependent: PIQP decides
             return False
-        multipliers = rhs[:, 0]
+        multipliers = rhs.ravel()  # (k, 1) C-ordered: a contiguous (k,) for the product below
         free = free - projected @ multipliers
     x[:] = free
     for c in range(k):

@@ -96,12 +96,13 @@ def test_a_cold_run_compiles_on_two_cores_with_the_signatures_advance_uses(
     """An empty cache: the child's three functions load from the cache in the run (one signature
     each: the child compiled exactly what ``advance`` calls), the run's own share and
     ``advance`` are compiled once each. A signature that drifted from ``advance``'s would show
-    as a second one (the run compiling the function again)."""
+    as a second one (the run compiling the function again). No compile warning is printed."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
     out = subprocess.run(
         [sys.executable, "-c", COLD_RUN], env=env, capture_output=True, text=True, timeout=600
     )
     assert out.returncode == 0, out.stderr
+    assert "Warning" not in out.stderr, out.stderr  # a compile warning reaches a user's first run
     counts = {
         name: (int(n), int(hits)) for name, n, hits in map(str.split, out.stdout.split("\n")[:-1])
     }
