@@ -67,6 +67,13 @@ def test_a_forked_pool_runs_a_closure_it_never_pickles() -> None:
     assert {r[1] for r in results} == {os.getpid()} and not any(r[2] for r in results)
 
 
+def _assert_gone(pids: list[int]) -> None:
+    """No process with any of these ids is left (killed and reaped)."""
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+
+
 def test_killing_the_forked_workers_breaks_their_busy_pool() -> None:
     """What Ctrl-C on a sweep does (from the signal handler, whatever module object calls it):
     the busy workers die at once, the pool reports them broken, none is left."""
@@ -81,9 +88,7 @@ def test_killing_the_forked_workers_breaks_their_busy_pool() -> None:
     with pytest.raises(BrokenProcessPool):
         futures[0].result(timeout=30)
     pool.shutdown(wait=True)
-    for pid in pids:
-        with pytest.raises(ProcessLookupError):
-            os.kill(pid, 0)
+    _assert_gone(pids)
 
 
 def test_killing_a_loky_pools_workers_leaves_none() -> None:
@@ -102,9 +107,7 @@ def test_killing_a_loky_pools_workers_leaves_none() -> None:
     with pytest.raises(TerminatedWorkerError):
         futures[0].result(timeout=30)
     executor.shutdown(wait=True)
-    for pid in pids:
-        with pytest.raises(ProcessLookupError):
-            os.kill(pid, 0)
+    _assert_gone(pids)
 
 
 def test_leaving_forked_results_early_kills_the_busy_workers() -> None:
@@ -122,6 +125,4 @@ def test_leaving_forked_results_early_kills_the_busy_workers() -> None:
     started = time.monotonic()
     results.close()
     assert time.monotonic() - started < 30
-    for pid in pids:
-        with pytest.raises(ProcessLookupError):
-            os.kill(pid, 0)
+    _assert_gone(pids)
