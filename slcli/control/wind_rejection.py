@@ -106,6 +106,7 @@ class DisturbanceRejectingLqr(LqrLoadController):
         self._rotation = np.full((3, 3), np.nan)
         self._body_rate = np.full(3, np.nan)
         self._known_moment = np.full(3, np.nan)
+        self._state = None  # a run starts with no spring: the last run's state is not this one's
 
     def observer(self, dt_s: float) -> DisturbanceObserver:
         """The observer for sample period ``dt_s`` (made at the first call after reset)."""
