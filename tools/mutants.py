@@ -195,6 +195,33 @@ MUTANTS: tuple[Mutant, ...] = (
         "cache",
         "two designs that differ in R share a cache entry",
     ),
+    Mutant(
+        "governor_leans_away_from_the_force",
+        "slcli/control/wind_rejection.py",
+        "    turn = angle - limit_rad",
+        "    turn = limit_rad - angle",
+        ("tests/control/test_attitude_governor.py",),
+        None,
+        "the reference leans away from F_CG: the cables leave the cone sooner",
+    ),
+    Mutant(
+        "governor_limit_not_tightened",
+        "slcli/control/wind_rejection.py",
+        "np.radians(self.lean_limit_deg) - self.lean_margin * spread_rad",
+        "np.radians(self.lean_limit_deg)",
+        ("tests/control/test_attitude_governor.py",),
+        None,
+        "the limit ignores the attitude error's spread (no room for gusts)",
+    ),
+    Mutant(
+        "wind_rejection_state_kept_across_runs",
+        "slcli/control/wind_rejection.py",
+        "        self._state = None  # a run starts",
+        "        pass  # a run starts",
+        ("tests/analysis/test_sample_independence.py",),
+        None,
+        "a study's sample gets the previous sample's spring in its first period",
+    ),
     # --- allocation --------------------------------------------------------------------------
     Mutant(
         "cone_loosened",

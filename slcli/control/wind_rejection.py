@@ -31,7 +31,7 @@ external force and are rejected with it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Annotated, ClassVar
 
 import numpy as np
@@ -46,7 +46,8 @@ from slcli.control.lqr import LqrLoadController
 from slcli.model.params import PlantParams
 from slcli.model.rotation import quaternions_to_matrices
 from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, VEL
-from slcli.rules import NON_NEGATIVE, POSITIVE
+from slcli.rules import NON_NEGATIVE, POSITIVE, Range
+from slcli.scenario.trajectory import ReferencePoint
 
 LOAD_FORCE, FIRST_QUAD = 0, 1  # rows of :attr:`DisturbanceRejectingLqr.estimate`
 
@@ -64,12 +65,19 @@ class DisturbanceRejectingLqr(LqrLoadController):
     :func:`cable_direction_correction` (gains ``cable_direction_gain_Npm``,
     ``cable_direction_damping_Nspm``; both 0: off).
 
+    The attitude governor leans the reference towards the wrench's force F_CG when F_CG is
+    more than beta = ``lean_limit_deg`` - ``lean_margin`` x (RMS attitude error over
+    ``lean_spread_time_constant_s``) off the reference's z axis (:func:`leaned_reference`;
+    ``lean_limit_deg`` 90: off). The tighter limit in turbulence leaves room for the attitude
+    excursions that would push the cables out of the allocation's cone (eq. 22); in a steady
+    wind the error is small and the load keeps its reference.
+
     Declares :data:`Capability.DISTURBANCE_ESTIMATE`: the loop calls :meth:`observe` with the
     state at the start of every allocation period after the first and holds
     :meth:`held_forces` in the kernel. Its state (:meth:`get_state`) is the position-error
     integral, the force observer's estimate and last momentum, the moment observer's estimate
     and last body rate, and the known moment of the held forces (3 each; NaN before the first
-    sample).
+    sample), then the governor's mean square attitude error.
     """
 
     capabilities: ClassVar[frozenset[Capability]] = frozenset(
@@ -83,6 +91,9 @@ class DisturbanceRejectingLqr(LqrLoadController):
     reject_quadrotors: bool = True
     cable_direction_gain_Npm: Annotated[float, NON_NEGATIVE] = 1.75
     cable_direction_damping_Nspm: Annotated[float, NON_NEGATIVE] = 1.37
+    lean_limit_deg: Annotated[float, Range(0.0, 90.0)] = 35.0
+    lean_margin: Annotated[float, NON_NEGATIVE] = 2.0
+    lean_spread_time_constant_s: Annotated[float, POSITIVE] = 3.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -95,6 +106,7 @@ class DisturbanceRejectingLqr(LqrLoadController):
         self._body_rate = np.full(3, np.nan)  # [rad/s] at the last observe
         self._known_moment = np.full(3, np.nan)  # [N m] body, of the forces held since then
         self._state: np.ndarray | None = None  # the state at the last observe
+        self._attitude_spread_rad2 = 0.0  # mean square attitude error [rad^2], exponential window
 
     def reset(self, plant: PlantParams) -> None:
         super().reset(plant)
@@ -107,6 +119,7 @@ class DisturbanceRejectingLqr(LqrLoadController):
         self._body_rate = np.full(3, np.nan)
         self._known_moment = np.full(3, np.nan)
         self._state = None  # a run starts with no spring: the last run's state is not this one's
+        self._attitude_spread_rad2 = 0.0
 
     def observer(self, dt_s: float) -> DisturbanceObserver:
         """The observer for sample period ``dt_s`` (made at the first call after reset)."""
@@ -189,13 +202,31 @@ class DisturbanceRejectingLqr(LqrLoadController):
         wrench = super().wrench(state, preview, dt_s)
         if self.reject_load:
             wrench[:3] -= self.estimate[LOAD_FORCE]
+        if self.lean_limit_deg < 90.0:
+            self._lean(state, preview.at(0), wrench, dt_s)
         if self.reject_load_moment:
             wrench[3:] -= self.load_moment_Nm
         return wrench
 
+    def _lean(self, state: LoadState, ref: ReferencePoint, wrench: np.ndarray, dt_s: float) -> None:
+        """The attitude governor: the moment rows of ``wrench`` for the reference leaned towards
+        its force (:func:`leaned_reference`), within a limit tightened by the spread of the
+        attitude error, which ``dt_s`` > 0 advances."""
+        spread_rad = float(np.sqrt(self._attitude_spread_rad2))
+        limit_rad = np.radians(self.lean_limit_deg) - self.lean_margin * spread_rad
+        leaned = leaned_reference(ref.rotation, wrench[:3], max(limit_rad, 0.0))
+        error = self.error_vector(state, ref if leaned is None else replace(ref, rotation=leaned))
+        if leaned is not None:  # eq. 15 is linear in the error: add the moment of the lean
+            wrench[3:] += self.gain[3:6, :12] @ (error - self.error_vector(state, ref))
+        if dt_s > 0.0:
+            weight = 1.0 - np.exp(-dt_s / self.lean_spread_time_constant_s)
+            squared = float(error[3:6] @ error[3:6])
+            self._attitude_spread_rad2 += weight * (squared - self._attitude_spread_rad2)
+
     def get_state(self) -> np.ndarray:
         """int e_p (3,); the force observer's estimate and last momentum (3 each); the moment
-        observer's estimate and last body rate (3 each); the held forces' known moment (3,)."""
+        observer's estimate and last body rate (3 each); the held forces' known moment (3,);
+        the governor's mean square attitude error [rad^2] (1,)."""
         rows = [super().get_state()]
         for observer, pending in (
             (self._observer, self._pending),
@@ -206,7 +237,7 @@ class DisturbanceRejectingLqr(LqrLoadController):
                 rows += [np.zeros(3), np.full(3, np.nan)]
             else:
                 rows += [kept.estimate.ravel(), kept.last_velocity.ravel()]
-        return np.concatenate([*rows, self._known_moment])
+        return np.concatenate([*rows, self._known_moment, [self._attitude_spread_rad2]])
 
     def set_state(self, value: np.ndarray) -> None:
         value = np.asarray(value, dtype=float)
@@ -224,6 +255,35 @@ class DisturbanceRejectingLqr(LqrLoadController):
         else:
             self._moment_observer.state = moment
         self._known_moment = value[15:18].copy()
+        self._attitude_spread_rad2 = float(value[18])
+
+
+def leaned_reference(
+    rotation_ref: np.ndarray, force_world_N: np.ndarray, limit_rad: float
+) -> np.ndarray | None:
+    """The reference attitude turned towards the force the cables must carry, by as much as
+    puts the reference body z axis within ``limit_rad`` of it (None: already within).
+
+    Every cable must stay within the allocation's cone about the load's z axis (eq. 22), and
+    in wind F_CG leans upwind (A_l w against m_l g): held at a maneuver's tilt the other way,
+    the cables reach the cone's edge in gusts. Turning the reference about e_z,ref x F_CG keeps
+    the force near the cone's axis, at the cost of the attitude tracking."""
+    axis_ref = rotation_ref[:, 2]
+    magnitude = float(np.linalg.norm(force_world_N))
+    if magnitude == 0.0:
+        return None
+    unit = force_world_N / magnitude
+    angle = float(np.arccos(np.clip(axis_ref @ unit, -1.0, 1.0)))
+    if angle <= limit_rad:
+        return None
+    axis = np.cross(axis_ref, unit)
+    if not np.linalg.norm(axis) > 0.0:  # a force along -z: no horizontal axis to lean about
+        return None
+    axis /= np.linalg.norm(axis)
+    turn = angle - limit_rad
+    skew = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    rodrigues = np.eye(3) + np.sin(turn) * skew + (1.0 - np.cos(turn)) * skew @ skew
+    return rodrigues @ rotation_ref
 
 
 def team_drag_Nspm(p: PlantParams) -> np.ndarray:

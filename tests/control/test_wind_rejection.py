@@ -206,12 +206,14 @@ def test_the_cable_direction_spring_pulls_across_the_cable_only(compose) -> None
 def test_the_cable_direction_spring_keeps_the_separation_in_a_headwind(compose, on) -> None:
     """The §5.1 maneuver in a 6 m/s wind towards -x (10-s onset): with the spring across the
     cables the quadrotors stay at their predicted positions and keep d_s = 1.45 m apart
-    (closest 1.56 m); without it they lag them in the maneuver and come closer than d_s."""
+    (closest 1.56 m); without it they lag them in the maneuver and come closer than d_s. The
+    attitude governor is off in both: it also keeps them apart, by leaning the load."""
     spring = "load_controller.cable_direction_"
     gains = () if on else (f"{spring}gain_Npm=0", f"{spring}damping_Nspm=0")
     system = assemble(
         compose("scenario=nominal", "+experiment=wind_robust", "wind=constant",
-                "wind.mean_mps=[-6,0,0]", "wind.onset_s=10", *gains)
+                "wind.mean_mps=[-6,0,0]", "wind.onset_s=10", "load_controller.lean_limit_deg=90",
+                *gains)
     )  # fmt: skip
     outcome = simulate(system)
     assert outcome.status == "ok"
