@@ -1,8 +1,8 @@
 # @package _global_
 # Monte-Carlo study: N samples of the chosen scenario with the plant drawn around its
 # nominal values (uncertainty: typical, 5-10 %) in light Dryden turbulence without a mean wind,
-# rising over the first 10 s (the report's design failed 5 of 8 such samples, docs/wind.md
-# §6; with moderate turbulence or a steady 3 m/s wind it fails all, which measures nothing);
+# rising over the first 10 s (the report's design failed 14 of 20 such samples, docs/wind.md
+# §6; with a mean wind of 2 m/s or more it fails 19-20 of 20, which measures nothing);
 # controllers keep their nominal design. One Hydra job; the samples run over all cores.
 #   slcli run +study=monte_carlo study.samples=1000 study.seed=1 [scenario=...] [overrides]
 #   slcli run +study=monte_carlo study.only=17          # sample 17 alone, with its full log
