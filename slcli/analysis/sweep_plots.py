@@ -3,6 +3,7 @@ failed jobs are marked. Same conventions as :mod:`slcli.outputs.figures.run`."""
 
 from __future__ import annotations
 
+import itertools
 import textwrap
 from pathlib import Path
 from typing import Any
@@ -307,7 +308,9 @@ def panel_table(
     """The data of :func:`plot_sweep_panels` as one Markdown table: a row per ``x`` value, a
     column per (panel, group), cells "metric [low, high]"."""
     keys = [panels] + ([group] if group is not None and group in df else [])
-    columns = sorted({tuple(row) for row in df[keys].itertuples(index=False)}, key=str)
+    present = {tuple(row) for row in df[keys].itertuples(index=False)}
+    orders = [_sorted_unique(df[key]) for key in keys]  # the figure's panel and line order
+    columns = [c for c in itertools.product(*orders) if c in present]
     header = "| " + x + " | " + " | ".join(" / ".join(map(_fmt_tick, c)) for c in columns) + " |"
     lines = [header, "|" + "---:|" * (len(columns) + 1)]
     for xv in _sorted_unique(df[x]):

@@ -134,23 +134,27 @@ def test_sweep_line(tmp_path: Path, sweep_df: pd.DataFrame) -> None:
 
 def test_sweep_panels_and_their_table(tmp_path: Path) -> None:
     """A panel per turbulence, a line per design with its interval; the table has a row per
-    speed and a "p [low, high]" cell per (panel, design), empty where a job is missing."""
+    speed and a "p [low, high]" cell per (panel, design), empty where a job is missing, its
+    columns in the figure's order (panels by number: 7.7 before 15.4)."""
     df = pd.DataFrame(
         {
-            "speed": [0, 3, 0, 3, 0],
-            "design": ["a", "a", "b", "b", "a"],
-            "w20": [0.0, 0.0, 0.0, 0.0, 7.7],
-            "p": [0.1, 0.5, 0.0, 1.0, 0.25],
-            "low": [0.02, 0.3, 0.0, 0.7, 0.1],
-            "high": [0.4, 0.7, 0.3, 1.0, 0.5],
+            "speed": [0, 3, 0, 3, 0, 0],
+            "design": ["a", "a", "b", "b", "a", "a"],
+            "w20": [0.0, 0.0, 0.0, 0.0, 7.7, 15.4],
+            "p": [0.1, 0.5, 0.0, 1.0, 0.25, 0.5],
+            "low": [0.02, 0.3, 0.0, 0.7, 0.1, 0.2],
+            "high": [0.4, 0.7, 0.3, 1.0, 0.5, 0.8],
         }
     )
     options = {"panels": "w20", "group": "design", "interval": ("low", "high")}
     _assert_valid_png(plot_sweep_panels(df, "speed", "p", tmp_path / "panels.png", **options))
     lines = panel_table(df, "speed", "p", **options).splitlines()
-    assert lines[0] == "| speed | 0 / a | 0 / b | 7.7 / a |"
-    assert lines[2] == "| 0 | 0.100 [0.020, 0.400] | 0.000 [0.000, 0.300] | 0.250 [0.100, 0.500] |"
-    assert lines[3] == "| 3 | 0.500 [0.300, 0.700] | 1.000 [0.700, 1.000] |  |"
+    assert lines[0] == "| speed | 0 / a | 0 / b | 7.7 / a | 15.4 / a |"
+    assert lines[2] == (
+        "| 0 | 0.100 [0.020, 0.400] | 0.000 [0.000, 0.300] | 0.250 [0.100, 0.500]"
+        " | 0.500 [0.200, 0.800] |"
+    )
+    assert lines[3] == "| 3 | 0.500 [0.300, 0.700] | 1.000 [0.700, 1.000] |  |  |"
     _no_part_files(tmp_path)
 
 
