@@ -198,11 +198,20 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "governor_leans_away_from_the_force",
         "slcli/control/wind_rejection.py",
-        "    turn = angle - limit_rad",
-        "    turn = limit_rad - angle",
+        "    turn = min(angle - limit_rad, max_turn_rad)",
+        "    turn = min(limit_rad - angle, max_turn_rad)",
         ("tests/control/test_attitude_governor.py",),
         None,
         "the reference leans away from F_CG: the cables leave the cone sooner",
+    ),
+    Mutant(
+        "governor_lean_uncapped",
+        "slcli/control/wind_rejection.py",
+        "    turn = min(angle - limit_rad, max_turn_rad)",
+        "    turn = angle - limit_rad",
+        ("tests/control/test_attitude_governor.py",),
+        None,
+        "the lean follows every gust's F_CG without a cap",
     ),
     Mutant(
         "governor_limit_not_tightened",

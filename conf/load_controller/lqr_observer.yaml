@@ -16,9 +16,10 @@ reject_load_moment: true        # M - tau_hat: the load's external moment (body 
 reject_quadrotors: true         # eq. 23 receives F_i - A w_hat
 cable_direction_gain_Npm: 1.75  # K of K (P_i - p_i) across the cable [N/m]; 0: off
 cable_direction_damping_Nspm: 1.37  # D of D (v_attach - v_i) across the cable [N s/m]
-# attitude governor: the reference leans towards F_CG when F_CG is more than
-# lean_limit_deg - lean_margin x (RMS attitude error) off its z axis, so that gusts do not push
-# the cables out of the allocation's cone (docs/wind.md §5); lean_limit_deg: 90 switches it off
+# attitude governor: the reference leans towards F_CG, by at most lean_max_deg, when F_CG is
+# more than lean_limit_deg - lean_margin x (RMS attitude error) off its z axis, so that gusts do
+# not push the cables out of the allocation's cone (docs/wind.md §5); lean_limit_deg: 90: off
 lean_limit_deg: 35.0            # beta_0 [deg]: no lean in a steady 6 m/s wind (33 deg there)
 lean_margin: 2.0                # kappa: degrees of limit per degree of RMS attitude error
 lean_spread_time_constant_s: 3.0  # the RMS's exponential window [s]
+lean_max_deg: 20.0              # the largest lean [deg]: a load aligned with every gust swings

@@ -67,10 +67,11 @@ class DisturbanceRejectingLqr(LqrLoadController):
 
     The attitude governor leans the reference towards the wrench's force F_CG when F_CG is
     more than beta = ``lean_limit_deg`` - ``lean_margin`` x (RMS attitude error over
-    ``lean_spread_time_constant_s``) off the reference's z axis (:func:`leaned_reference`;
-    ``lean_limit_deg`` 90: off). The tighter limit in turbulence leaves room for the attitude
-    excursions that would push the cables out of the allocation's cone (eq. 22); in a steady
-    wind the error is small and the load keeps its reference.
+    ``lean_spread_time_constant_s``) off the reference's z axis, by at most ``lean_max_deg``
+    (:func:`leaned_reference`; ``lean_limit_deg`` 90: off). The tighter limit in turbulence
+    leaves room for the attitude excursions that would push the cables out of the allocation's
+    cone (eq. 22); in a steady wind the error is small and the load keeps its reference. The
+    cap keeps a load that would follow every gust's F_CG from swinging.
 
     Declares :data:`Capability.DISTURBANCE_ESTIMATE`: the loop calls :meth:`observe` with the
     state at the start of every allocation period after the first and holds
@@ -94,6 +95,7 @@ class DisturbanceRejectingLqr(LqrLoadController):
     lean_limit_deg: Annotated[float, Range(0.0, 90.0)] = 35.0
     lean_margin: Annotated[float, NON_NEGATIVE] = 2.0
     lean_spread_time_constant_s: Annotated[float, POSITIVE] = 3.0
+    lean_max_deg: Annotated[float, Range(0.0, 180.0)] = 20.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -214,7 +216,9 @@ class DisturbanceRejectingLqr(LqrLoadController):
         attitude error, which ``dt_s`` > 0 advances."""
         spread_rad = float(np.sqrt(self._attitude_spread_rad2))
         limit_rad = np.radians(self.lean_limit_deg) - self.lean_margin * spread_rad
-        leaned = leaned_reference(ref.rotation, wrench[:3], max(limit_rad, 0.0))
+        leaned = leaned_reference(
+            ref.rotation, wrench[:3], max(limit_rad, 0.0), np.radians(self.lean_max_deg)
+        )
         error = self.error_vector(state, ref if leaned is None else replace(ref, rotation=leaned))
         if leaned is not None:  # eq. 15 is linear in the error: add the moment of the lean
             wrench[3:] += self.gain[3:6, :12] @ (error - self.error_vector(state, ref))
@@ -259,10 +263,11 @@ class DisturbanceRejectingLqr(LqrLoadController):
 
 
 def leaned_reference(
-    rotation_ref: np.ndarray, force_world_N: np.ndarray, limit_rad: float
+    rotation_ref: np.ndarray, force_world_N: np.ndarray, limit_rad: float, max_turn_rad: float
 ) -> np.ndarray | None:
     """The reference attitude turned towards the force the cables must carry, by as much as
-    puts the reference body z axis within ``limit_rad`` of it (None: already within).
+    puts the reference body z axis within ``limit_rad`` of it, at most ``max_turn_rad`` (None:
+    already within).
 
     Every cable must stay within the allocation's cone about the load's z axis (eq. 22), and
     in wind F_CG leans upwind (A_l w against m_l g): held at a maneuver's tilt the other way,
@@ -280,7 +285,7 @@ def leaned_reference(
     if not np.linalg.norm(axis) > 0.0:  # a force along -z: no horizontal axis to lean about
         return None
     axis /= np.linalg.norm(axis)
-    turn = angle - limit_rad
+    turn = min(angle - limit_rad, max_turn_rad)
     skew = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
     rodrigues = np.eye(3) + np.sin(turn) * skew + (1.0 - np.cos(turn)) * skew @ skew
     return rodrigues @ rotation_ref

@@ -22,8 +22,8 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
 def test_a_force_within_the_limit_leaves_the_reference_alone() -> None:
     reference = Rotation.from_euler("ZYX", [70, -10, 10], degrees=True).as_matrix()
     force = reference[:, 2] * 4.0 + np.array([0.3, 0.0, 0.0])  # 4.3 deg off the body z axis
-    assert leaned_reference(reference, force, math.radians(5.0)) is None
-    assert leaned_reference(reference, np.zeros(3), math.radians(5.0)) is None
+    assert leaned_reference(reference, force, math.radians(5.0), math.pi) is None
+    assert leaned_reference(reference, np.zeros(3), math.radians(5.0), math.pi) is None
 
 
 @pytest.mark.parametrize("limit_deg", [0.0, 10.0, 20.0])
@@ -31,7 +31,7 @@ def test_the_leaned_z_axis_is_at_the_limit_from_the_force_in_their_plane(limit_d
     reference = Rotation.from_euler("ZYX", [70, -10, 10], degrees=True).as_matrix()
     force = np.array([-1.8, 0.4, 3.9])  # a 6 m/s wind towards +x on the load's drag, roughly
     before = _angle(reference[:, 2], force)
-    leaned = leaned_reference(reference, force, math.radians(limit_deg))
+    leaned = leaned_reference(reference, force, math.radians(limit_deg), math.pi)
     assert leaned is not None
     np.testing.assert_allclose(leaned.T @ leaned, np.eye(3), atol=1e-12)
     assert np.linalg.det(leaned) == pytest.approx(1.0)
@@ -45,11 +45,22 @@ def test_the_leaned_z_axis_is_at_the_limit_from_the_force_in_their_plane(limit_d
     )
 
 
+def test_the_lean_stops_at_its_cap() -> None:
+    """F_CG 40° off a level reference, limit 0°, cap 20°: the reference turns by 20° only,
+    towards F_CG, and stays 20° from it."""
+    force = np.array([-math.sin(math.radians(40.0)), 0.0, math.cos(math.radians(40.0))])
+    leaned = leaned_reference(np.eye(3), force, 0.0, math.radians(20.0))
+    assert leaned is not None
+    assert math.degrees(Rotation.from_matrix(leaned).magnitude()) == pytest.approx(20.0)
+    assert math.degrees(_angle(leaned[:, 2], force)) == pytest.approx(20.0)
+    assert leaned[0, 2] < 0.0
+
+
 def test_a_wind_towards_plus_x_leans_a_level_load_upwind() -> None:
     """The cables hold the load against a drag towards +x: F_CG leans towards -x, and so does
     the leaned reference's z axis (a negative pitch about y, ZYX)."""
     force = np.array([-1.8, 0.0, 3.92])  # A_l w = 0.3 x 6 m/s against m_l g
-    leaned = leaned_reference(np.eye(3), force, math.radians(10.0))
+    leaned = leaned_reference(np.eye(3), force, math.radians(10.0), math.pi)
     assert leaned is not None
     assert leaned[0, 2] < 0.0 and abs(leaned[1, 2]) < 1e-12
     pitch_deg = Rotation.from_matrix(leaned).as_euler("ZYX", degrees=True)[1]
