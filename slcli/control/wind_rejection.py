@@ -44,7 +44,7 @@ from slcli.control.disturbance_observer import (
 from slcli.control.interfaces import Capability, LoadState, ReferencePreview
 from slcli.control.lqr import LqrLoadController
 from slcli.model.params import PlantParams
-from slcli.model.rotation import quaternions_to_matrices
+from slcli.model.rotation import quaternion_exp, quaternions_to_matrices
 from slcli.model.state import LOAD_SIZE, OMEGA, POS, QUAD_SIZE, QUAT, ROTORS, VEL
 from slcli.rules import NON_NEGATIVE, POSITIVE, Range
 from slcli.scenario.trajectory import ReferencePoint
@@ -282,13 +282,11 @@ def leaned_reference(
     if angle <= limit_rad:
         return None
     axis = np.cross(axis_ref, unit)
-    if not np.linalg.norm(axis) > 0.0:  # a force along -z: no horizontal axis to lean about
+    if not np.linalg.norm(axis) > 0.0:  # a force opposite the z axis: no axis to lean about
         return None
-    axis /= np.linalg.norm(axis)
     turn = min(angle - limit_rad, max_turn_rad)
-    skew = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    rodrigues = np.eye(3) + np.sin(turn) * skew + (1.0 - np.cos(turn)) * skew @ skew
-    return rodrigues @ rotation_ref
+    lean = quaternion_exp(turn * axis / np.linalg.norm(axis))
+    return quaternions_to_matrices(lean[None])[0] @ rotation_ref
 
 
 def team_drag_Nspm(p: PlantParams) -> np.ndarray:
